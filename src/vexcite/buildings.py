@@ -1,0 +1,367 @@
+"""Buildings of the study: parameters, geometry, the source/target grids and nominal power.
+
+A :class:`Building` holds the four parameters the paper varies (Table 1: ``U_wall``, ``c_wall``,
+``f_win``, ``A_ground``) plus its weather city, and exposes every derived quantity of the
+single-zone VDI 6007-1 "FourElements" model that BuilDa uses (SPEC §2b): geometry, element areas,
+RC parameters and the nominal heating power. Every other default of §2b is a field, so a user can
+build buildings outside the paper's grid.
+
+Populations are pandas DataFrames, one row per building with an ``id`` column; :func:`buildings_from_frame`
+turns such a table back into :class:`Building` objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from vexcite.weather import CITIES, city_info
+
+__all__ = [
+    "Building",
+    "SOURCE_GRID",
+    "TARGET_GRID",
+    "grid_frame",
+    "source_population",
+    "target_population",
+    "buildings_from_frame",
+    "population_frame",
+]
+
+#: Parameter grid of the source buildings (Table 1). 5 x 3 x 2 x 3 x 5 = 450 buildings.
+SOURCE_GRID: dict[str, tuple] = {
+    "U_wall": (0.1, 0.4, 0.7, 1.0, 1.3),
+    "c_wall": (30.0, 165.0, 300.0),
+    "f_win": (0.15, 0.2),
+    "A_ground": (60.0, 90.0, 120.0),
+    "city": ("Belgrade", "Prague", "Berlin", "London", "Zurich"),
+}
+#: Parameter grid of the target buildings (Table 1). 4 x 3 x 2 x 2 x 3 = 144 buildings.
+TARGET_GRID: dict[str, tuple] = {
+    "U_wall": (0.25, 0.55, 0.85, 1.15),
+    "c_wall": (40.0, 150.0, 280.0),
+    "f_win": (0.16, 0.19),
+    "A_ground": (70.0, 100.0),
+    "city": ("Munich", "Amsterdam", "Bratislava"),
+}
+
+#: Facade order used everywhere in the package (pvlib azimuths 180, 270, 0, 90 deg).
+FACADES = ("S", "W", "N", "E")
+FACADE_AZIMUTH = {"S": 180.0, "W": 270.0, "N": 0.0, "E": 90.0}
+
+# Roof and floor constructions of BuilDa (SPEC §2b); split fractions are normalised below.
+_ROOF_C_SPLIT = (22440.0, 58800.0, 0.001)
+_ROOF_R_SPLIT = (1.1085, 1.1085, 0.1, 0.0001)
+_FLOOR_C_SPLIT = (478800.0, 5040.0, 0.001)
+_FLOOR_R_SPLIT = (0.0525, 0.0525, 0.1579, 0.0001)
+
+
+def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Building:
+    """One single-zone building of BuilDa's VDI 6007-1 FourElements family (SPEC §2, §2b).
+
+    Parameters
+    ----------
+    U_wall : float
+        Exterior-wall U-value [W/(m2 K)], > 0. The roof uses the same value and the window
+        ``U_win = 1 + U_wall`` unless ``U_win`` is given.
+    c_wall : float
+        Area-specific heat capacity of the exterior wall [kJ/(m2 K)], > 0 (Table 1 units).
+    f_win : float
+        Window-to-facade area ratio [-], in (0, 1).
+    A_ground : float
+        Ground (footprint) area [m2], > 0. The footprint is square.
+    city : str
+        Weather city, one of :data:`vexcite.weather.CITIES`; sets the design temperature.
+    id : str
+        Free label, carried into populations and logs.
+    U_win : float or None
+        Window U-value [W/(m2 K)]; ``None`` means ``1 + U_wall`` (paper, Table 1).
+    n_floors : int
+        Number of storeys (2).
+    floor_height : float
+        Storey height [m] (3.04).
+    air_change_rate : float
+        Ventilation air changes per hour [1/h] (0.3).
+    g_win : float
+        Solar energy transmittance of the glazing at normal incidence [-] (0.7).
+    design_temperature : float or None
+        Outdoor design temperature theta_e [degC] for the nominal power; ``None`` takes the city's
+        (the minimum hourly dry-bulb of its typical year).
+    """
+
+    U_wall: float
+    c_wall: float
+    f_win: float
+    A_ground: float
+    city: str
+    id: str = ""
+    U_win: float | None = None
+    n_floors: int = 2
+    floor_height: float = 3.04
+    air_change_rate: float = 0.3
+    g_win: float = 0.7
+    design_temperature: float | None = None
+
+    # constants of BuilDa's construction (SPEC §2b); fields so that they are visible and settable
+    Rsi_wall: float = field(default=0.1333, repr=False)
+    Rse_wall: float = field(default=0.04, repr=False)
+    Rsi_roof: float = field(default=0.1, repr=False)
+    Rse_roof: float = field(default=0.04, repr=False)
+    c_roof: float = field(default=81240.0, repr=False)
+    U_floor: float = field(default=0.514, repr=False)
+    Rsi_floor: float = field(default=0.1754, repr=False)
+    c_floor: float = field(default=483840.0, repr=False)
+    T_ground: float = field(default=9.85, repr=False)
+    U_int: float = field(default=1.0, repr=False)
+    Rse_win: float = field(default=0.05, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "U_wall", _positive("U_wall", self.U_wall))
+        object.__setattr__(self, "c_wall", _positive("c_wall", self.c_wall))
+        object.__setattr__(self, "A_ground", _positive("A_ground", self.A_ground))
+        f = float(self.f_win)
+        if not (0.0 < f < 1.0):
+            raise ValueError(f"f_win must lie in the open interval (0, 1), got {self.f_win!r}")
+        object.__setattr__(self, "f_win", f)
+        if self.city not in CITIES:
+            raise ValueError(f"city must be one of {sorted(CITIES)}, got {self.city!r}")
+        if self.U_win is not None:
+            object.__setattr__(self, "U_win", _positive("U_win", self.U_win))
+        if int(self.n_floors) != self.n_floors or self.n_floors < 1:
+            raise ValueError(f"n_floors must be an integer >= 1, got {self.n_floors!r}")
+        object.__setattr__(self, "n_floors", int(self.n_floors))
+        _positive("floor_height", self.floor_height)
+        _positive("air_change_rate", self.air_change_rate, allow_zero=True)
+        g = float(self.g_win)
+        if not (0.0 <= g <= 1.0):
+            raise ValueError(f"g_win must lie in [0, 1], got {self.g_win!r}")
+        # every element must keep a positive conduction resistance
+        for name, u, rs in (
+            ("U_wall", self.U_wall, self.Rsi_wall + self.Rse_wall),
+            ("U_wall (roof)", self.U_wall, self.Rsi_roof + self.Rse_roof),
+            ("U_win", self.U_window, self.Rsi_wall + self.Rse_win),
+        ):
+            if 1.0 / u <= rs:
+                raise ValueError(
+                    f"{name}={u} is too high: 1/U must exceed the surface resistances {rs:.4f} m2K/W "
+                    f"(U < {1 / rs:.2f} W/(m2K))"
+                )
+        if not isinstance(self.id, str):
+            object.__setattr__(self, "id", str(self.id))
+
+    # ----- geometry (SPEC §2b) -------------------------------------------------------------
+    @property
+    def U_window(self) -> float:
+        """Window U-value [W/(m2 K)]: ``U_win`` if given, else ``1 + U_wall``."""
+        return self.U_wall + 1.0 if self.U_win is None else float(self.U_win)
+
+    @property
+    def length(self) -> float:
+        """Side of the square footprint [m]."""
+        return math.sqrt(self.A_ground)
+
+    @property
+    def height(self) -> float:
+        """Building height [m] (n_floors x floor_height)."""
+        return self.n_floors * self.floor_height
+
+    @property
+    def V_air(self) -> float:
+        """Air volume [m3]: 0.76 x L x W x H."""
+        return 0.76 * self.A_ground * self.height
+
+    @property
+    def A_facade(self) -> np.ndarray:
+        """Gross facade areas S, W, N, E [m2]."""
+        a = self.length * self.height
+        return np.full(4, a)
+
+    @property
+    def A_win_facade(self) -> np.ndarray:
+        """Window areas per facade S, W, N, E [m2]."""
+        return self.f_win * self.A_facade
+
+    @property
+    def A_transparent(self) -> np.ndarray:
+        """Transparent (glazed) areas per facade [m2]: 0.9 x window area."""
+        return 0.9 * self.A_win_facade
+
+    @property
+    def A_wall_facade(self) -> np.ndarray:
+        """Net exterior-wall areas per facade [m2] (facade minus window)."""
+        return self.A_facade - self.A_win_facade
+
+    @property
+    def A_wall(self) -> float:
+        """Total net exterior-wall area [m2]."""
+        return float(self.A_wall_facade.sum())
+
+    @property
+    def A_win(self) -> float:
+        """Total window area [m2]."""
+        return float(self.A_win_facade.sum())
+
+    @property
+    def A_floor(self) -> float:
+        """Ground-floor area [m2]."""
+        return self.A_ground
+
+    @property
+    def A_roof(self) -> float:
+        """Roof area [m2]: 1.63612 x floor area (pitched roof)."""
+        return 1.63612 * self.A_ground
+
+    @property
+    def A_int(self) -> float:
+        """Interior-wall area [m2]: 1.238235 x the sum of gross facades."""
+        return 1.238235 * float(self.A_facade.sum())
+
+    @property
+    def theta_e(self) -> float:
+        """Design outdoor temperature [degC] used for the nominal power."""
+        if self.design_temperature is not None:
+            return float(self.design_temperature)
+        return float(city_info(self.city)["design_temperature_C"])
+
+    @property
+    def P_nom(self) -> float:
+        """Nominal (maximum) heating power [W] (SPEC §2b, after DIN EN 12831).
+
+        ``P_nom = (22 - theta_e) [U_wall A_wall + U_win A_win + 0.6 U_floor A_f + U_wall A_roof
+        + 0.3 V 0.34]``.
+        """
+        H = (
+            self.U_wall * self.A_wall
+            + self.U_window * self.A_win
+            + 0.6 * self.U_floor * self.A_floor
+            + self.U_wall * self.A_roof
+            + 0.3 * self.V_air * 0.34
+        )
+        return (22.0 - self.theta_e) * H
+
+    # ----- RC parameters (SPEC §2b) ------------------------------------------------------
+    def rc_parameters(self) -> dict[str, np.ndarray | float]:
+        """RC chains of the four elements, inside to outside.
+
+        Returns a dict with ``R_ext`` (4 resistances [K/W]: R1, R2, R3, R_rem), ``C_ext`` (3 [J/K]),
+        the same for ``roof`` and ``floor``, ``R_int``/``C_int`` (3 each, adiabatic centre) and
+        ``R_win`` [K/W].
+        """
+        def chain(U, Rsi, Rse, c, area, c_split, r_split):
+            R_tot = (1.0 / U - Rsi - Rse) / area
+            C_tot = c * area
+            cs = np.asarray(c_split, float)
+            rs = np.asarray(r_split, float)
+            return R_tot * rs / rs.sum(), C_tot * cs / cs.sum()
+
+        R_ext, C_ext = chain(self.U_wall, self.Rsi_wall, self.Rse_wall, self.c_wall * 1e3,
+                             self.A_wall, (1, 1, 1), (1, 1, 1, 1))
+        R_roof, C_roof = chain(self.U_wall, self.Rsi_roof, self.Rse_roof, self.c_roof,
+                               self.A_roof, _ROOF_C_SPLIT, _ROOF_R_SPLIT)
+        R_floor, C_floor = chain(self.U_floor, self.Rsi_floor, 0.0, self.c_floor,
+                                 self.A_floor, _FLOOR_C_SPLIT, _FLOOR_R_SPLIT)
+        extra = self.n_floors - 1
+        R_int_tot = (1.0 / (2.0 * self.U_int) - self.Rsi_wall) / (self.A_int + 2 * self.A_floor * extra)
+        C_int_tot = (145154.0 * self.A_int + extra * self.A_floor * 483840.0
+                     + 2230.0 * self.A_floor * self.n_floors)
+        R_win = (1.0 / self.U_window - self.Rsi_wall - self.Rse_win) / self.A_win
+        return {
+            "R_ext": R_ext, "C_ext": C_ext,
+            "R_roof": R_roof, "C_roof": C_roof,
+            "R_floor": R_floor, "C_floor": C_floor,
+            "R_int": np.full(3, R_int_tot / 3.0), "C_int": np.full(3, C_int_tot / 3.0),
+            "R_win": R_win,
+        }
+
+    def replace(self, **changes) -> "Building":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The paper's parameters plus id and derived P_nom, for population tables."""
+        return {
+            "id": self.id,
+            "U_wall": self.U_wall,
+            "c_wall": self.c_wall,
+            "f_win": self.f_win,
+            "A_ground": self.A_ground,
+            "city": self.city,
+            "U_win": self.U_window,
+            "theta_e": self.theta_e,
+            "P_nom": self.P_nom,
+        }
+
+
+_REQUIRED = ("U_wall", "c_wall", "f_win", "A_ground", "city")
+
+
+def grid_frame(grid: dict[str, tuple]) -> pd.DataFrame:
+    """Full factorial grid of building parameters as a DataFrame (one row per combination)."""
+    rows = list(itertools.product(*grid.values()))
+    return pd.DataFrame(rows, columns=list(grid.keys()))
+
+
+def _sample(grid: dict[str, tuple], n: int, seed: int, prefix: str) -> pd.DataFrame:
+    full = grid_frame(grid)
+    if not isinstance(n, (int, np.integer)) or not (1 <= n <= len(full)):
+        raise ValueError(f"n must be an integer in [1, {len(full)}] (the grid size), got {n!r}")
+    rng = np.random.default_rng(seed)
+    idx = np.sort(rng.choice(len(full), size=int(n), replace=False))
+    df = full.iloc[idx].reset_index(drop=True)
+    df.insert(0, "id", [f"{prefix}{i:03d}" for i in range(len(df))])
+    df["grid_index"] = idx
+    return population_frame(buildings_from_frame(df)).assign(grid_index=idx)
+
+
+def source_population(n: int = 64, seed: int = 0) -> pd.DataFrame:
+    """``n`` source buildings drawn without replacement from the 450-point source grid (Table 1).
+
+    Returns a DataFrame with ``id`` (``S000``...), the Table-1 parameters, ``U_win``, ``theta_e``,
+    ``P_nom`` and ``grid_index`` (row of :func:`grid_frame` of :data:`SOURCE_GRID`).
+    """
+    return _sample(SOURCE_GRID, n, seed, "S")
+
+
+def target_population(n: int = 32, seed: int = 1) -> pd.DataFrame:
+    """``n`` target buildings drawn without replacement from the 144-point target grid (Table 1)."""
+    return _sample(TARGET_GRID, n, seed, "T")
+
+
+def buildings_from_frame(df: pd.DataFrame) -> list[Building]:
+    """Turn a population table back into :class:`Building` objects (validated).
+
+    The table needs the columns ``U_wall, c_wall, f_win, A_ground, city``; ``id`` is optional.
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise TypeError(f"population must be a pandas DataFrame, got {type(df).__name__}")
+    missing = [c for c in _REQUIRED if c not in df.columns]
+    if missing:
+        raise ValueError(f"population is missing the required columns {missing}; it needs {list(_REQUIRED)}")
+    ids = df["id"].astype(str).tolist() if "id" in df.columns else [f"B{i:03d}" for i in range(len(df))]
+    out = []
+    for i, row in enumerate(df[list(_REQUIRED)].itertuples(index=False)):
+        out.append(Building(U_wall=row.U_wall, c_wall=row.c_wall, f_win=row.f_win,
+                            A_ground=row.A_ground, city=row.city, id=ids[i]))
+    return out
+
+
+def population_frame(buildings: list[Building]) -> pd.DataFrame:
+    """Population table (one row per building) from a list of :class:`Building`."""
+    return pd.DataFrame([b.to_dict() for b in buildings])
