@@ -46,6 +46,7 @@ __all__ = [
     "weather_from_hourly",
     "year_index",
     "slice_weather",
+    "year_positions",
     "solar_position",
     "facade_irradiance",
     "cor_g",
@@ -58,6 +59,7 @@ STEP_S = 900
 STEPS_PER_YEAR = SECONDS_PER_YEAR // STEP_S  # 35040
 WEATHER_COLUMNS = ("T_out", "Q_dir", "Q_dif", "Q_glo")
 
+_CUM_DAYS = np.concatenate([[0], np.cumsum([31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30])])
 _DATA = Path(__file__).resolve().parent / "data" / "climate"
 
 
@@ -111,6 +113,19 @@ def year_index(year: int = REFERENCE_YEAR) -> pd.DatetimeIndex:
     return pd.date_range(start, periods=STEPS_PER_YEAR, freq="15min")
 
 
+def year_positions(times) -> np.ndarray:
+    """Row of a 15-min weather year for each timestamp (by month, day and time of day).
+
+    The weather year repeats yearly, so any calendar year maps onto it; 29 February has no row.
+    """
+    idx = pd.DatetimeIndex(times)
+    if np.any((idx.month == 2) & (idx.day == 29)):
+        raise ValueError("the reference calendar is non-leap: 29 February has no weather row")
+    doy = _CUM_DAYS[idx.month.to_numpy() - 1] + idx.day.to_numpy() - 1
+    sec = doy * 86400 + idx.hour.to_numpy() * 3600 + idx.minute.to_numpy() * 60 + idx.second.to_numpy()
+    return (sec // STEP_S).astype(np.int64)
+
+
 def slice_weather(weather: pd.DataFrame, start, end) -> pd.DataFrame:
     """15-min rows of ``weather`` for the intervals starting in ``[start, end)``.
 
@@ -124,12 +139,7 @@ def slice_weather(weather: pd.DataFrame, start, end) -> pd.DataFrame:
     idx = pd.date_range(start, end, freq="15min", inclusive="left")
     if len(weather) != STEPS_PER_YEAR:
         raise ValueError(f"weather must hold one year of 15-min rows ({STEPS_PER_YEAR}), got {len(weather)}")
-    # seconds since 1 Jan 00:00 of each stamp's own year (the weather year repeats yearly)
-    jan1 = pd.to_datetime(pd.DataFrame({"year": idx.year, "month": 1, "day": 1}))
-    sec = (idx - pd.DatetimeIndex(jan1)).total_seconds().to_numpy()
-    if np.any(sec >= SECONDS_PER_YEAR):
-        raise ValueError("slice_weather does not support 29 February (the reference calendar is non-leap)")
-    pos = (sec // STEP_S).astype(np.int64)
+    pos = year_positions(idx)
     out = weather.iloc[pos].copy()
     out.index = idx
     out.attrs = dict(weather.attrs)
@@ -214,20 +224,29 @@ def cor_g(theta_deg, U_win: float) -> np.ndarray:
     return c0 + c1 * U_win
 
 
-def facade_irradiance(weather: pd.DataFrame, model: str = "pvlib") -> dict[str, np.ndarray]:
+@functools.lru_cache(maxsize=32)
+def _solar_at_rows(lat: float, lon: float, utc_offset: float, altitude: float, model: str,
+                   rows_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
+    rows = np.frombuffer(rows_bytes, dtype=np.int64)
+    t_mid = rows * float(STEP_S) + STEP_S / 2
+    return solar_position(t_mid, lat, lon, utc_offset, altitude, model=model)
+
+
+def facade_irradiance(weather: pd.DataFrame, model: str = "pvlib", rows=None) -> dict[str, np.ndarray]:
     """Facade irradiance of the four vertical facades S, W, N, E for a weather frame.
 
     Solar position at each 15-min interval's midpoint, Perez sky (1990 all-sites coefficients,
     :func:`pvlib.irradiance.perez`, with the reference's pressure-corrected air mass and
     extraterrestrial irradiance), ground reflection ``0.5 x GHI x 0.2 x (1 - cos tilt)``.
+    ``rows`` (optional) restricts the computation to those rows of the weather year.
 
-    Returns arrays of shape (n_steps, 4), all [W/m2]:
+    Returns arrays of shape (n_rows, 4), all [W/m2]:
 
     - ``I_tot``: total (uncorrected) facade irradiance, for the equivalent outdoor temperature;
     - ``beam_c0``, ``beam_c1``: beam irradiance weighted with the two parts of CorG(theta), so that
       the transmitted beam is ``beam_c0 + U_win beam_c1``;
     - ``diffuse``: sky-diffuse plus ground-reflected facade irradiance (to be multiplied by CorG_diff);
-    and ``GHI`` (n_steps,).
+    and ``GHI`` (n_rows,).
     """
     import pvlib
 
@@ -235,19 +254,21 @@ def facade_irradiance(weather: pd.DataFrame, model: str = "pvlib") -> dict[str, 
     for key in ("lat", "lon", "utc_offset"):
         if key not in attrs:
             raise ValueError(f"weather.attrs lacks {key!r}; build weather frames with this module's readers")
-    t0 = pd.Timestamp(year=weather.index[0].year, month=1, day=1)
-    t_mid = (weather.index - t0).total_seconds().to_numpy() + STEP_S / 2
-    t_mid = np.mod(t_mid, SECONDS_PER_YEAR)
-    zen, azi = solar_position(t_mid, attrs["lat"], attrs["lon"], attrs["utc_offset"],
-                              attrs.get("altitude", 0.0), model=model)
-    dni = weather["Q_dir"].to_numpy(float)
-    dhi = weather["Q_dif"].to_numpy(float)
-    ghi = weather["Q_glo"].to_numpy(float)
+    if len(weather) != STEPS_PER_YEAR:
+        raise ValueError(f"weather must hold one year of 15-min rows ({STEPS_PER_YEAR}), got {len(weather)}")
+    rows = np.arange(STEPS_PER_YEAR, dtype=np.int64) if rows is None else np.asarray(rows, np.int64)
+    zen, azi = _solar_at_rows(float(attrs["lat"]), float(attrs["lon"]), float(attrs["utc_offset"]),
+                              float(attrs.get("altitude", 0.0)), model, rows.tobytes())
+    t_mid = rows * float(STEP_S) + STEP_S / 2
+    dni = weather["Q_dir"].to_numpy(float)[rows]
+    dhi = weather["Q_dif"].to_numpy(float)[rows]
+    ghi = weather["Q_glo"].to_numpy(float)[rows]
     am = _air_mass(zen, attrs.get("altitude", 0.0))
     dni_extra = _dni_extra(t_mid)
-    n = len(weather)
+    n = len(rows)
     out = {k: np.zeros((n, 4)) for k in ("I_tot", "beam_c0", "beam_c1", "diffuse")}
     up = zen < 90.0
+    ground = 0.5 * ghi * 0.2 * (1.0 - math.cos(math.radians(90.0)))
     for j, az in enumerate((180.0, 270.0, 0.0, 90.0)):
         aoi = pvlib.irradiance.aoi(90.0, az, zen, azi)
         cos_aoi = np.maximum(np.cos(np.radians(aoi)), 0.0)
@@ -256,8 +277,7 @@ def facade_irradiance(weather: pd.DataFrame, model: str = "pvlib") -> dict[str, 
             sky = pvlib.irradiance.perez(90.0, az, dhi, dni, dni_extra, zen, azi, am,
                                          model="allsitescomposite1990")
         sky = np.nan_to_num(np.asarray(sky, float), nan=0.0)
-        sky = np.where(up, np.maximum(sky, 0.0), dhi * 0.5)  # night/twilight: isotropic half-sky
-        ground = 0.5 * ghi * 0.2 * (1.0 - math.cos(math.radians(90.0)))
+        sky = np.where(up, np.maximum(sky, 0.0), dhi * 0.5)  # sun below horizon: isotropic half-sky
         c0, c1 = _cor_g_coeffs(aoi)
         out["I_tot"][:, j] = beam + sky + ground
         out["beam_c0"][:, j] = beam * c0

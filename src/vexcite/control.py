@@ -1,0 +1,192 @@
+"""Comfort band, controller protocol, and BuilDa's P and PI controllers (batched).
+
+Controller protocol: a controller is a callable ``controller(T, t) -> u`` taking the indoor air
+temperature of N buildings (N,) [degC] and the time ``t`` [s since 1970-01-01 00:00 local standard
+time, see :func:`epoch_seconds`], returning the heating signal u (N,) in [0, 1]. The simulator calls
+it at every sub-step (90 s for BuilDa's controllers), so a controller may keep state (the PI's
+integral) between calls; ``reset()`` clears it, ``get_state()``/``set_state()`` save and restore it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "epoch_seconds",
+    "comfort_band",
+    "comfort_band_seconds",
+    "StandardSchedule",
+    "draw_standard_schedules",
+    "PController",
+    "PIController",
+    "COMFORT_BAND",
+]
+
+#: Table 2 of the paper: (weekday occupied hours, other times) [degC]
+COMFORT_BAND = {
+    "weekday_day": (17.0, 24.0),   # Mon-Fri 06:00-18:00
+    "other": (20.0, 21.0),         # Mon-Fri 18:00-06:00, Sat-Sun all day
+}
+_EPOCH = pd.Timestamp("1970-01-01")
+
+
+def epoch_seconds(time) -> float | np.ndarray:
+    """Seconds since 1970-01-01 00:00 of a naive local-standard-time timestamp (or index)."""
+    if isinstance(time, (pd.DatetimeIndex, np.ndarray, list)):
+        idx = pd.DatetimeIndex(time)
+        return ((idx - _EPOCH) / pd.Timedelta(seconds=1)).to_numpy(float)
+    return float((pd.Timestamp(time) - _EPOCH) / pd.Timedelta(seconds=1))
+
+
+def comfort_band_seconds(t) -> tuple[np.ndarray, np.ndarray]:
+    """Comfort band (Table 2) at times ``t`` [s since 1970-01-01, local standard time].
+
+    Mon-Fri 06:00-18:00: [17, 24] degC; Mon-Fri 18:00-06:00 and Sat-Sun: [20, 21] degC.
+    The band at an instant belongs to the interval that starts there (06:00 is already [17, 24]).
+    """
+    t = np.asarray(t, float)
+    day = np.floor(t / 86400.0)
+    weekday = (day + 3) % 7  # 1970-01-01 was a Thursday; Monday = 0
+    hour = (t - day * 86400.0) / 3600.0
+    wide = (weekday < 5) & (hour >= 6.0) & (hour < 18.0)
+    lo = np.where(wide, COMFORT_BAND["weekday_day"][0], COMFORT_BAND["other"][0])
+    hi = np.where(wide, COMFORT_BAND["weekday_day"][1], COMFORT_BAND["other"][1])
+    return lo, hi
+
+
+def comfort_band(times) -> pd.DataFrame:
+    """Comfort band (Table 2) at the given timestamps: DataFrame with ``T_low``, ``T_up`` [degC]."""
+    idx = pd.DatetimeIndex(times)
+    lo, hi = comfort_band_seconds(epoch_seconds(idx))
+    return pd.DataFrame({"T_low": lo, "T_up": hi}, index=idx)
+
+
+# ---------------------------------------------------------------------------------------------
+# Standard operation: P control on a random schedule (SPEC §3.1)
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StandardSchedule:
+    """Per-building schedules of standard operation.
+
+    ``day_setpoint`` (N,) [degC] from {20.0, 20.5, ..., 24.0}; ``setback`` (N,) [K], 0 or one of
+    {0.5, ..., 4.0}, applied 22:00-06:00 every day.
+    """
+
+    day_setpoint: np.ndarray
+    setback: np.ndarray
+    night_start_h: float = 22.0
+    night_end_h: float = 6.0
+
+    def setpoint(self, t) -> np.ndarray:
+        """Set point (N,) [degC] at time ``t`` [s since 1970-01-01, local standard time]."""
+        if np.ndim(t) == 0:  # the simulator's per-sub-step call: scalar time, cheap path
+            hour = (float(t) % 86400.0) / 3600.0
+            night = hour >= self.night_start_h or hour < self.night_end_h
+            return self.day_setpoint - self.setback if night else self.day_setpoint
+        hour = np.mod(np.asarray(t, float), 86400.0) / 3600.0
+        night = (hour >= self.night_start_h) | (hour < self.night_end_h)
+        return self.day_setpoint[..., None] - np.where(night, self.setback[..., None], 0.0)
+
+    def to_frame(self, ids=None) -> pd.DataFrame:
+        return pd.DataFrame({"day_setpoint": self.day_setpoint, "night_setback": self.setback},
+                            index=ids)
+
+
+def draw_standard_schedules(n: int, rng: np.random.Generator, p_setback: float = 0.7) -> StandardSchedule:
+    """Draw ``n`` standard-operation schedules (SPEC §3.1).
+
+    Day set point uniform on {20.0, 20.5, ..., 24.0} degC; with probability ``p_setback`` (0.7) a
+    night setback uniform on {0.5, 1.0, ..., 4.0} K applied 22:00-06:00, else none.
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    if not 0.0 <= p_setback <= 1.0:
+        raise ValueError(f"p_setback must lie in [0, 1], got {p_setback!r}")
+    day = 20.0 + 0.5 * rng.integers(0, 9, size=n)
+    has = rng.random(n) < p_setback
+    depth = 0.5 * rng.integers(1, 9, size=n)
+    return StandardSchedule(day_setpoint=day, setback=np.where(has, depth, 0.0))
+
+
+class PController:
+    """BuilDa's P controller of standard operation: ``u = clip(k (T_set(t) - T), 0, 1)``.
+
+    Parameters
+    ----------
+    setpoint : StandardSchedule, callable ``t -> (N,)`` or array (N,) / float [degC]
+    k : float
+        Gain [1/K] (1.0).
+    """
+
+    def __init__(self, setpoint, k: float = 1.0):
+        if not np.isfinite(k) or k <= 0:
+            raise ValueError(f"k must be a positive gain [1/K], got {k!r}")
+        self.k = float(k)
+        self._sp = _setpoint_fn(setpoint)
+
+    def __call__(self, T, t) -> np.ndarray:
+        return np.clip(self.k * (self._sp(t) - T), 0.0, 1.0)
+
+    def reset(self) -> None:
+        pass
+
+    def get_state(self) -> dict:
+        return {}
+
+    def set_state(self, state: dict) -> None:
+        pass
+
+
+class PIController:
+    """BuilDa's PI controller: P = 0.5 /K, I = 0.001 /(K s), clamping anti-windup (SPEC §6).
+
+    At each call (every sub-step of ``dt`` seconds): ``e = T_set(t) - T``,
+    ``u = clip(kp e + ki I, 0, 1)``; the integral ``I`` (K s) then grows by ``e dt`` unless the
+    output is saturated and ``e`` would drive it further into saturation (clamping).
+    The default set point is the lower comfort bound ``T_low`` of Table 2 at the call's time.
+    """
+
+    def __init__(self, setpoint=None, kp: float = 0.5, ki: float = 0.001, dt: float = 90.0, n: int | None = None):
+        for name, v in (("kp", kp), ("ki", ki), ("dt", dt)):
+            if not np.isfinite(v) or v < 0 or (name == "dt" and v == 0):
+                raise ValueError(f"{name} must be a finite number >= 0 (dt > 0), got {v!r}")
+        self.kp, self.ki, self.dt = float(kp), float(ki), float(dt)
+        self._sp = (lambda t: comfort_band_seconds(t)[0]) if setpoint is None else _setpoint_fn(setpoint)
+        self.integral = None if n is None else np.zeros(n)
+
+    def __call__(self, T, t) -> np.ndarray:
+        T = np.asarray(T, float)
+        if self.integral is None or self.integral.shape != T.shape:
+            self.integral = np.zeros_like(T)
+        e = self._sp(t) - T
+        v = self.kp * e + self.ki * self.integral
+        u = np.clip(v, 0.0, 1.0)
+        clamp = ((v > 1.0) & (e > 0)) | ((v < 0.0) & (e < 0))
+        self.integral = np.where(clamp, self.integral, self.integral + e * self.dt)
+        return u
+
+    def reset(self) -> None:
+        self.integral = None
+
+    def get_state(self) -> dict:
+        return {"integral": None if self.integral is None else self.integral.copy()}
+
+    def set_state(self, state: dict) -> None:
+        i = state.get("integral")
+        self.integral = None if i is None else np.asarray(i, float).copy()
+
+
+def _setpoint_fn(setpoint):
+    if isinstance(setpoint, StandardSchedule):
+        return setpoint.setpoint
+    if callable(setpoint):
+        return setpoint
+    arr = np.asarray(setpoint, float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("setpoint must be finite")
+    return lambda t: arr

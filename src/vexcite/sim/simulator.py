@@ -1,0 +1,368 @@
+"""Batched building simulator: N buildings advanced together, exact ZOH steps, 90 s sub-steps.
+
+The simulator owns, for N buildings, the discretised model (:mod:`vexcite.sim.model`), the
+exogenous inputs of every 15-min step of its period (weather turned into equivalent outdoor
+temperatures and transmitted solar gains, SPEC §2b) and the current state. It advances all
+buildings at once, either one 15-min step with a held heating signal u (as an MPC applies it) or
+through ``substeps`` sub-steps with a controller that acts at the sub-step (the 90 s P and PI
+controllers of BuilDa). Weather inputs are the 15-min interval means, held over the interval.
+
+Logging convention (SPEC §1): row k of a log is the interval ``[t_k, t_k + 15 min)`` labelled by its
+start ``t_k``; ``T`` is the indoor air temperature at the *end* of the interval, ``u`` the mean
+heating signal over it, ``T_out``, ``Q_dir``, ``Q_dif`` the weather interval means.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from vexcite.buildings import Building, buildings_from_frame
+from vexcite.control import epoch_seconds
+from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
+from vexcite.weather import STEP_S, _cor_g_coeffs, facade_irradiance, year_positions
+
+__all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
+
+ABS_WALL = 0.6  # short-wave absorptance of the exterior walls (equivalent outdoor temperature)
+ABS_ROOF = 0.4
+H_EQ = 25.0  # outdoor heat-transfer coefficient of the equivalent temperature [W/(m2K)]
+
+
+def _as_buildings(buildings) -> list[Building]:
+    if isinstance(buildings, pd.DataFrame):
+        return buildings_from_frame(buildings)
+    if isinstance(buildings, Building):
+        return [buildings]
+    out = list(buildings)
+    if not out:
+        raise ValueError("buildings must contain at least one Building")
+    for b in out:
+        if not isinstance(b, Building):
+            raise TypeError(f"buildings must be Building objects or a population DataFrame, got {type(b).__name__}")
+    return out
+
+
+def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
+    """One weather frame per building from a frame, a ``{city: frame}`` dict or a list of frames."""
+    if isinstance(weather, pd.DataFrame):
+        return [weather] * len(buildings)
+    if isinstance(weather, dict):
+        missing = sorted({b.city for b in buildings} - set(weather))
+        if missing:
+            raise ValueError(f"weather has no frame for the cities {missing}; it has {sorted(weather)}")
+        return [weather[b.city] for b in buildings]
+    frames = list(weather)
+    if len(frames) != len(buildings):
+        raise ValueError(f"weather must give one frame per building ({len(buildings)}), got {len(frames)}")
+    return frames
+
+
+def exogenous_inputs(buildings: list[Building], weather, start, end) -> tuple[np.ndarray, pd.DatetimeIndex, dict]:
+    """Exogenous model inputs of every 15-min interval in ``[start, end)``.
+
+    Returns ``w`` (N, K, 8): T_out, T_eq_wall, T_eq_roof, T_ground [degC] and the transmitted solar
+    gain per facade S, W, N, E [W]; the interval index; and the logged weather
+    ``{"T_out", "Q_dir", "Q_dif", "Q_glo"}`` arrays (N, K).
+
+    - ``T_eq_wall = T_out + 0.6 sum_j (A_wall,j / A_wall) I_j / 25`` (uncorrected facade irradiance),
+      ``T_eq_roof = T_out + 0.4 GHI / 25``; long-wave sky exchange is ignored.
+    - Gain of facade j: ``g A_tr,j (beam_j CorG(theta_j) + diffuse_j CorG_diff)``.
+    """
+    buildings = _as_buildings(buildings)
+    frames = resolve_weather(buildings, weather)
+    start, end = pd.Timestamp(start), pd.Timestamp(end)
+    index = pd.date_range(start, end, freq="15min", inclusive="left")
+    if len(index) == 0:
+        raise ValueError(f"the period [start, end) is empty: start={start}, end={end}")
+    K = len(index)
+    N = len(buildings)
+    w = np.zeros((N, K, N_EXO))
+    logged = {k: np.zeros((N, K)) for k in ("T_out", "Q_dir", "Q_dif", "Q_glo")}
+    # rows of the weather year each interval maps to (the year repeats)
+    pos = year_positions(index)
+    c0d, c1d = _cor_g_coeffs(None)
+    # per distinct weather frame: weather rows and facade irradiance, computed once
+    per_frame: dict[int, dict] = {}
+    for fr in frames:
+        if id(fr) not in per_frame:
+            fac = facade_irradiance(fr, rows=pos)
+            fac.update({k: fr[k].to_numpy(float)[pos] for k in logged})
+            per_frame[id(fr)] = fac
+    U_win = np.array([b.U_window for b in buildings])
+    for i, (b, fr) in enumerate(zip(buildings, frames)):
+        fac = per_frame[id(fr)]
+        T_out = fac["T_out"]
+        wf = b.A_wall_facade / b.A_wall
+        w[i, :, 0] = T_out
+        w[i, :, 1] = T_out + ABS_WALL * (fac["I_tot"] @ wf) / H_EQ
+        w[i, :, 2] = T_out + ABS_ROOF * fac["GHI"] / H_EQ
+        w[i, :, 3] = b.T_ground
+        corg_d = c0d + c1d * U_win[i]
+        w[i, :, 4:8] = (b.g_win * b.A_transparent[None, :]
+                        * (fac["beam_c0"] + U_win[i] * fac["beam_c1"] + fac["diffuse"] * corg_d))
+        for k in logged:
+            logged[k][i] = fac[k]
+    return w, index, logged
+
+
+@dataclass
+class SimulationResult:
+    """15-min log of a simulation (SPEC §1); arrays are (N buildings, K intervals).
+
+    ``index`` holds the interval starts; ``T[:, k]`` is the air temperature at ``index[k] + 15 min``.
+    ``x_end`` is the state at the end (N, 11).
+    """
+
+    index: pd.DatetimeIndex
+    ids: list[str]
+    T: np.ndarray
+    u: np.ndarray
+    T_out: np.ndarray
+    Q_dir: np.ndarray
+    Q_dif: np.ndarray
+    x_end: np.ndarray = field(repr=False, default=None)
+    u2: np.ndarray | None = field(repr=False, default=None)
+
+    def series(self, name: str) -> pd.DataFrame:
+        """One variable as a wide frame (rows: interval start, columns: building id)."""
+        if name not in ("T", "u", "T_out", "Q_dir", "Q_dif"):
+            raise ValueError(f"name must be one of T, u, T_out, Q_dir, Q_dif, got {name!r}")
+        return pd.DataFrame(getattr(self, name).T, index=self.index, columns=self.ids)
+
+    def to_frame(self) -> pd.DataFrame:
+        """Tidy long frame: one row per building and interval (columns id, time, T, u, T_out, Q_dir, Q_dif)."""
+        N, K = self.T.shape
+        return pd.DataFrame({
+            "id": np.repeat(np.asarray(self.ids, dtype=object), K),
+            "time": np.tile(self.index.to_numpy(), N),
+            "T": self.T.ravel(), "u": self.u.ravel(), "T_out": self.T_out.ravel(),
+            "Q_dir": self.Q_dir.ravel(), "Q_dif": self.Q_dif.ravel(),
+        })
+
+
+class Simulator:
+    """Advance N buildings together over a period, 15 min per step.
+
+    Parameters
+    ----------
+    buildings : list of Building or population DataFrame
+    weather : weather frame, ``{city: frame}`` or list of frames (one per building)
+        Year frames of :mod:`vexcite.weather`; the year repeats, so a December warm-up before a
+        January start reads the same year's December.
+    start, end : timestamp-like
+        Period of the simulator; ``end`` exclusive. Steps are 15 min.
+    substeps : int
+        Sub-steps per 15-min step for controllers with a finer step (10 gives BuilDa's 90 s).
+    T0 : float
+        Initial temperature of every state [degC] (20 at the start of the warm-up, SPEC §2b).
+    """
+
+    def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0):
+        self.buildings = _as_buildings(buildings)
+        if not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self.substeps = int(substeps)
+        self.model: StateSpace = state_space(self.buildings)
+        self.disc: Discrete = discretize(self.model, STEP_S)
+        self.disc_sub: Discrete = discretize(self.model, STEP_S / self.substeps)
+        self.w, self.index, self.weather = exogenous_inputs(self.buildings, weather, start, end)
+        self.start = self.index[0]
+        # weather part of the input matrices, transposed for row-vector products (N, 8, 11)
+        self._BwT = np.ascontiguousarray(np.swapaxes(self.disc.Bd[:, :, :N_EXO], 1, 2))
+        self._BwT_sub = np.ascontiguousarray(np.swapaxes(self.disc_sub.Bd[:, :, :N_EXO], 1, 2))
+        self._bu = self.disc.Bd[:, :, N_EXO]
+        self._bu_sub = self.disc_sub.Bd[:, :, N_EXO]
+        self._AdT = np.ascontiguousarray(np.swapaxes(self.disc.Ad, 1, 2))
+        self._AdT_sub = np.ascontiguousarray(np.swapaxes(self.disc_sub.Ad, 1, 2))
+        self._t0 = epoch_seconds(self.start)
+        n = len(self.buildings)
+        self._M_sub = np.zeros((n, N_STATES + 2, N_STATES))
+        self._M_sub[:, :N_STATES, :] = self._AdT_sub
+        self._M_sub[:, N_STATES + 1, :] = self._bu_sub
+        self._z = np.zeros((n, 1, N_STATES + 2))
+        self._zb = np.zeros((n, 1, N_STATES + 2))
+        self._z[:, 0, N_STATES] = 1.0
+        self._zb[:, 0, N_STATES] = 1.0
+        self._U = np.zeros((self.substeps, n))
+        self.k = 0
+        self.x = np.full((self.n, N_STATES), float(T0))
+
+    # ----- basic properties ---------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of buildings."""
+        return len(self.buildings)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of 15-min steps in the period."""
+        return len(self.index)
+
+    @property
+    def ids(self) -> list[str]:
+        return [b.id for b in self.buildings]
+
+    @property
+    def T(self) -> np.ndarray:
+        """Current indoor air temperature (N,) [degC]."""
+        return self.x[:, 0].copy()
+
+    @property
+    def time(self) -> pd.Timestamp:
+        """Start of the next interval."""
+        return self.start + pd.Timedelta(seconds=STEP_S * self.k)
+
+    def get_state(self) -> dict:
+        """A copy of the simulator state (states and step counter)."""
+        return {"x": self.x.copy(), "k": self.k}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state`."""
+        x = np.asarray(state["x"], float)
+        if x.shape != self.x.shape:
+            raise ValueError(f"state['x'] must have shape {self.x.shape}, got {x.shape}")
+        k = int(state["k"])
+        if not 0 <= k <= self.n_steps:
+            raise ValueError(f"state['k'] must lie in [0, {self.n_steps}], got {k}")
+        self.x = x.copy()
+        self.k = k
+
+    def step_index(self, time) -> int:
+        """Index of the interval starting at ``time``."""
+        t = pd.Timestamp(time)
+        k = (t - self.start) / pd.Timedelta(seconds=STEP_S)
+        if k != int(k) or not 0 <= k <= self.n_steps:
+            raise ValueError(f"time {t} is not a 15-min step of the simulator's period "
+                             f"[{self.start}, {self.index[-1] + pd.Timedelta(minutes=15)}]")
+        return int(k)
+
+    def _check_k(self, n: int = 1) -> None:
+        if self.k + n > self.n_steps:
+            raise ValueError(f"the simulator's period ends at step {self.n_steps}; cannot advance "
+                             f"{n} step(s) from step {self.k}")
+
+    # ----- stepping -----------------------------------------------------------------------
+    def step(self, u) -> np.ndarray:
+        """Advance one 15-min step with u held over it; returns T at the end of the step (N,)."""
+        self._check_k()
+        u = _check_u(u, self.n)
+        e = np.matmul(self.w[:, self.k, None, :], self._BwT)[:, 0, :]
+        self.x = np.matmul(self.x[:, None, :], self._AdT)[:, 0, :] + e + self._bu * u[:, None]
+        self.k += 1
+        return self.x[:, 0].copy()
+
+    def step_controller(self, controller) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance one 15-min step with a controller acting every sub-step.
+
+        The controller is called as ``controller(T, t)`` with the current air temperature (N,)
+        and the sub-step start time ``t`` [s since 1970-01-01 00:00 local standard time, see
+        :func:`vexcite.control.epoch_seconds`] and returns u (N,) in [0, 1].
+        Returns (T at the end (N,), mean u over the step (N,), mean u^2 over the step (N,)).
+        """
+        self._check_k()
+        S = self.substeps
+        dt = STEP_S / S
+        # fused update: [x, 1, u] @ [[Ad^T], [e_k], [b_u]] -> x+, one matmul per sub-step
+        M = self._M_sub
+        np.matmul(self.w[:, self.k, None, :], self._BwT_sub, out=M[:, N_STATES:N_STATES + 1, :])
+        z, zb = self._z, self._zb
+        z[:, 0, :N_STATES] = self.x
+        U = self._U
+        t0 = self._t0 + self.k * STEP_S
+        for s in range(S):
+            u = controller(z[:, 0, 0], t0 + s * dt)
+            U[s] = u
+            z[:, 0, N_STATES + 1] = U[s]
+            np.matmul(z, M, out=zb[:, :, :N_STATES])
+            z, zb = zb, z
+        self._z, self._zb = z, zb
+        if not (np.all(U >= 0.0) and np.all(U <= 1.0)):
+            raise ValueError("the controller returned u outside [0, 1]")
+        self.x = z[:, 0, :N_STATES].copy()
+        self.k += 1
+        return self.x[:, 0].copy(), U.mean(axis=0), (U * U).mean(axis=0)
+
+    def run(self, control, n_steps: int | None = None) -> SimulationResult:
+        """Run ``n_steps`` steps (default: to the end) with an array of u or a controller.
+
+        ``control``: an array (N, n_steps) or (n_steps,) of u in [0, 1] held per 15-min step, or a
+        controller (see :meth:`step_controller`).
+        """
+        n_steps = self.n_steps - self.k if n_steps is None else int(n_steps)
+        self._check_k(n_steps)
+        k0 = self.k
+        T = np.zeros((self.n, n_steps))
+        U = np.zeros((self.n, n_steps))
+        U2 = np.zeros((self.n, n_steps))
+        if callable(control):
+            for i in range(n_steps):
+                T[:, i], U[:, i], U2[:, i] = self.step_controller(control)
+        else:
+            u = _check_u_array(control, self.n, n_steps)
+            for i in range(n_steps):
+                T[:, i] = self.step(u[:, i])
+            U, U2 = u, u * u
+        sl = slice(k0, k0 + n_steps)
+        return SimulationResult(index=self.index[sl], ids=self.ids, T=T, u=U,
+                                T_out=self.weather["T_out"][:, sl], Q_dir=self.weather["Q_dir"][:, sl],
+                                Q_dif=self.weather["Q_dif"][:, sl], x_end=self.x.copy(), u2=U2)
+
+
+def _check_u(u, n: int) -> np.ndarray:
+    a = np.asarray(u, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,):
+        raise ValueError(f"u must be a scalar or have shape ({n},) (one value per building), got {a.shape}")
+    if not np.all(np.isfinite(a)) or a.min() < 0.0 or a.max() > 1.0:
+        raise ValueError(f"u must lie in [0, 1]; got values in [{np.nanmin(a)}, {np.nanmax(a)}]"
+                         + ("" if np.all(np.isfinite(a)) else " with non-finite entries"))
+    return a
+
+
+def _check_u_array(control, n: int, k: int) -> np.ndarray:
+    a = np.asarray(control, dtype=float)
+    if a.ndim == 1 and a.shape[0] == k:
+        a = np.broadcast_to(a, (n, k))
+    if a.shape != (n, k):
+        raise ValueError(f"control must be an array of shape ({n}, {k}) (buildings x 15-min steps) "
+                         f"or ({k},), got {a.shape}")
+    if not np.all(np.isfinite(a)) or a.min() < 0.0 or a.max() > 1.0:
+        raise ValueError("control values must be finite and lie in [0, 1]; got range "
+                         f"[{np.nanmin(a)}, {np.nanmax(a)}]")
+    return np.ascontiguousarray(a)
+
+
+def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0: float = 20.0,
+             warmup=None, warmup_control=None) -> SimulationResult:
+    """Simulate buildings from ``start`` to ``end`` (exclusive) and return the 15-min log.
+
+    Parameters
+    ----------
+    buildings : list of Building or population DataFrame
+    weather : weather frame, ``{city: frame}`` or list of frames
+    control : array (N, K) or (K,) of u in [0, 1], or a controller ``(T, t) -> u``
+        K is the number of 15-min steps in ``[start, end)``. A controller is called every sub-step
+        (``substeps`` per 15 min; 10 gives the 90 s of BuilDa's P and PI controllers) with the air
+        temperature (N,) and the sub-step start time [s since 1970-01-01, local standard time].
+    start, end : timestamp-like
+    warmup : timedelta-like or None
+        If given, the simulation starts ``warmup`` before ``start`` (all states at ``T0``) and the
+        warm-up is simulated but not returned (SPEC §1: 14 days).
+    warmup_control : control for the warm-up (default: ``control`` if it is a controller, else
+        free float u = 0).
+    """
+    start, end = pd.Timestamp(start), pd.Timestamp(end)
+    s0 = start - pd.Timedelta(warmup) if warmup is not None else start
+    sim = Simulator(buildings, weather, s0, end, substeps=substeps, T0=T0)
+    k_start = sim.step_index(start)
+    if k_start:
+        wc = warmup_control if warmup_control is not None else (control if callable(control) else 0.0)
+        if callable(wc):
+            sim.run(wc, k_start)
+        else:
+            sim.run(np.broadcast_to(np.asarray(wc, float), (sim.n, k_start)) if np.ndim(wc) < 2 else wc, k_start)
+    return sim.run(control)
