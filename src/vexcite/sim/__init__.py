@@ -1,0 +1,12 @@
+"""Building simulation: the VDI 6007-1 FourElements model of BuilDa, batched and exact.
+
+- :mod:`vexcite.sim.model`: thermal network -> 11-state linear model, exact ZOH discretisation.
+- :mod:`vexcite.sim.simulator`: :class:`Simulator` (N buildings together, 15-min steps, 90 s
+  sub-steps for controllers, state save/restore) and :func:`simulate`.
+"""
+
+from vexcite.sim.model import INPUTS, STATES, Discrete, StateSpace, discretize, state_space
+from vexcite.sim.simulator import SimulationResult, Simulator, exogenous_inputs, simulate
+
+__all__ = ["INPUTS", "STATES", "Discrete", "StateSpace", "discretize", "state_space",
+           "SimulationResult", "Simulator", "exogenous_inputs", "simulate"]

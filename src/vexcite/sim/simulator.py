@@ -60,7 +60,8 @@ def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
     return frames
 
 
-def exogenous_inputs(buildings: list[Building], weather, start, end) -> tuple[np.ndarray, pd.DatetimeIndex, dict]:
+def exogenous_inputs(buildings: list[Building], weather, start, end, *,
+                     solar_model: str = "pvlib") -> tuple[np.ndarray, pd.DatetimeIndex, dict]:
     """Exogenous model inputs of every 15-min interval in ``[start, end)``.
 
     Returns ``w`` (N, K, 8): T_out, T_eq_wall, T_eq_roof, T_ground [degC] and the transmitted solar
@@ -88,7 +89,7 @@ def exogenous_inputs(buildings: list[Building], weather, start, end) -> tuple[np
     per_frame: dict[int, dict] = {}
     for fr in frames:
         if id(fr) not in per_frame:
-            fac = facade_irradiance(fr, rows=pos)
+            fac = facade_irradiance(fr, model=solar_model, rows=pos)
             fac.update({k: fr[k].to_numpy(float)[pos] for k in logged})
             per_frame[id(fr)] = fac
     U_win = np.array([b.U_window for b in buildings])
@@ -158,9 +159,12 @@ class Simulator:
         Sub-steps per 15-min step for controllers with a finer step (10 gives BuilDa's 90 s).
     T0 : float
         Initial temperature of every state [degC] (20 at the start of the warm-up, SPEC §2b).
+    solar_model : {"pvlib", "reference"}
+        Solar position: pvlib's NREL SPA (default) or the reference simulator's simplified formulas.
     """
 
-    def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0):
+    def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0,
+                 solar_model: str = "pvlib"):
         self.buildings = _as_buildings(buildings)
         if not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
@@ -168,7 +172,10 @@ class Simulator:
         self.model: StateSpace = state_space(self.buildings)
         self.disc: Discrete = discretize(self.model, STEP_S)
         self.disc_sub: Discrete = discretize(self.model, STEP_S / self.substeps)
-        self.w, self.index, self.weather = exogenous_inputs(self.buildings, weather, start, end)
+        if not np.isfinite(T0):
+            raise ValueError(f"T0 must be a finite temperature [degC], got {T0!r}")
+        self.w, self.index, self.weather = exogenous_inputs(self.buildings, weather, start, end,
+                                                            solar_model=solar_model)
         self.start = self.index[0]
         # weather part of the input matrices, transposed for row-vector products (N, 8, 11)
         self._BwT = np.ascontiguousarray(np.swapaxes(self.disc.Bd[:, :, :N_EXO], 1, 2))
@@ -311,6 +318,13 @@ class Simulator:
                                 Q_dif=self.weather["Q_dif"][:, sl], x_end=self.x.copy(), u2=U2)
 
 
+def _describe(a: np.ndarray) -> str:
+    fin = a[np.isfinite(a)]
+    rng = f"range [{fin.min():.4g}, {fin.max():.4g}]" if fin.size else "no finite values"
+    bad = a.size - fin.size
+    return rng + (f" and {bad} non-finite value(s)" if bad else "")
+
+
 def _check_u(u, n: int) -> np.ndarray:
     a = np.asarray(u, dtype=float)
     if a.ndim == 0:
@@ -318,8 +332,7 @@ def _check_u(u, n: int) -> np.ndarray:
     if a.shape != (n,):
         raise ValueError(f"u must be a scalar or have shape ({n},) (one value per building), got {a.shape}")
     if not np.all(np.isfinite(a)) or a.min() < 0.0 or a.max() > 1.0:
-        raise ValueError(f"u must lie in [0, 1]; got values in [{np.nanmin(a)}, {np.nanmax(a)}]"
-                         + ("" if np.all(np.isfinite(a)) else " with non-finite entries"))
+        raise ValueError(f"u must be finite and lie in [0, 1]; got {_describe(a)}")
     return a
 
 
@@ -331,13 +344,12 @@ def _check_u_array(control, n: int, k: int) -> np.ndarray:
         raise ValueError(f"control must be an array of shape ({n}, {k}) (buildings x 15-min steps) "
                          f"or ({k},), got {a.shape}")
     if not np.all(np.isfinite(a)) or a.min() < 0.0 or a.max() > 1.0:
-        raise ValueError("control values must be finite and lie in [0, 1]; got range "
-                         f"[{np.nanmin(a)}, {np.nanmax(a)}]")
+        raise ValueError(f"control values must be finite and lie in [0, 1]; got {_describe(a)}")
     return np.ascontiguousarray(a)
 
 
 def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0: float = 20.0,
-             warmup=None, warmup_control=None) -> SimulationResult:
+             warmup=None, warmup_control=None, solar_model: str = "pvlib") -> SimulationResult:
     """Simulate buildings from ``start`` to ``end`` (exclusive) and return the 15-min log.
 
     Parameters
@@ -357,7 +369,7 @@ def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0:
     """
     start, end = pd.Timestamp(start), pd.Timestamp(end)
     s0 = start - pd.Timedelta(warmup) if warmup is not None else start
-    sim = Simulator(buildings, weather, s0, end, substeps=substeps, T0=T0)
+    sim = Simulator(buildings, weather, s0, end, substeps=substeps, T0=T0, solar_model=solar_model)
     k_start = sim.step_index(start)
     if k_start:
         wc = warmup_control if warmup_control is not None else (control if callable(control) else 0.0)
