@@ -1,0 +1,150 @@
+"""Profiles, the artifact store and the stage functions the notebooks call.
+
+A *profile* is a frozen dataclass of every setting an experiment depends on; three are defined:
+
+- ``smoke``: tiny and fast, for CI (it checks that everything runs, not the paper's numbers);
+- ``quick``: the default book, on 2 CPU cores, with documented reductions;
+- ``paper``: the paper's full protocol.
+
+Artifacts (tables as CSV, figures as PNG, populations) live under
+``data/artifacts/<profile>/`` (override the root with the environment variable
+``VEXCITE_ARTIFACTS``) and are written atomically (temporary file, then rename).
+
+This is the only module that knows about profiles and files on disk.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from vexcite.buildings import source_population, target_population
+from vexcite.io import atomic_write
+from vexcite.weather import synthetic_weather
+
+__all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "save_figure",
+           "populations", "source_weather", "target_weather", "repo_root"]
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Settings of one experiment profile (SPEC §1-§4 defaults)."""
+
+    name: str
+    #: number of source buildings drawn from the 450-point grid, and the seed of the draw
+    n_sources: int = 64
+    source_seed: int = 0
+    #: number of target buildings drawn from the 144-point grid, and the seed of the draw
+    n_targets: int = 32
+    target_seed: int = 1
+    #: base seed of the weather generator; the weather-year indices of winter A (training),
+    #: winter B (validation) and the target year
+    weather_seed: int = 0
+    source_weather_years: tuple[int, int] = (0, 1)
+    target_weather_year: int = 2
+    #: chapter 1: generated years averaged when comparing the generator with the city figures
+    weather_check_years: int = 20
+    #: chapter 1: buildings shown in the January trajectories
+    demo_buildings: int = 4
+    #: reductions against the paper's protocol, listed on the reproducibility page
+    reductions: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def key(self, *fields: str) -> str:
+        """Short hash of the named settings (all if none): keys artifacts to what they depend on."""
+        d = self.to_dict()
+        d = {k: d[k] for k in (fields or sorted(d)) if k != "name"}
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+PROFILES: dict[str, Profile] = {
+    "smoke": Profile("smoke", weather_check_years=2, demo_buildings=2,
+                     reductions=("weather check over 2 generated years instead of 20",)),
+    "quick": Profile("quick", weather_check_years=10,
+                     reductions=("weather check over 10 generated years instead of 20",)),
+    "paper": Profile("paper"),
+}
+
+
+def get_profile(profile: str | Profile) -> Profile:
+    """The :class:`Profile` called ``profile`` (or ``profile`` itself); clear error otherwise."""
+    if isinstance(profile, Profile):
+        return profile
+    if not isinstance(profile, str):
+        raise TypeError(f"profile must be a string naming one of {sorted(PROFILES)}, got "
+                        f"{type(profile).__name__} {profile!r}")
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; choose one of {sorted(PROFILES)}")
+    return PROFILES[profile]
+
+
+def repo_root() -> Path:
+    """The checkout this package is installed from (editable install), else the working directory."""
+    here = Path(__file__).resolve().parents[2]
+    if (here / "pyproject.toml").is_file():
+        return here
+    return Path.cwd()
+
+
+def artifact_dir(profile: str | Profile) -> Path:
+    """``data/artifacts/<profile>/`` (created)."""
+    p = get_profile(profile)
+    root = Path(os.environ.get("VEXCITE_ARTIFACTS", repo_root() / "data" / "artifacts"))
+    d = root / p.name
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def save_table(df: pd.DataFrame, name: str, profile: str | Profile, *, index: bool = False) -> Path:
+    """Write a table as ``<artifacts>/<profile>/<name>.csv`` atomically; returns the path."""
+    path = artifact_dir(profile) / f"{name}.csv"
+    return atomic_write(path, lambda p: df.to_csv(p, index=index))
+
+
+def save_figure(fig, name: str, profile: str | Profile, *, dpi: int = 110) -> Path:
+    """Stamp the figure with its profile and write ``<artifacts>/<profile>/<name>.png`` atomically."""
+    p = get_profile(profile)
+    fig.text(0.995, 0.005, f"vexcite · profile: {p.name}", ha="right", va="bottom", fontsize=7,
+             color="0.45")
+    path = artifact_dir(p) / f"{name}.png"
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Stages
+# ---------------------------------------------------------------------------------------------
+def populations(profile: str | Profile) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Source and target populations of the profile (saved with the results)."""
+    p = get_profile(profile)
+    src = source_population(p.n_sources, seed=p.source_seed)
+    tgt = target_population(p.n_targets, seed=p.target_seed)
+    save_table(src, "population_sources", p)
+    save_table(tgt, "population_targets", p)
+    return src, tgt
+
+
+def source_weather(profile: str | Profile, winter: str) -> dict[str, pd.DataFrame]:
+    """Weather frames of the source cities for winter ``"A"`` (training) or ``"B"`` (validation)."""
+    from vexcite.buildings import SOURCE_GRID
+
+    p = get_profile(profile)
+    if winter not in ("A", "B"):
+        raise ValueError(f"winter must be 'A' (training) or 'B' (validation), got {winter!r}")
+    year = p.source_weather_years[0 if winter == "A" else 1]
+    return {c: synthetic_weather(c, year, p.weather_seed) for c in SOURCE_GRID["city"]}
+
+
+def target_weather(profile: str | Profile) -> dict[str, pd.DataFrame]:
+    """Weather frames of the target cities in the evaluation year."""
+    from vexcite.buildings import TARGET_GRID
+
+    p = get_profile(profile)
+    return {c: synthetic_weather(c, p.target_weather_year, p.weather_seed) for c in TARGET_GRID["city"]}

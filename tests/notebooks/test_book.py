@@ -1,0 +1,144 @@
+"""The book as a reader sees it: every notebook executed with the smoke profile by papermill, the
+book rendered by Jupyter Book, and the built pages opened in headless Chromium, checking that the
+figures, tables and rendered math are on the page."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from vexcite import cli
+
+ROOT = Path(__file__).resolve().parents[2]
+#: figures (PNG outputs) and tables each chapter must show at least
+EXPECTED = {
+    "01_simulation_environment": {"figures": 4, "tables": 5,
+                                  "artifacts": ["ch01_reference_check.csv", "table1_buildings.csv",
+                                                "ch01_weather_deviation.csv", "ch01_step_response.png",
+                                                "ch01_nominal_power.png", "ch01_weather_check.png",
+                                                "ch01_january_trajectories.png",
+                                                "population_sources.csv", "population_targets.csv"]},
+}
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    build = tmp_path_factory.mktemp("build")
+    art = tmp_path_factory.mktemp("artifacts")
+    old = os.environ.get("VEXCITE_ARTIFACTS")
+    os.environ["VEXCITE_ARTIFACTS"] = str(art)
+    try:
+        html = cli.build_book("smoke", build_dir=build, strict=True)
+    finally:
+        if old is None:
+            os.environ.pop("VEXCITE_ARTIFACTS", None)
+        else:
+            os.environ["VEXCITE_ARTIFACTS"] = old
+    return {"html": html, "src": build / "smoke" / "src", "artifacts": art / "smoke"}
+
+
+def test_every_chapter_is_expected():
+    names = [p.stem for p in cli.chapter_notebooks(ROOT)]
+    assert names and set(names) == set(EXPECTED)
+
+
+def test_committed_notebooks_have_no_outputs_and_a_parameters_cell():
+    for nb in cli.chapter_notebooks(ROOT):
+        d = json.loads(nb.read_text())
+        code = [c for c in d["cells"] if c["cell_type"] == "code"]
+        assert all(not c.get("outputs") and c.get("execution_count") is None for c in code), nb.name
+        params = [c for c in code if "parameters" in c.get("metadata", {}).get("tags", [])]
+        assert len(params) == 1 and "profile" in "".join(params[0]["source"]), nb.name
+
+
+def test_executed_notebooks_have_outputs_and_no_errors(built):
+    for name in EXPECTED:
+        d = json.loads((built["src"] / "notebooks" / f"{name}.ipynb").read_text())
+        outs = [o for c in d["cells"] if c["cell_type"] == "code" for o in c.get("outputs", [])]
+        assert not [o for o in outs if o.get("output_type") == "error"]
+        pngs = [o for o in outs if "image/png" in o.get("data", {})]
+        assert len(pngs) >= EXPECTED[name]["figures"]
+        # papermill injected the profile
+        assert any("injected-parameters" in c.get("metadata", {}).get("tags", []) for c in d["cells"])
+
+
+def test_artifacts_written(built):
+    for name, exp in EXPECTED.items():
+        for a in exp["artifacts"]:
+            f = built["artifacts"] / a
+            assert f.is_file() and f.stat().st_size > 100, a
+    assert not list(built["artifacts"].glob(".*.tmp"))
+
+
+class _Page(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs, self.tables, self.math = [], 0, 0
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.imgs.append(a.get("src", ""))
+        elif tag == "table":
+            self.tables += 1
+        elif tag == "mjx-container":
+            self.math += 1
+
+
+def _chromium():
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        pytest.fail("headless Chromium is required for the book tests: `make test` installs it "
+                    "(apt-get install -y chromium)")
+    return exe
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_chapter_page_in_headless_chromium(built, name, tmp_path):
+    page = built["html"] / "notebooks" / f"{name}.html"
+    assert page.is_file()
+    cmd = [_chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
+           "--virtual-time-budget=10000", "--dump-dom", page.as_uri()]
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=True).stdout
+    p = _Page()
+    p.feed(dom)
+    figs = [s for s in p.imgs if "_images/" in s and s.endswith(".png")]
+    assert len(figs) >= EXPECTED[name]["figures"], figs
+    for s in figs:
+        f = (page.parent / s).resolve()
+        assert f.is_file() and f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", s
+    assert p.tables >= EXPECTED[name]["tables"]
+    assert p.math > 0, "MathJax did not render (is book/_static/mathjax vendored?)"
+    # the page says which profile produced it
+    assert re.search(r"Profile\s*<code[^>]*>(<span[^>]*>)?smoke", dom) or "profile smoke" in dom.lower() \
+        or "Profile smoke" in re.sub("<[^>]+>", "", dom)
+    # and takes a screenshot a person could look at
+    shot = tmp_path / "page.png"
+    subprocess.run([_chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile2'}",
+                    "--virtual-time-budget=10000", "--window-size=1280,2400",
+                    f"--screenshot={shot}", page.as_uri()], capture_output=True, timeout=120, check=True)
+    assert shot.stat().st_size > 50_000
+
+
+def test_index_redirects_to_intro(built):
+    idx = (built["html"] / "index.html").read_text()
+    assert "book/intro.html" in idx
+
+
+@pytest.mark.parametrize("value,msg", [(3, "profile must be a string"), ("nope", "unknown profile")])
+def test_bad_profile_parameter_through_papermill(value, msg, tmp_path):
+    import papermill as pm
+
+    nb = cli.chapter_notebooks(ROOT)[0]
+    with pytest.raises(pm.PapermillExecutionError, match=msg):
+        pm.execute_notebook(str(nb), str(tmp_path / "out.ipynb"), parameters={"profile": value},
+                            kernel_name="python3", progress_bar=False, cwd=str(nb.parent))
