@@ -23,6 +23,7 @@ __all__ = [
     "PController",
     "PIController",
     "COMFORT_BAND",
+    "SignalController",
 ]
 
 #: Table 2 of the paper: (weekday occupied hours, other times) [degC]
@@ -190,3 +191,37 @@ def _setpoint_fn(setpoint):
     if not np.all(np.isfinite(arr)):
         raise ValueError("setpoint must be finite")
     return lambda t: arr
+
+
+class SignalController:
+    """Open-loop controller replaying a precomputed sub-step signal (e.g. the PRBS excitation).
+
+    ``u`` (N, n_substeps) holds the value for each sub-step starting at ``t0 + i dt``
+    [s since 1970-01-01]; calls at other times raise, so a signal can never be replayed
+    misaligned.
+    """
+
+    def __init__(self, u: np.ndarray, t0: float, dt: float = 90.0):
+        u = np.asarray(u, float)
+        if u.ndim != 2:
+            raise ValueError(f"u must have shape (buildings, sub-steps), got {u.shape}")
+        if not np.all(np.isfinite(u)) or u.min() < 0 or u.max() > 1:
+            raise ValueError("u must be finite and lie in [0, 1]")
+        self.u, self.t0, self.dt = u, float(t0), float(dt)
+
+    def __call__(self, T, t) -> np.ndarray:
+        i = (float(t) - self.t0) / self.dt
+        j = int(round(i))
+        if abs(i - j) > 1e-6 or not 0 <= j < self.u.shape[1]:
+            raise ValueError(f"SignalController has no sample for t={t} (t0={self.t0}, dt={self.dt}, "
+                             f"{self.u.shape[1]} samples)")
+        return self.u[:, j]
+
+    def reset(self) -> None:
+        pass
+
+    def get_state(self) -> dict:
+        return {}
+
+    def set_state(self, state: dict) -> None:
+        pass

@@ -1,0 +1,319 @@
+"""Source datasets (SPEC §4, paper §2.3.2): generation, storage and windowing.
+
+Generation
+    :func:`generate_source_data` simulates a source population over two winters (A: training,
+    B: validation; different weather years; 1 Jan - 31 Mar, each after a 14-day warm-up that is
+    simulated but not kept) under one excitation scheme, for all buildings and both winters in one
+    batch. The result is a *tidy table*: one row per building, winter and 15-min step with the
+    logged series (``T``, ``u``, ``T_out``, ``Q_dir``, ``Q_dif``) and the building's properties.
+
+Storage
+    :func:`save_dataset` writes the table as Parquet (columnar, zstd) atomically, with its settings,
+    row count and the training split's normalisation statistics in the file's metadata;
+    :func:`load_dataset` checks them, so a file left by an interrupted run (it never gets its final
+    name) or a foreign file is never read as complete.
+
+Windowing
+    :class:`WindowDataset` serves (lookback, future weather, future u, target) samples by index
+    arithmetic over contiguous per-series arrays, never materialising the windows. A window starting
+    at row ``o`` of a series has the lookback rows ``o .. o+lb-1`` (T, T_out, Q_dir, Q_dif, u), the
+    known future rows ``o+lb .. o+lb+H-1`` (T_out, Q_dir, Q_dif and u) and the targets ``T`` of those
+    future rows, i.e. the temperatures at the ends of the H future intervals.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vexcite.buildings import buildings_from_frame
+from vexcite.control import PController, SignalController, epoch_seconds
+from vexcite.excitation import SCHEMES, check_scheme, prbs, ramp, random_walk, standard_schedules
+from vexcite.io import atomic_write
+
+__all__ = ["DatasetSettings", "generate_source_data", "save_dataset", "load_dataset",
+           "normalization_stats", "WindowDataset", "LOOKBACK_FEATURES", "FUTURE_FEATURES",
+           "DatasetError", "SERIES"]
+
+SERIES = ("T", "u", "T_out", "Q_dir", "Q_dif")
+LOOKBACK_FEATURES = ("T", "T_out", "Q_dir", "Q_dif", "u")
+FUTURE_FEATURES = ("T_out", "Q_dir", "Q_dif")
+PROPERTY_COLUMNS = ("U_wall", "c_wall", "f_win", "A_ground", "city", "P_nom")
+FORMAT_VERSION = 1
+
+
+class DatasetError(ValueError):
+    """A dataset file is incomplete, corrupt or was made with other settings."""
+
+
+@dataclass(frozen=True)
+class DatasetSettings:
+    """Settings of source-data generation (SPEC §3, §4)."""
+
+    #: first kept day and the day after the last kept day of each winter (89 days)
+    start: str = "2025-01-01"
+    end: str = "2025-03-31"
+    #: warm-up simulated before ``start`` and discarded [days]
+    warmup_days: int = 14
+    #: base seed of the excitation signals and schedules
+    seed: int = 0
+    #: controller sub-steps per 15 min (10 = BuilDa's 90 s)
+    substeps: int = 10
+    #: how the two PRBS are combined (see :data:`vexcite.excitation.COMBINERS`)
+    prbs_combiner: str = "xor"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _rng(settings: DatasetSettings, scheme: str, row: int, winter: int) -> np.random.Generator:
+    return np.random.default_rng([settings.seed, SCHEMES.index(scheme), row, winter])
+
+
+def _check_population(population: pd.DataFrame) -> pd.DataFrame:
+    if not isinstance(population, pd.DataFrame):
+        raise TypeError(f"population must be a DataFrame, got {type(population).__name__}")
+    need = ("id", "U_wall", "c_wall", "f_win", "A_ground", "city")
+    missing = [c for c in need if c not in population.columns]
+    if missing:
+        raise ValueError(f"population is missing the required columns {missing}; it needs {list(need)}")
+    if not population["id"].is_unique:
+        raise ValueError("population ids must be unique")
+    return population.reset_index(drop=True)
+
+
+def generate_source_data(population: pd.DataFrame, weather_A, weather_B,
+                         schemes=SCHEMES, settings: DatasetSettings = DatasetSettings(),
+                         progress: bool = False) -> dict[str, pd.DataFrame]:
+    """Simulate the population over winters A and B under each scheme; one tidy table per scheme.
+
+    ``weather_A``/``weather_B``: ``{city: weather frame}`` of the two winters. All buildings and
+    both winters advance together in one :class:`vexcite.sim.Simulator` (2N rows), reused for every
+    scheme. Standard operation uses each building's schedule in both winters; every other signal
+    is drawn per building and winter from ``(seed, scheme, row, winter)``.
+    """
+    from vexcite.sim import Simulator
+
+    pop = _check_population(population)
+    schemes = [check_scheme(s) for s in ([schemes] if isinstance(schemes, str) else schemes)]
+    bs = buildings_from_frame(pop)
+    N = len(bs)
+    rows = bs + bs
+    frames = [weather_A[b.city] for b in bs] + [weather_B[b.city] for b in bs]
+    start = pd.Timestamp(settings.start)
+    s0 = start - pd.Timedelta(days=settings.warmup_days)
+    sim = Simulator(rows, frames, s0, settings.end, substeps=settings.substeps)
+    k_keep = sim.step_index(start)
+    K = sim.n_steps
+    S = sim.substeps
+    init = sim.get_state()
+    out = {}
+    it = schemes
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(schemes, desc="schemes", unit="scheme")
+    for scheme in it:
+        sim.set_state(init)
+        extra = {}
+        if scheme == "standard":
+            sched = standard_schedules(N, np.random.default_rng([settings.seed, 0, 10**6]))
+            # one schedule per building, the same in both winters
+            sched2 = type(sched)(np.tile(sched.day_setpoint, 2), np.tile(sched.setback, 2))
+            res = sim.run(PController(sched2))
+            extra = {"day_setpoint": sched2.day_setpoint, "night_setback": sched2.setback}
+        elif scheme == "prbs":
+            u = np.stack([prbs(K * S, _rng(settings, scheme, i % N, i // N), dt=900.0 / S,
+                               combiner=settings.prbs_combiner) for i in range(2 * N)])
+            res = sim.run(SignalController(u, epoch_seconds(s0), 900.0 / S))
+        else:
+            gen = ramp if scheme == "ramp" else random_walk
+            u = np.stack([gen(K, _rng(settings, scheme, i % N, i // N)) for i in range(2 * N)])
+            res = sim.run(u)
+        keep = slice(k_keep, K)
+        n_keep = K - k_keep
+        cols = {
+            "id": np.repeat(np.tile(pop["id"].astype(str).to_numpy(), 2), n_keep),
+            "winter": np.repeat(np.array(["A"] * N + ["B"] * N), n_keep),
+            "time": np.tile(res.index[keep].to_numpy(), 2 * N),
+        }
+        for name in SERIES:
+            cols[name] = getattr(res, name)[:, keep].ravel()
+        df = pd.DataFrame(cols)
+        props = pd.DataFrame([b.to_dict() for b in bs])
+        for c in PROPERTY_COLUMNS:
+            df[c] = np.repeat(np.tile(props[c].to_numpy(), 2), n_keep)
+        for c, v in extra.items():
+            df[c] = np.repeat(v, n_keep)
+        df["id"] = df["id"].astype("category")
+        df["city"] = df["city"].astype("category")
+        df["winter"] = df["winter"].astype("category")
+        df.attrs = {"scheme": scheme, "settings": settings.to_dict(), "n_buildings": N,
+                    "steps_per_series": n_keep}
+        out[scheme] = df
+    return out
+
+
+def normalization_stats(df: pd.DataFrame, split: str = "A") -> dict[str, tuple[float, float]]:
+    """Mean and standard deviation of each model feature over the training split (winter A)."""
+    d = df[df["winter"] == split]
+    if d.empty:
+        raise DatasetError(f"dataset has no rows of winter {split!r}")
+    return {c: (float(d[c].mean()), float(d[c].std(ddof=0)) or 1.0) for c in LOOKBACK_FEATURES}
+
+
+def save_dataset(df: pd.DataFrame, path) -> Path:
+    """Write a source dataset (Parquet) atomically, with settings, row count and statistics."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "scheme": df.attrs.get("scheme"),
+        "settings": df.attrs.get("settings"),
+        "n_rows": len(df),
+        "n_buildings": df.attrs.get("n_buildings"),
+        "steps_per_series": df.attrs.get("steps_per_series"),
+        "normalization": normalization_stats(df),
+    }
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           b"vexcite": json.dumps(meta).encode()})
+    return atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"))
+
+
+def load_dataset(path, *, scheme: str | None = None, settings: DatasetSettings | None = None) -> pd.DataFrame:
+    """Read a dataset written by :func:`save_dataset`, checking it is complete and the expected one."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"dataset not found: {str(path)!r}")
+    try:
+        pf = pq.ParquetFile(path)
+        raw = (pf.schema_arrow.metadata or {}).get(b"vexcite")
+    except Exception as e:  # truncated or not Parquet at all
+        raise DatasetError(f"{path.name} is not a complete dataset file ({e})") from None
+    if raw is None:
+        raise DatasetError(f"{path.name} is not a vexcite dataset (no metadata)")
+    meta = json.loads(raw)
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(f"{path.name}: format version {meta.get('format_version')}, expected {FORMAT_VERSION}")
+    if scheme is not None and meta.get("scheme") != scheme:
+        raise DatasetError(f"{path.name} holds scheme {meta.get('scheme')!r}, expected {scheme!r}")
+    if settings is not None and meta.get("settings") != settings.to_dict():
+        raise DatasetError(f"{path.name} was generated with other settings: {meta.get('settings')}")
+    if pf.metadata.num_rows != meta["n_rows"]:
+        raise DatasetError(f"{path.name}: {pf.metadata.num_rows} rows, metadata says {meta['n_rows']}")
+    try:
+        df = pf.read().to_pandas()
+    except Exception as e:
+        raise DatasetError(f"{path.name} could not be read completely ({e})") from None
+    df.attrs = {k: meta[k] for k in ("scheme", "settings", "n_buildings", "steps_per_series")}
+    df.attrs["normalization"] = {k: tuple(v) for k, v in meta["normalization"].items()}
+    return df
+
+
+class WindowDataset:
+    """Windowed samples of one split of a source dataset, for torch DataLoaders.
+
+    Parameters
+    ----------
+    df : tidy dataset table (from :func:`generate_source_data` or :func:`load_dataset`)
+    split : "A" (training) or "B" (validation)
+    lookback, horizon : int
+        Window lengths in 15-min steps (96 and 48).
+    stride : int
+        Keep every ``stride``-th window start of each series (>= 1).
+
+    ``ds[i]`` and ``ds.__getitems__(indices)`` return dicts of float32 tensors:
+    ``lookback`` (B, lookback, 5) with columns :data:`LOOKBACK_FEATURES`, ``future_weather``
+    (B, horizon, 3) with :data:`FUTURE_FEATURES`, ``future_u`` (B, horizon), ``target`` (B, horizon)
+    and ``building`` (B,) the series' building index. All in physical units; the models normalise.
+    """
+
+    def __init__(self, df: pd.DataFrame, split: str = "A", lookback: int = 96, horizon: int = 48,
+                 stride: int = 1):
+        import torch
+
+        if split not in ("A", "B"):
+            raise ValueError(f"split must be 'A' (training) or 'B' (validation), got {split!r}")
+        for name, v in (("lookback", lookback), ("horizon", horizon), ("stride", stride)):
+            if not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        missing = [c for c in ("id", "winter", "time", *SERIES) if c not in df.columns]
+        if missing:
+            raise ValueError(f"dataset table lacks columns {missing}")
+        d = df[df["winter"] == split].sort_values(["id", "time"], kind="stable")
+        ids = d["id"].astype(str).unique()
+        n = len(d) // max(len(ids), 1)
+        if len(ids) == 0 or n * len(ids) != len(d):
+            raise DatasetError(f"split {split!r} has no rows or series of unequal length")
+        self.ids = list(ids)
+        self.lookback, self.horizon, self.stride = int(lookback), int(horizon), int(stride)
+        W = self.lookback + self.horizon
+        if n < W:
+            raise ValueError(f"series of {n} steps are shorter than one window ({W} steps)")
+        feats = list(dict.fromkeys(LOOKBACK_FEATURES + FUTURE_FEATURES + ("u",)))
+        arr = d[feats].to_numpy(np.float32).reshape(len(ids), n, len(feats))
+        self._data = torch.from_numpy(np.ascontiguousarray(arr))
+        self._lb_cols = [feats.index(c) for c in LOOKBACK_FEATURES]
+        self._fw_cols = [feats.index(c) for c in FUTURE_FEATURES]
+        self._u_col = feats.index("u")
+        self._T_col = feats.index("T")
+        self.series_length = n
+        self.windows_per_series = (n - W) // self.stride + 1
+        self.normalization = df.attrs.get("normalization") or normalization_stats(df)
+        self._arange = torch.arange(W)
+
+    def __len__(self) -> int:
+        return len(self.ids) * self.windows_per_series
+
+    def window_origin(self, i: int) -> tuple[int, int]:
+        """(series index, first row) of window ``i``."""
+        s, j = divmod(int(i), self.windows_per_series)
+        return s, j * self.stride
+
+    def __getitems__(self, indices):
+        import torch
+
+        idx = torch.as_tensor(indices, dtype=torch.long)
+        if idx.numel() and (idx.min() < 0 or idx.max() >= len(self)):
+            raise IndexError(f"window index out of range [0, {len(self)})")
+        s = idx // self.windows_per_series
+        o = (idx % self.windows_per_series) * self.stride
+        rows = o[:, None] + self._arange[None, :]
+        win = self._data[s[:, None], rows]  # (B, W, F)
+        lb, H = self.lookback, self.horizon
+        return {
+            "lookback": win[:, :lb][:, :, self._lb_cols],
+            "future_weather": win[:, lb:][:, :, self._fw_cols],
+            "future_u": win[:, lb:, self._u_col],
+            "target": win[:, lb:, self._T_col],
+            "building": s,
+        }
+
+    def __getitem__(self, i):
+        b = self.__getitems__([i])
+        return {k: v[0] for k, v in b.items()}
+
+    def loader(self, batch_size: int, shuffle: bool = True, seed: int = 0, drop_last: bool = False):
+        """A torch DataLoader that fetches whole batches by index arithmetic (shuffled across
+        buildings with a seeded generator)."""
+        import torch
+        from torch.utils.data import BatchSampler, DataLoader, RandomSampler, SequentialSampler
+
+        if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+        g = torch.Generator().manual_seed(int(seed))
+        base = RandomSampler(self, generator=g) if shuffle else SequentialSampler(self)
+        sampler = BatchSampler(base, batch_size=int(batch_size), drop_last=drop_last)
+        return DataLoader(self, batch_sampler=sampler, collate_fn=_identity)
+
+
+def _identity(batch):
+    return batch

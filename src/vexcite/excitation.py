@@ -1,0 +1,175 @@
+"""Excitation schemes for the source data (SPEC §3, paper §2.3.1).
+
+Every generator is a pure function of (length, rng) and returns the heating signal u in [0, 1]:
+
+1. **standard operation** — not an open-loop signal but BuilDa's P controller on a random
+   schedule: :func:`standard_schedules` draws the schedules (a re-export of
+   :func:`vexcite.control.draw_standard_schedules`);
+2. **PRBS** — :func:`prbs`: two maximum-length LFSR sequences (short n=6, lambda=20 min; long n=5,
+   lambda=210 min, after Bacher & Madsen 2011) combined to a binary signal, defined in continuous
+   time (bit j holds on [j lambda, (j+1) lambda)) and sampled on the 90 s sub-step grid;
+3. **ramp** — :func:`ramp`: alternating holds at 0 and 1 (1-8 steps) and linear transitions
+   (2-16 steps), one value per 15-min step;
+4. **random walk** — :func:`random_walk`: increments N(0, 0.01^2), clipped to [0, 1], reset to a
+   fresh U[0, 1] draw every 4-96 steps, one value per 15-min step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vexcite.control import StandardSchedule, draw_standard_schedules
+
+__all__ = ["SCHEMES", "lfsr", "prbs", "ramp", "random_walk", "standard_schedules",
+           "check_scheme", "COMBINERS"]
+
+#: The four schemes in the paper's order.
+SCHEMES = ("standard", "prbs", "ramp", "random_walk")
+
+#: maximal-length feedback taps (Fibonacci LFSR, polynomial exponents)
+_TAPS = {2: (2, 1), 3: (3, 2), 4: (4, 3), 5: (5, 3), 6: (6, 5), 7: (7, 6), 8: (8, 6, 5, 4),
+         9: (9, 5), 10: (10, 7), 11: (11, 9)}
+
+#: How the two PRBS are combined into one binary signal. ``xor`` (default) switches whenever
+#: either sequence switches, so both time scales are present; ``or``/``and`` bias the duty cycle.
+COMBINERS = {
+    "xor": np.logical_xor,
+    "or": np.logical_or,
+    "and": np.logical_and,
+}
+
+
+def check_scheme(scheme: str) -> str:
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {list(SCHEMES)}, got {scheme!r}")
+    return scheme
+
+
+def _check_rng(rng) -> np.random.Generator:
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    return rng
+
+
+def _check_len(n, name="length") -> int:
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"{name} must be a positive integer, got {n!r}")
+    return int(n)
+
+
+def standard_schedules(n: int, rng: np.random.Generator) -> StandardSchedule:
+    """Schedules of standard operation for ``n`` buildings (SPEC §3.1)."""
+    return draw_standard_schedules(n, rng)
+
+
+def lfsr(n: int, length: int, state: int = 1) -> np.ndarray:
+    """Bits (0/1) of a maximum-length Fibonacci LFSR of order ``n`` (period 2^n - 1).
+
+    ``state`` is the nonzero initial register content (``n`` bits).
+    """
+    if n not in _TAPS:
+        raise ValueError(f"LFSR order n must be one of {sorted(_TAPS)}, got {n!r}")
+    length = _check_len(length)
+    if not 0 < int(state) < 2**n:
+        raise ValueError(f"state must be a nonzero {n}-bit integer in [1, {2**n - 1}], got {state!r}")
+    reg = int(state)
+    taps = _TAPS[n]
+    out = np.empty(length, dtype=np.int8)
+    for i in range(length):
+        out[i] = reg & 1
+        fb = 0
+        for t in taps:
+            fb ^= (reg >> (n - t)) & 1
+        reg = (reg >> 1) | (fb << (n - 1))
+    return out
+
+
+def prbs(n_substeps: int, rng: np.random.Generator, *, dt: float = 90.0, t0: float = 0.0,
+         short: tuple[int, float] = (6, 1200.0), long: tuple[int, float] = (5, 12600.0),
+         combiner: str = "xor") -> np.ndarray:
+    """Two-scale PRBS sampled at ``t0 + i dt`` (i < n_substeps), values in {0, 1}.
+
+    Parameters
+    ----------
+    n_substeps : int
+        Number of sub-step samples.
+    rng : numpy.random.Generator
+        Draws the two LFSRs' nonzero initial states (their phases).
+    dt : float
+        Sampling step [s] (90, BuilDa's controller step).
+    t0 : float
+        Time of the first sample [s] relative to the PRBS origin.
+    short, long : (order n, bit duration lambda [s])
+        Default n=6, lambda=20 min and n=5, lambda=210 min (Bacher & Madsen 2011).
+    combiner : {"xor", "or", "and"}
+        How the two binary sequences are combined (default ``xor``, see :data:`COMBINERS`).
+    """
+    _check_rng(rng)
+    n_substeps = _check_len(n_substeps, "n_substeps")
+    if combiner not in COMBINERS:
+        raise ValueError(f"combiner must be one of {sorted(COMBINERS)}, got {combiner!r}")
+    t = t0 + dt * np.arange(n_substeps)
+    bits = []
+    for order, lam in (short, long):
+        if lam <= 0:
+            raise ValueError(f"PRBS bit duration lambda must be > 0 s, got {lam!r}")
+        idx = np.floor(t / lam + 1e-9).astype(np.int64)
+        period = 2**order - 1
+        seq = lfsr(order, period, state=int(rng.integers(1, 2**order)))
+        bits.append(seq[np.mod(idx, period)].astype(bool))
+    return COMBINERS[combiner](bits[0], bits[1]).astype(float)
+
+
+def ramp(n_steps: int, rng: np.random.Generator, *, hold: tuple[int, int] = (1, 8),
+         transition: tuple[int, int] = (2, 16)) -> np.ndarray:
+    """Ramp excitation, one value per 15-min step (SPEC §3.3).
+
+    Starts with a hold at 0 or 1 (drawn); then alternates transitions to the other extreme and
+    holds. A hold lasts a uniform draw from ``hold`` steps (inclusive); a transition over D steps
+    (D uniform in ``transition``) takes the values ``a + (b - a)(i + 0.5)/D``, i = 0..D-1, so its
+    slope is 1/D per step.
+    """
+    _check_rng(rng)
+    n_steps = _check_len(n_steps, "n_steps")
+    out = np.empty(n_steps)
+    level = float(rng.integers(0, 2))
+    k = 0
+    while k < n_steps:
+        h = int(rng.integers(hold[0], hold[1] + 1))
+        out[k:k + h] = level
+        k += h
+        if k >= n_steps:
+            break
+        d = int(rng.integers(transition[0], transition[1] + 1))
+        target = 1.0 - level
+        vals = level + (target - level) * (np.arange(d) + 0.5) / d
+        out[k:k + d] = vals[: max(0, min(d, n_steps - k))]
+        k += d
+        level = target
+    return out
+
+
+def random_walk(n_steps: int, rng: np.random.Generator, *, sigma: float = 0.01,
+                reset: tuple[int, int] = (4, 96)) -> np.ndarray:
+    """Random-walk excitation, one value per 15-min step (SPEC §3.4).
+
+    Starts at U[0, 1]; each step adds N(0, sigma^2) and clips to [0, 1]; after a duration drawn
+    uniformly from ``reset`` steps (inclusive) it restarts from a fresh U[0, 1] draw.
+    """
+    _check_rng(rng)
+    n_steps = _check_len(n_steps, "n_steps")
+    if not sigma >= 0:
+        raise ValueError(f"sigma must be >= 0, got {sigma!r}")
+    out = np.empty(n_steps)
+    k = 0
+    while k < n_steps:
+        seg = int(rng.integers(reset[0], reset[1] + 1))
+        m = min(seg, n_steps - k)
+        x = rng.uniform()
+        steps = rng.normal(0.0, sigma, size=m)
+        for i in range(m):
+            if i:
+                x = min(1.0, max(0.0, x + steps[i]))
+            out[k + i] = x
+        k += m
+    return out
