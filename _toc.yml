@@ -4,6 +4,7 @@ parts:
   - caption: The paper, rerun
     chapters:
       - file: notebooks/01_simulation_environment
+      - file: notebooks/02_excitation_and_source_data
   - caption: About this book
     chapters:
       - file: book/reproducibility

@@ -75,8 +75,18 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
         fd, tmp = tempfile.mkstemp(prefix=f".{nb.stem}.", suffix=".ipynb", dir=out_dir)
         os.close(fd)
         try:
-            pm.execute_notebook(str(nb), tmp, parameters={"profile": p.name}, kernel_name="python3",
-                                cwd=str(nb.parent), progress_bar=progress, log_output=False)
+            for attempt in (1, 2):
+                try:
+                    pm.execute_notebook(str(nb), tmp, parameters={"profile": p.name},
+                                        kernel_name="python3", cwd=str(nb.parent),
+                                        progress_bar=progress, log_output=False)
+                    break
+                except pm.PapermillExecutionError:
+                    raise  # a cell failed: a real error, no retry
+                except Exception as e:  # the kernel failed to start (e.g. a port race): retry once
+                    if attempt == 2:
+                        raise
+                    print(f"[vexcite] kernel start failed ({type(e).__name__}: {e}); retrying", flush=True)
             os.replace(tmp, target)
         except BaseException:
             failed = out_dir / f"{nb.stem}.failed.ipynb"

@@ -25,11 +25,13 @@ from pathlib import Path
 import pandas as pd
 
 from vexcite.buildings import source_population, target_population
+from vexcite.datasets import DatasetError, DatasetSettings, generate_source_data, load_dataset, save_dataset
+from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.io import atomic_write
 from vexcite.weather import synthetic_weather
 
 __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "save_figure",
-           "populations", "source_weather", "target_weather", "repo_root"]
+           "populations", "source_weather", "target_weather", "repo_root", "source_datasets"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,8 @@ class Profile:
     weather_seed: int = 0
     source_weather_years: tuple[int, int] = (0, 1)
     target_weather_year: int = 2
+    #: source-data generation (SPEC §3, §4)
+    dataset: DatasetSettings = DatasetSettings()
     #: chapter 1: generated years averaged when comparing the generator with the city figures
     weather_check_years: int = 20
     #: chapter 1: buildings shown in the January trajectories
@@ -66,8 +70,9 @@ class Profile:
 
 
 PROFILES: dict[str, Profile] = {
-    "smoke": Profile("smoke", weather_check_years=2, demo_buildings=2,
-                     reductions=("weather check over 2 generated years instead of 20",)),
+    "smoke": Profile("smoke", n_sources=8, weather_check_years=2, demo_buildings=2,
+                     reductions=("8 source buildings instead of 64",
+                                 "weather check over 2 generated years instead of 20")),
     "quick": Profile("quick", weather_check_years=10,
                      reductions=("weather check over 10 generated years instead of 20",)),
     "paper": Profile("paper"),
@@ -148,3 +153,31 @@ def target_weather(profile: str | Profile) -> dict[str, pd.DataFrame]:
 
     p = get_profile(profile)
     return {c: synthetic_weather(c, p.target_weather_year, p.weather_seed) for c in TARGET_GRID["city"]}
+
+
+def source_datasets(profile: str | Profile, schemes=SCHEMES, progress: bool = True) -> dict[str, pd.DataFrame]:
+    """The source dataset of each scheme, generated once per profile and settings, then loaded.
+
+    Files: ``<artifacts>/<profile>/datasets/<scheme>-<key>.parquet``, ``key`` hashing the settings
+    the data depend on (population, weather, dataset settings). A file that is incomplete or was made
+    with other settings is regenerated.
+    """
+    p = get_profile(profile)
+    schemes = [check_scheme(s) for s in ([schemes] if isinstance(schemes, str) else schemes)]
+    key = p.key("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
+    d = artifact_dir(p) / "datasets"
+    out, todo = {}, []
+    for s in schemes:
+        path = d / f"{s}-{key}.parquet"
+        try:
+            out[s] = load_dataset(path, scheme=s, settings=p.dataset)
+        except (FileNotFoundError, DatasetError):
+            todo.append(s)
+    if todo:
+        src, _ = populations(p)
+        fresh = generate_source_data(src, source_weather(p, "A"), source_weather(p, "B"), schemes=todo,
+                                     settings=p.dataset, progress=progress)
+        for s, df in fresh.items():
+            save_dataset(df, d / f"{s}-{key}.parquet")
+            out[s] = load_dataset(d / f"{s}-{key}.parquet", scheme=s, settings=p.dataset)
+    return {s: out[s] for s in schemes}

@@ -93,3 +93,58 @@ def step_response(t_h: np.ndarray, responses: dict[str, np.ndarray], refs: dict[
     ax.legend(fontsize=8, frameon=False)
     fig.tight_layout()
     return fig
+
+
+SCHEME_LABELS = {"standard": "standard operation", "prbs": "PRBS", "ramp": "ramp",
+                 "random_walk": "random walk"}
+
+
+def excitation_signals(signals: dict[str, np.ndarray], fine: dict[str, np.ndarray] | None = None,
+                       substeps: int = 10):
+    """Fig. 3: the heating signal of each scheme over a few days, x axis in 15-min index steps.
+
+    ``signals``: {scheme: u per 15-min step}; ``fine``: optional {scheme: u per sub-step} drawn as
+    a thin step line (the PRBS acts at 90 s).
+    """
+    n = len(signals)
+    fig, axes = plt.subplots(n, 1, figsize=(10, 1.6 * n + 0.6), sharex=True)
+    for ax, (s, u) in zip(np.atleast_1d(axes), signals.items()):
+        k = np.arange(len(u))
+        if fine and s in fine:
+            f = fine[s]
+            ax.step(np.arange(len(f)) / substeps, f, where="post", lw=0.5, color="0.6",
+                    label="90 s signal")
+        ax.step(k, u, where="post", lw=1.2, label="15-min mean")
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_ylabel("u [-]")
+        ax.set_title(SCHEME_LABELS.get(s, s), fontsize=10, loc="left")
+        if fine and s in fine:
+            ax.legend(fontsize=7, frameon=False, loc="upper right", ncol=2)
+    np.atleast_1d(axes)[-1].set_xlabel("index (15-min steps)")
+    fig.tight_layout()
+    return fig
+
+
+def coverage_histograms(data: dict[str, "pd.DataFrame"], bins: int = 40):
+    """State-action coverage per scheme: 2D histograms of (u, T) and (u, T - T_out), log colour."""
+    from matplotlib.colors import LogNorm
+
+    n = len(data)
+    fig, axes = plt.subplots(2, n, figsize=(3.1 * n, 5.8), sharex=True, sharey="row")
+    T_all = np.concatenate([d["T"].to_numpy() for d in data.values()])
+    dT_all = np.concatenate([(d["T"] - d["T_out"]).to_numpy() for d in data.values()])
+    yb = [np.linspace(np.percentile(T_all, 0.5), np.percentile(T_all, 99.5), bins),
+          np.linspace(np.percentile(dT_all, 0.5), np.percentile(dT_all, 99.5), bins)]
+    xb = np.linspace(0, 1, 21)
+    for j, (s, d) in enumerate(data.items()):
+        for i, y in enumerate((d["T"].to_numpy(), (d["T"] - d["T_out"]).to_numpy())):
+            ax = axes[i, j]
+            h = ax.hist2d(d["u"].to_numpy(), y, bins=[xb, yb[i]], norm=LogNorm(), cmap="viridis")
+            if i == 0:
+                ax.set_title(SCHEME_LABELS.get(s, s), fontsize=10)
+            if j == 0:
+                ax.set_ylabel("T [°C]" if i == 0 else "T − T_out [K]")
+            if i == 1:
+                ax.set_xlabel("u (15-min mean) [-]")
+    fig.colorbar(h[3], ax=axes, shrink=0.6, label="samples (15-min steps)")
+    return fig

@@ -25,6 +25,9 @@ EXPECTED = {
                                                 "ch01_nominal_power.png", "ch01_weather_check.png",
                                                 "ch01_january_trajectories.png",
                                                 "population_sources.csv", "population_targets.csv"]},
+    "02_excitation_and_source_data": {"figures": 2, "tables": 2,
+                                      "artifacts": ["fig3_excitation_signals.png", "ch02_coverage.png",
+                                                    "ch02_coverage.csv"]},
 }
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
