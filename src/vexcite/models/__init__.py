@@ -1,0 +1,62 @@
+"""Generalized models behind one predictor interface (see :mod:`vexcite.models.base`)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from vexcite.models.base import CheckpointError, FEATURES, ModelSettings, Predictor
+from vexcite.models.lstm import LSTMPredictor
+from vexcite.models.mlp import MLPPredictor
+from vexcite.models.transformer import TransformerPredictor
+
+__all__ = ["ModelSettings", "Predictor", "build_model", "save_model", "load_model", "ARCHS",
+           "PAPER_SETTINGS", "CheckpointError", "FEATURES"]
+
+ARCHS = ("mlp", "lstm", "transformer")
+_CLASSES = {"mlp": MLPPredictor, "lstm": LSTMPredictor, "transformer": TransformerPredictor}
+#: Appendix A of the paper: architecture settings and (batch size, learning rate)
+PAPER_SETTINGS = {
+    "mlp": (ModelSettings("mlp", hidden=125, layers=3), 64, 1e-3),
+    "lstm": (ModelSettings("lstm", hidden=192, layers=3), 96, 1e-3),
+    "transformer": (ModelSettings("transformer", hidden=192, layers=3, heads=4), 128, 4e-4),
+}
+FORMAT = "vexcite-model-1"
+
+
+def build_model(settings: ModelSettings, normalization: dict) -> Predictor:
+    """A freshly initialised predictor (seed torch's generator before calling for reproducibility)."""
+    return _CLASSES[settings.arch](settings, normalization)
+
+
+def save_model(model: Predictor, path, extra: dict | None = None) -> Path:
+    """Save weights, settings, normalisation and ``extra`` (e.g. the training log) in one file."""
+    from vexcite.io import atomic_write
+
+    blob = {"format": FORMAT, "settings": model.settings.to_dict(),
+            "normalization": model.normalization, "state_dict": model.state_dict(),
+            "extra": json.loads(json.dumps(extra or {}, default=str))}
+    return atomic_write(path, lambda p: torch.save(blob, p))
+
+
+def load_model(path, settings: ModelSettings | None = None, map_location="cpu") -> tuple[Predictor, dict]:
+    """Load a model file; ``settings`` (optional) must match the file's. Returns (model, extra)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"model file not found: {str(path)!r}")
+    try:
+        blob = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as e:
+        raise CheckpointError(f"{path.name} is not a readable model file ({e})") from None
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+        raise CheckpointError(f"{path.name} is not a vexcite model file")
+    s = ModelSettings(**blob["settings"])
+    if settings is not None and s != settings:
+        diff = {k: (v, getattr(settings, k)) for k, v in s.to_dict().items() if getattr(settings, k) != v}
+        raise CheckpointError(f"{path.name} holds a model with other settings (file vs asked): {diff}")
+    model = build_model(s, blob["normalization"])
+    model.load_state_dict(blob["state_dict"])
+    model.eval()
+    return model, blob.get("extra", {})

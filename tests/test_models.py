@@ -1,0 +1,152 @@
+"""Generalized models and their training on small real problems (SPEC §5)."""
+
+import numpy as np
+import pytest
+import torch
+
+from vexcite.buildings import source_population
+from vexcite.datasets import DatasetSettings, WindowDataset, generate_source_data
+from vexcite.models import CheckpointError, ModelSettings, PAPER_SETTINGS, build_model, load_model, save_model
+from vexcite.training import TrainSettings, train
+from vexcite.weather import synthetic_weather
+
+ARCH = {
+    "mlp": ModelSettings("mlp", hidden=32, layers=2),
+    "lstm": ModelSettings("lstm", hidden=24, layers=2),
+    "transformer": ModelSettings("transformer", hidden=32, layers=2, heads=4),
+}
+
+
+@pytest.fixture(scope="module")
+def data():
+    pop = source_population(3, seed=4)
+    cities = sorted(set(pop.city))
+    wA = {c: synthetic_weather(c, 0, 0) for c in cities}
+    wB = {c: synthetic_weather(c, 1, 0) for c in cities}
+    s = DatasetSettings(start="2025-01-01", end="2025-01-09", warmup_days=2)
+    return generate_source_data(pop, wA, wB, schemes=["ramp"], settings=s)["ramp"]
+
+
+@pytest.fixture(scope="module")
+def batch(data):
+    ds = WindowDataset(data, "A", stride=7)
+    return ds, ds.__getitems__(list(range(16)))
+
+
+@pytest.mark.parametrize("arch", list(ARCH))
+def test_overfits_a_tiny_dataset(arch, data):
+    ds = WindowDataset(data, "A", stride=97)  # a handful of windows
+    assert len(ds) <= 24
+    torch.manual_seed(0)
+    m = build_model(ARCH[arch], ds.normalization)
+    b = ds.__getitems__(list(range(len(ds))))
+    opt = torch.optim.Adam(m.parameters(), lr=3e-3)
+    tgt = m.normalised_target(b["target"], b["lookback"])
+    first = None
+    for i in range(400):
+        out = m.forward_normalised(b["lookback"], b["future_weather"], b["future_u"])
+        loss = ((out - tgt) ** 2).mean()
+        first = float(loss.detach()) if first is None else first
+        opt.zero_grad(); loss.backward(); opt.step()
+    assert float(loss) < first / 100
+
+
+@pytest.mark.parametrize("arch", list(ARCH))
+def test_encode_predict_equals_forward_and_gradient_matches_fd(arch, batch):
+    ds, b = batch
+    torch.manual_seed(1)
+    m = build_model(ARCH[arch], ds.normalization).double().eval()
+    lb, fw = b["lookback"].double(), b["future_weather"].double()
+    u = b["future_u"].double().clone().requires_grad_(True)
+    ctx = m.encode(lb, fw)
+    y = m.predict(ctx, u)
+    torch.testing.assert_close(y, m(lb, fw, u), rtol=0, atol=1e-12)
+    assert y.shape == (16, 48)
+    w = torch.linspace(-1, 1, 48, dtype=torch.float64)
+    (y * w).sum().backward()
+    g = u.grad[0].clone()
+    eps = 1e-6
+    with torch.no_grad():
+        for j in (0, 5, 20, 47):
+            up, dn = u.detach().clone(), u.detach().clone()
+            up[0, j] += eps; dn[0, j] -= eps
+            fd = ((m.predict(ctx, up)[0] - m.predict(ctx, dn)[0]) * w).sum() / (2 * eps)
+            assert float(fd) == pytest.approx(float(g[j]), rel=1e-5, abs=1e-9)
+
+
+@pytest.mark.parametrize("arch", list(ARCH))
+def test_save_load_round_trip_bit_exact(arch, batch, tmp_path):
+    ds, b = batch
+    torch.manual_seed(2)
+    m = build_model(ARCH[arch], ds.normalization).eval()
+    p = save_model(m, tmp_path / f"{arch}.pt", extra={"log": [1, 2]})
+    m2, extra = load_model(p, ARCH[arch])
+    assert extra == {"log": [1, 2]}
+    for (k, v), (k2, v2) in zip(m.state_dict().items(), m2.state_dict().items()):
+        assert k == k2 and torch.equal(v, v2)
+    with torch.no_grad():
+        assert torch.equal(m(b["lookback"], b["future_weather"], b["future_u"]),
+                           m2(b["lookback"], b["future_weather"], b["future_u"]))
+
+
+def test_wrong_checkpoint_and_inputs_raise(batch, tmp_path):
+    ds, b = batch
+    m = build_model(ARCH["mlp"], ds.normalization)
+    p = save_model(m, tmp_path / "m.pt")
+    with pytest.raises(CheckpointError, match="other settings"):
+        load_model(p, ARCH["lstm"])
+    with pytest.raises(CheckpointError, match="other settings"):
+        load_model(p, ModelSettings("mlp", hidden=33, layers=2))
+    (tmp_path / "junk.pt").write_bytes(b"not a model")
+    with pytest.raises(CheckpointError):
+        load_model(tmp_path / "junk.pt")
+    with pytest.raises(ValueError, match="lookback must have shape"):
+        m(b["lookback"][:, :50], b["future_weather"], b["future_u"])
+    bad = b["lookback"].clone(); bad[0, 3, 1] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        m(bad, b["future_weather"], b["future_u"])
+    with pytest.raises(ValueError, match="u must have shape"):
+        m(b["lookback"], b["future_weather"], b["future_u"][:, :10])
+
+
+def test_paper_settings_are_appendix_A():
+    mlp, lstm, tf = (PAPER_SETTINGS[a] for a in ("mlp", "lstm", "transformer"))
+    assert (mlp[0].hidden, mlp[0].layers, mlp[1], mlp[2]) == (125, 3, 64, 1e-3)
+    assert (lstm[0].hidden, lstm[0].layers, lstm[1], lstm[2]) == (192, 3, 96, 1e-3)
+    assert (tf[0].hidden, tf[0].layers, tf[0].heads, tf[1], tf[2]) == (192, 3, 4, 128, 4e-4)
+
+
+def _weights(m):
+    return torch.cat([p.detach().flatten() for p in m.parameters()])
+
+
+@pytest.mark.parametrize("arch", ["mlp", "transformer"])
+def test_training_is_deterministic_and_resumable(arch, data, tmp_path):
+    tr = WindowDataset(data, "A", stride=25)
+    va = WindowDataset(data, "B", stride=50)
+    ts = TrainSettings(batch_size=8, lr=1e-3, epochs=4, patience=10, seed=3, device="cpu")
+    a = train(ARCH[arch], tr, va, ts, progress=False)
+    b = train(ARCH[arch], tr, va, ts, progress=False)
+    assert torch.equal(_weights(a.model), _weights(b.model))
+    assert [r["val_loss"] for r in a.log] == [r["val_loss"] for r in b.log]
+    assert a.log[-1]["train_loss"] < a.log[0]["train_loss"]
+    ck = tmp_path / "ck.pt"
+    part = train(ARCH[arch], tr, va, ts, checkpoint=ck, progress=False, stop_after=2)
+    assert len(part.log) == 2
+    rest = train(ARCH[arch], tr, va, ts, checkpoint=ck, progress=False)
+    assert len(rest.log) == 4
+    assert torch.equal(_weights(rest.model), _weights(a.model))
+    c = train(ARCH[arch], tr, va, TrainSettings(**{**ts.to_dict(), "seed": 4}), progress=False)
+    assert not torch.equal(_weights(c.model), _weights(a.model))
+
+
+def test_early_stopping_keeps_best_checkpoint(data):
+    tr = WindowDataset(data, "A", stride=25)
+    va = WindowDataset(data, "B", stride=50)
+    r = train(ARCH["mlp"], tr, va, TrainSettings(batch_size=8, lr=0.05, epochs=40, patience=2,
+                                                  seed=0, device="cpu"), progress=False)
+    vals = [x["val_loss"] for x in r.log]
+    assert r.best_epoch == int(np.argmin(vals)) and r.best_val == min(vals)
+    assert len(vals) <= r.best_epoch + 3  # stopped `patience` epochs after the best
+    from vexcite.training import evaluate
+    assert evaluate(r.model, va)["mse"] == pytest.approx(r.best_val, rel=1e-5)
