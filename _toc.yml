@@ -5,6 +5,7 @@ parts:
     chapters:
       - file: notebooks/01_simulation_environment
       - file: notebooks/02_excitation_and_source_data
+      - file: notebooks/03_pretraining
   - caption: About this book
     chapters:
       - file: book/reproducibility

@@ -28,10 +28,60 @@ from vexcite.buildings import source_population, target_population
 from vexcite.datasets import DatasetError, DatasetSettings, generate_source_data, load_dataset, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.io import atomic_write
+from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings, load_model, save_model
+from vexcite.training import TrainSettings
 from vexcite.weather import synthetic_weather
 
 __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "save_figure",
-           "populations", "source_weather", "target_weather", "repo_root", "source_datasets"]
+           "populations", "source_weather", "target_weather", "repo_root", "source_datasets",
+           "generalized_models", "TrainedModel", "ArchPlan", "TrainingPlan"]
+
+
+@dataclass(frozen=True)
+class ArchPlan:
+    """How one architecture is trained in a profile: model settings, training settings, seeds."""
+
+    model: ModelSettings
+    train: TrainSettings
+    seeds: tuple[int, ...] = (0,)
+
+
+def _paper_plan(arch: str, **train) -> ArchPlan:
+    s, bs, lr = PAPER_SETTINGS[arch]
+    seeds = train.pop("seeds", (0,))
+    return ArchPlan(s, TrainSettings(batch_size=bs, lr=lr, **train), tuple(seeds))
+
+
+@dataclass(frozen=True)
+class TrainingPlan:
+    """The training plan of the 12 generalized models (4 schemes x 3 architectures)."""
+
+    mlp: ArchPlan = field(default_factory=lambda: _paper_plan("mlp", epochs=100, patience=10, seeds=(0, 1, 2, 3, 4)))
+    lstm: ArchPlan = field(default_factory=lambda: _paper_plan("lstm", epochs=100, patience=10, seeds=(0, 1, 2, 3, 4)))
+    transformer: ArchPlan = field(default_factory=lambda: _paper_plan("transformer", epochs=100, patience=10,
+                                                                      seeds=(0, 1, 2, 3, 4)))
+
+    def get(self, arch: str) -> ArchPlan:
+        if arch not in ARCHS:
+            raise ValueError(f"arch must be one of {list(ARCHS)}, got {arch!r}")
+        return getattr(self, arch)
+
+
+def _smoke_plan() -> TrainingPlan:
+    tiny = TrainSettings(batch_size=64, lr=3e-3, epochs=2, patience=2, stride=48, val_stride=96)
+    return TrainingPlan(
+        mlp=ArchPlan(ModelSettings("mlp", hidden=16, layers=2), tiny),
+        lstm=ArchPlan(ModelSettings("lstm", hidden=16, layers=1), tiny),
+        transformer=ArchPlan(ModelSettings("transformer", hidden=16, layers=1, heads=2), tiny),
+    )
+
+
+def _quick_plan() -> TrainingPlan:
+    return TrainingPlan(
+        mlp=_paper_plan("mlp", epochs=16, patience=4, stride=4, val_stride=8, seeds=(0, 1, 2)),
+        lstm=_paper_plan("lstm", epochs=3, patience=2, stride=192, val_stride=192),
+        transformer=_paper_plan("transformer", epochs=3, patience=2, stride=192, val_stride=192),
+    )
 
 
 @dataclass(frozen=True)
@@ -52,6 +102,8 @@ class Profile:
     target_weather_year: int = 2
     #: source-data generation (SPEC §3, §4)
     dataset: DatasetSettings = DatasetSettings()
+    #: training of the generalized models (SPEC §5, Appendix A)
+    training: TrainingPlan = field(default_factory=TrainingPlan)
     #: chapter 1: generated years averaged when comparing the generator with the city figures
     weather_check_years: int = 20
     #: chapter 1: buildings shown in the January trajectories
@@ -71,10 +123,16 @@ class Profile:
 
 PROFILES: dict[str, Profile] = {
     "smoke": Profile("smoke", n_sources=8, weather_check_years=2, demo_buildings=2,
+                     training=_smoke_plan(),
                      reductions=("8 source buildings instead of 64",
-                                 "weather check over 2 generated years instead of 20")),
-    "quick": Profile("quick", weather_check_years=10,
-                     reductions=("weather check over 10 generated years instead of 20",)),
+                                 "weather check over 2 generated years instead of 20",
+                                 "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed")),
+    "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
+                     reductions=("weather check over 10 generated years instead of 20",
+                                 "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
+                                 "3 seeds instead of 5",
+                                 "LSTMs and Transformers: every 192nd training window, at most 3 epochs, "
+                                 "patience 2, one seed")),
     "paper": Profile("paper"),
 }
 
@@ -181,3 +239,66 @@ def source_datasets(profile: str | Profile, schemes=SCHEMES, progress: bool = Tr
             save_dataset(df, d / f"{s}-{key}.parquet")
             out[s] = load_dataset(d / f"{s}-{key}.parquet", scheme=s, settings=p.dataset)
     return {s: out[s] for s in schemes}
+
+
+@dataclass
+class TrainedModel:
+    """A trained generalized model of the experiment and its training record."""
+
+    scheme: str
+    arch: str
+    seed: int
+    model: object
+    log: list
+    best_epoch: int
+    best_val: float
+    seconds: float
+    path: Path
+
+
+def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, seeds=None,
+                       progress: bool = True) -> dict[tuple[str, str, int], TrainedModel]:
+    """The generalized models (scheme x architecture x seed), trained once per profile and settings.
+
+    A model file ``<artifacts>/<profile>/models/<scheme>-<arch>-s<seed>-<key>.pt`` is keyed by the
+    dataset and training settings; an interrupted training resumes from its ``.ckpt`` file.
+    ``seeds``: restrict to these seeds (default: all of the plan).
+    """
+    from vexcite.datasets import WindowDataset
+    from vexcite.training import train
+
+    p = get_profile(profile)
+    schemes = [check_scheme(s) for s in ([schemes] if isinstance(schemes, str) else schemes)]
+    archs = [archs] if isinstance(archs, str) else list(archs)
+    data_key = p.key("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
+    d = artifact_dir(p) / "models"
+    out = {}
+    data = None
+    for arch in archs:
+        plan = p.training.get(arch)
+        for scheme in schemes:
+            for seed in (plan.seeds if seeds is None else [s for s in plan.seeds if s in seeds]):
+                ts = TrainSettings(**{**plan.train.to_dict(), "seed": int(seed)})
+                key = hashlib.sha256(json.dumps([data_key, plan.model.to_dict(), ts.to_dict()],
+                                                sort_keys=True).encode()).hexdigest()[:12]
+                path = d / f"{scheme}-{arch}-s{seed}-{key}.pt"
+                try:
+                    model, extra = load_model(path, plan.model)
+                except (FileNotFoundError, ValueError):
+                    if data is None:
+                        data = source_datasets(p, progress=progress)
+                    tr = WindowDataset(data[scheme], "A", stride=ts.stride)
+                    va = WindowDataset(data[scheme], "B", stride=ts.val_stride)
+                    ck = path.with_suffix(".ckpt")
+                    r = train(plan.model, tr, va, ts, checkpoint=ck, progress=progress,
+                              desc=f"{arch}-{scheme}-s{seed}")
+                    extra = {"log": r.log, "best_epoch": r.best_epoch, "best_val": r.best_val,
+                             "seconds": r.seconds, "n_train_windows": len(tr), "n_val_windows": len(va),
+                             "train_settings": ts.to_dict()}
+                    save_model(r.model.cpu(), path, extra=extra)
+                    ck.unlink(missing_ok=True)
+                    model, extra = load_model(path, plan.model)
+                out[(scheme, arch, int(seed))] = TrainedModel(
+                    scheme, arch, int(seed), model, extra["log"], extra["best_epoch"], extra["best_val"],
+                    extra["seconds"], path)
+    return out

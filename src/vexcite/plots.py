@@ -148,3 +148,52 @@ def coverage_histograms(data: dict[str, "pd.DataFrame"], bins: int = 40):
                 ax.set_xlabel("u (15-min mean) [-]")
     fig.colorbar(h[3], ax=axes, shrink=0.6, label="samples (15-min steps)")
     return fig
+
+
+ARCH_LABELS = {"mlp": "MLP", "lstm": "LSTM", "transformer": "Transformer"}
+
+
+def learning_curves(logs: dict[tuple[str, str], list[dict]]):
+    """Training (dashed) and validation (solid) loss per epoch; one panel per architecture."""
+    archs = list(dict.fromkeys(a for _, a in logs))
+    fig, axes = plt.subplots(1, len(archs), figsize=(4.2 * len(archs), 3.4), squeeze=False)
+    colors = dict(zip(SCHEME_LABELS, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
+    for ax, arch in zip(axes[0], archs):
+        for (scheme, a), log in logs.items():
+            if a != arch:
+                continue
+            ep = [r["epoch"] + 1 for r in log]
+            c = colors.get(scheme)
+            ax.plot(ep, [r["train_loss"] for r in log], ls="--", color=c, lw=1)
+            ax.plot(ep, [r["val_loss"] for r in log], ls="-", color=c, lw=1.5, marker="o", ms=3,
+                    label=SCHEME_LABELS.get(scheme, scheme))
+        ax.set_yscale("log")
+        ax.set_xlabel("epoch")
+        ax.set_title(ARCH_LABELS.get(arch, arch), fontsize=10)
+    axes[0][0].set_ylabel("MSE (normalised T)")
+    axes[0][0].legend(fontsize=8, frameon=False)
+    fig.suptitle("Learning curves (seed 0): validation solid, training dashed", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def response_bars(table: "pd.DataFrame"):
+    """Predicted vs true 12-h response to u = 1 vs u = 0, per model (columns arch, scheme,
+    predicted_12h, predicted_std, true_12h)."""
+    fig, ax = plt.subplots(figsize=(9, 3.4))
+    schemes = list(dict.fromkeys(table.scheme))
+    archs = list(dict.fromkeys(table.arch))
+    w = 0.8 / len(archs)
+    x = np.arange(len(schemes))
+    for i, a in enumerate(archs):
+        t = table[table.arch == a].set_index("scheme").reindex(schemes)
+        ax.bar(x + (i - (len(archs) - 1) / 2) * w, t.predicted_12h, w, yerr=t.get("predicted_std"),
+               capsize=2, label=ARCH_LABELS.get(a, a))
+    true = table.groupby("scheme", sort=False).true_12h.mean().reindex(schemes)
+    ax.scatter(x, true, marker="_", s=900, color="k", zorder=3, label="plant (true)")
+    ax.set_xticks(x, [SCHEME_LABELS.get(s, s) for s in schemes])
+    ax.set_ylabel("ΔT after 12 h [K]")
+    ax.set_title("Response test: u = 1 vs u = 0 for 12 h (source validation windows)", fontsize=10)
+    ax.legend(fontsize=8, frameon=False, ncol=4)
+    fig.tight_layout()
+    return fig

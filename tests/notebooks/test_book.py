@@ -28,6 +28,10 @@ EXPECTED = {
     "02_excitation_and_source_data": {"figures": 2, "tables": 2,
                                       "artifacts": ["fig3_excitation_signals.png", "ch02_coverage.png",
                                                     "ch02_coverage.csv"]},
+    "03_pretraining": {"figures": 2, "tables": 3,
+                       "artifacts": ["appendixA_hyperparameters.csv", "ch03_training_summary.csv",
+                                     "ch03_response_test.csv", "ch03_learning_curves.png",
+                                     "ch03_response_test.png"]},
 }
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]

@@ -1,0 +1,149 @@
+"""Gradient-based MPC through a frozen neural predictor (paper §2.3.3, SPEC §6).
+
+All buildings of an experiment are optimised together as one (B, H) tensor of the *physical*
+heating signal u in [0, 1] (so a step size means the same for every model): ``encode`` once per MPC
+step, then ``iterations`` steps of the optimiser on the objective through ``predict`` (autograd,
+weights frozen), projecting onto [0, 1] after each step, and keeping per building the best
+sequence seen over all iterates, the last included. The initial plan is the previous plan shifted
+by one step with its last value repeated (zeros at the first step). Defaults reproduce the paper's
+protocol: Adam, lr 0.05, 200 iterations, float32.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+
+from vexcite.mpc.objective import Weights, cost_torch
+
+__all__ = ["GradientSettings", "GradientMPC"]
+
+
+@dataclass(frozen=True)
+class GradientSettings:
+    """Settings of the gradient MPC (paper defaults)."""
+
+    iterations: int = 200
+    lr: float = 0.05
+    #: "adam" or "sgd"
+    optimizer: str = "adam"
+    #: "shift" (previous plan shifted; zeros first) or "zeros" or "half"
+    init: str = "shift"
+    dtype: str = "float32"
+
+    def __post_init__(self):
+        if not isinstance(self.iterations, int) or self.iterations < 1:
+            raise ValueError(f"iterations must be an integer >= 1, got {self.iterations!r}")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr!r}")
+        if self.optimizer not in ("adam", "sgd"):
+            raise ValueError(f"optimizer must be 'adam' or 'sgd', got {self.optimizer!r}")
+        if self.init not in ("shift", "zeros", "half"):
+            raise ValueError(f"init must be 'shift', 'zeros' or 'half', got {self.init!r}")
+        if self.dtype not in ("float32", "float64"):
+            raise ValueError(f"dtype must be 'float32' or 'float64', got {self.dtype!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class GradientMPC:
+    """Batched gradient MPC on any predictor of :mod:`vexcite.models` (or any object with
+    ``encode(lookback, future_weather)`` and ``predict(context, u)``)."""
+
+    def __init__(self, predictor, weights: Weights = Weights(), settings: GradientSettings = GradientSettings(),
+                 horizon: int = 48, device: str | None = None):
+        self.model = predictor
+        self.w = weights
+        self.s = settings
+        self.H = int(horizon)
+        self.dtype = getattr(torch, settings.dtype)
+        params = list(predictor.parameters()) if hasattr(predictor, "parameters") else []
+        self.device = torch.device(device) if device else (params[0].device if params else torch.device("cpu"))
+        for p in params:
+            p.requires_grad_(False)
+        if hasattr(predictor, "eval"):
+            predictor.eval()
+        if hasattr(predictor, "to"):
+            predictor.to(device=self.device, dtype=self.dtype)
+        self._prev = None
+        self.n_fallback = 0
+        self.history: list | None = None
+
+    def reset(self) -> None:
+        self._prev = None
+
+    def initial_plan(self, n: int) -> np.ndarray:
+        if self.s.init == "zeros" or (self.s.init == "shift" and self._prev is None):
+            return np.zeros((n, self.H))
+        if self.s.init == "half":
+            return np.full((n, self.H), 0.5)
+        p = self._prev
+        return np.concatenate([p[:, 1:], p[:, -1:]], axis=1)
+
+    def plan(self, lookback, future_weather, T_low, T_up, u_prev, *, iterations: int | None = None,
+             record: bool = False) -> tuple[np.ndarray, dict]:
+        """Optimise the plans of all buildings; returns (plans (B, H) in [0, 1], info).
+
+        ``lookback`` (B, lb, 5), ``future_weather`` (B, H, 3) physical units (numpy or torch);
+        ``T_low``/``T_up`` (H,) or (B, H) band at the horizon's end instants; ``u_prev`` (B,).
+        A non-finite prediction or cost makes that building fall back to the shifted previous
+        plan (counted in ``info["fallback"]`` and ``self.n_fallback``).
+        """
+        t0 = time.perf_counter()
+        dev, dt = self.device, self.dtype
+        lb = torch.as_tensor(np.asarray(lookback), dtype=dt, device=dev)
+        fw = torch.as_tensor(np.asarray(future_weather), dtype=dt, device=dev)
+        B = lb.shape[0]
+        lo = torch.as_tensor(np.broadcast_to(np.asarray(T_low, float), (B, self.H)).copy(), dtype=dt, device=dev)
+        hi = torch.as_tensor(np.broadcast_to(np.asarray(T_up, float), (B, self.H)).copy(), dtype=dt, device=dev)
+        if torch.any(lo > hi):
+            raise ValueError("comfort band has T_low > T_up")
+        up = torch.as_tensor(np.asarray(u_prev, float).reshape(B), dtype=dt, device=dev)
+        init = self.initial_plan(B)
+        u = torch.tensor(init, dtype=dt, device=dev, requires_grad=True)
+        opt = (torch.optim.Adam([u], lr=self.s.lr) if self.s.optimizer == "adam"
+               else torch.optim.SGD([u], lr=self.s.lr))
+        n_it = self.s.iterations if iterations is None else int(iterations)
+        best_u = u.detach().clone()
+        best_c = torch.full((B,), float("inf"), dtype=dt, device=dev)
+        curve = [] if record else None
+        with torch.no_grad():
+            ctx = self.model.encode(lb, fw)
+        for it in range(n_it + 1):
+            T_hat = self.model.predict(ctx, u)
+            c = cost_torch(T_hat, u, up, lo, hi, self.w)
+            with torch.no_grad():
+                ok = torch.isfinite(c)
+                better = ok & (c < best_c)
+                best_c = torch.where(better, c, best_c)
+                best_u[better] = u.detach()[better]
+                if record:
+                    curve.append(best_c.detach().cpu().numpy().copy())
+            if it == n_it:
+                break  # the last iterate was evaluated; no further step
+            opt.zero_grad(set_to_none=True)
+            torch.where(torch.isfinite(c), c, torch.zeros_like(c)).sum().backward()
+            opt.step()
+            with torch.no_grad():
+                u.clamp_(0.0, 1.0)
+                u.nan_to_num_(nan=0.0)
+        plan = best_u.cpu().numpy().astype(float)
+        failed = ~np.isfinite(best_c.cpu().numpy())
+        if failed.any():
+            fb = np.clip(self.initial_plan(B), 0, 1)
+            if self._prev is None:
+                fb = np.repeat(np.asarray(u_prev, float).reshape(B, 1), self.H, axis=1)
+            plan[failed] = fb[failed]
+            self.n_fallback += int(failed.sum())
+        self._prev = plan.copy()
+        with torch.no_grad():
+            T_hat = self.model.predict(ctx, torch.as_tensor(plan, dtype=dt, device=dev)).cpu().numpy()
+        info = {"seconds": time.perf_counter() - t0, "cost": best_c.cpu().numpy().astype(float),
+                "fallback": failed, "T_hat": T_hat.astype(float)}
+        if record:
+            info["curve"] = np.array(curve)
+        return plan, info

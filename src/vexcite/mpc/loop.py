@@ -1,0 +1,273 @@
+"""The closed loop over a target population (paper §2.4, SPEC §6, §7).
+
+From ``warmup_start`` (1 December; every state at 20 degC) the targets run under standard
+operation (BuilDa's P controller on each target's own random schedule, 90 s), so the first lookback
+and the linear model's first 12 days are standard-operation data. From ``start`` (1 January) the
+controller acts every 15 min until ``end``; all targets advance together in one simulator.
+Everything is logged: T, u (and the 90 s mean of u^2 for the PI), the band, the predicted horizon
+of each applied plan, and the solve time per step.
+
+Controllers (all batched over the targets):
+
+- :class:`PIControl` — BuilDa's PI at its 90 s step, set point = the band's lower bound;
+- :class:`OracleMPC` — the plant's own model, perfect forecast, exact QP (the lower bound);
+- :class:`LinearMPC` — the online ARX model refitted at every midnight on the last 12 days, QP;
+- :class:`NeuralMPC` — gradient MPC through a generalized model (:mod:`vexcite.mpc.gradient`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from vexcite.buildings import buildings_from_frame
+from vexcite.control import PController, PIController, comfort_band_seconds, draw_standard_schedules, epoch_seconds
+from vexcite.models.linear import ARXModel, fit_arx
+from vexcite.mpc.gradient import GradientMPC, GradientSettings
+from vexcite.mpc.objective import Weights, horizon_band
+from vexcite.mpc.plant import PlantModel
+from vexcite.mpc.qp import QPMPC
+from vexcite.sim import Simulator
+
+__all__ = ["LoopSettings", "LoopResult", "run_closed_loop", "PIControl", "OracleMPC", "LinearMPC",
+           "NeuralMPC", "StandardOperation"]
+
+STEP = 900.0
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """Period and protocol of a closed-loop experiment (SPEC §6, §7)."""
+
+    warmup_start: str = "2024-12-01"
+    start: str = "2025-01-01"
+    end: str = "2025-02-01"
+    horizon: int = 48
+    lookback: int = 96
+    substeps: int = 10
+    #: seed of the targets' standard-operation schedules (December)
+    schedule_seed: int = 1
+    weights: Weights = field(default_factory=Weights)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class _History:
+    """Logged 15-min series of the whole run (N, K_total), filled as the loop advances."""
+
+    def __init__(self, sim: Simulator):
+        N, K = sim.n, sim.n_steps
+        self.T = np.full((N, K), np.nan)
+        self.u = np.full((N, K), np.nan)
+        self.u2 = np.full((N, K), np.nan)
+        self.T_out, self.Q_dir, self.Q_dif = (sim.weather[k] for k in ("T_out", "Q_dir", "Q_dif"))
+
+    def series(self, end: int) -> dict:
+        return {"T": self.T[:, :end], "u": self.u[:, :end], "T_out": self.T_out[:, :end],
+                "Q_dir": self.Q_dir[:, :end], "Q_dif": self.Q_dif[:, :end]}
+
+    def lookback(self, k: int, lb: int) -> np.ndarray:
+        s = slice(k - lb, k)
+        return np.stack([self.T[:, s], self.T_out[:, s], self.Q_dir[:, s], self.Q_dif[:, s], self.u[:, s]], axis=2)
+
+    def future_weather(self, k: int, H: int) -> np.ndarray:
+        s = slice(k, k + H)
+        return np.stack([self.T_out[:, s], self.Q_dir[:, s], self.Q_dif[:, s]], axis=2)
+
+
+@dataclass
+class StepContext:
+    """What a controller sees at one MPC step."""
+
+    k: int                  # index of the interval about to start
+    t: float                # its start [s since 1970]
+    sim: Simulator
+    hist: _History
+    settings: LoopSettings
+    u_prev: np.ndarray      # last applied u (N,)
+
+
+class StandardOperation:
+    """P control on random schedules (used for December, and as a controller of its own)."""
+
+    kind = "substep"
+
+    def __init__(self, n: int, seed: int):
+        self.schedule = draw_standard_schedules(n, np.random.default_rng([seed, 7]))
+        self.ctrl = PController(self.schedule)
+
+    def substep_controller(self):
+        return self.ctrl
+
+
+class PIControl:
+    """BuilDa's PI at 90 s; set point = lower comfort bound at each sub-step."""
+
+    kind = "substep"
+    name = "PI"
+
+    def __init__(self, kp: float = 0.5, ki: float = 0.001, dt: float = 90.0):
+        self.ctrl = PIController(kp=kp, ki=ki, dt=dt)
+
+    def substep_controller(self):
+        return self.ctrl
+
+
+class OracleMPC:
+    """Perfect model and forecast: the plant's affine prediction in an exact QP."""
+
+    kind = "mpc"
+    name = "oracle MPC"
+
+    def __init__(self, weights: Weights = Weights()):
+        self.weights = weights
+        self.qp = None
+        self.plant = None
+
+    def step(self, c: StepContext):
+        if self.qp is None:
+            self.plant = PlantModel(c.sim, c.settings.horizon)
+            self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights)
+        H = c.settings.horizon
+        G, cc = self.plant.affine(c.sim.x, c.sim.w[:, c.k:c.k + H])
+        lo, hi = horizon_band(c.t, H)
+        plan, info = self.qp.solve(G, cc, lo, hi, c.u_prev)
+        return plan, np.einsum("nij,nj->ni", G, plan) + cc, info
+
+
+class LinearMPC:
+    """The paper's online linear model (ARX, 12 days, refit daily at midnight) in a QP."""
+
+    kind = "mpc"
+    name = "linear MPC"
+
+    def __init__(self, weights: Weights = Weights(), fit_days: int = 12):
+        self.weights = weights
+        self.fit_days = int(fit_days)
+        self.qp = None
+        self.model: ARXModel | None = None
+        self.thetas: dict[int, np.ndarray] = {}  # step index of each fit -> coefficients
+
+    def step(self, c: StepContext):
+        H = c.settings.horizon
+        if self.qp is None:
+            self.qp = QPMPC(c.sim.n, H, self.weights)
+        if self.model is None or (c.t % 86400.0) == 0.0:
+            self.model = fit_arx(c.hist.series(c.k), c.k, self.fit_days * 96)
+            self.thetas[c.k] = self.model.theta.copy()
+        past = {k: v[:, c.k - 8:c.k] for k, v in c.hist.series(c.k).items()}
+        fw = c.hist.future_weather(c.k, H)
+        fut = {"T_out": fw[:, :, 0], "Q_dir": fw[:, :, 1], "Q_dif": fw[:, :, 2]}
+        G, cc = self.model.rollout_matrices(past, fut, H)
+        lo, hi = horizon_band(c.t, H)
+        plan, info = self.qp.solve(G, cc, lo, hi, c.u_prev)
+        return plan, np.einsum("nij,nj->ni", G, plan) + cc, info
+
+
+class NeuralMPC:
+    """Gradient MPC through a generalized model (one predictor for all targets)."""
+
+    kind = "mpc"
+
+    def __init__(self, predictor, weights: Weights = Weights(), settings: GradientSettings = GradientSettings(),
+                 name: str = "neural MPC"):
+        self.name = name
+        self.mpc = GradientMPC(predictor, weights, settings)
+        self.predictor = predictor
+
+    def step(self, c: StepContext):
+        H = c.settings.horizon
+        lb = c.hist.lookback(c.k, c.settings.lookback)
+        fw = c.hist.future_weather(c.k, H)
+        lo, hi = horizon_band(c.t, H)
+        plan, info = self.mpc.plan(lb, fw, lo, hi, c.u_prev)
+        return plan, info["T_hat"], info
+
+
+@dataclass
+class LoopResult:
+    """Log of the evaluation period (arrays (N, K) over the K steps of [start, end))."""
+
+    controller: str
+    ids: list[str]
+    index: pd.DatetimeIndex
+    T: np.ndarray
+    u: np.ndarray
+    u2: np.ndarray
+    T_low: np.ndarray
+    T_up: np.ndarray
+    predictions: np.ndarray | None   # (N, K, H) predicted T of each applied plan
+    seconds: np.ndarray              # (K,) solve time of each step for all targets
+    fallbacks: int
+    history: dict = field(repr=False, default=None)
+    k0: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def seconds_per_building_step(self) -> float:
+        return float(self.seconds.mean() / len(self.ids))
+
+
+def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopSettings(),
+                    progress: bool = False) -> LoopResult:
+    """Run ``controller`` in closed loop on all ``targets`` (population frame or Buildings)."""
+    blds = buildings_from_frame(targets) if isinstance(targets, pd.DataFrame) else list(targets)
+    s = settings
+    start, end = pd.Timestamp(s.start), pd.Timestamp(s.end)
+    w0 = pd.Timestamp(s.warmup_start)
+    if not (w0 <= start < end):
+        raise ValueError(f"need warmup_start <= start < end, got {w0}, {start}, {end}")
+    sim_end = end + pd.Timedelta(minutes=15 * s.horizon)
+    sim = Simulator(blds, weather, w0, sim_end, substeps=s.substeps)
+    hist = _History(sim)
+    k0 = sim.step_index(start)
+    k1 = sim.step_index(end)
+    if k0 < s.lookback or (isinstance(controller, LinearMPC) and k0 < controller.fit_days * 96 + 8):
+        raise ValueError("the warm-up before start is too short for the lookback / the linear model's fit window")
+    # December: standard operation
+    std = StandardOperation(sim.n, s.schedule_seed)
+    for k in range(k0):
+        T, um, u2 = sim.step_controller(std.substep_controller())
+        hist.T[:, k], hist.u[:, k], hist.u2[:, k] = T, um, u2
+    K = k1 - k0
+    H = s.horizon
+    preds = np.full((sim.n, K, H), np.nan, dtype=np.float32) if controller.kind == "mpc" else None
+    secs = np.zeros(K)
+    fallbacks = 0
+    it = range(k0, k1)
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(it, desc=getattr(controller, "name", "controller"), unit="step")
+    for k in it:
+        t = epoch_seconds(sim.time)
+        if controller.kind == "substep":
+            t0 = time.perf_counter()
+            T, um, u2 = sim.step_controller(controller.substep_controller())
+            secs[k - k0] = time.perf_counter() - t0
+        else:
+            ctx = StepContext(k=k, t=t, sim=sim, hist=hist, settings=s, u_prev=hist.u[:, k - 1])
+            t0 = time.perf_counter()
+            plan, T_hat, info = controller.step(ctx)
+            secs[k - k0] = time.perf_counter() - t0
+            fb = info.get("fallback")
+            fallbacks += int(np.sum(fb)) if fb is not None else 0
+            preds[:, k - k0] = T_hat
+            um = np.clip(plan[:, 0], 0.0, 1.0)
+            T = sim.step(um)
+            u2 = um * um
+        hist.T[:, k], hist.u[:, k], hist.u2[:, k] = T, um, u2
+    idx = sim.index[k0:k1]
+    lo, hi = comfort_band_seconds(epoch_seconds(idx) + STEP)
+    return LoopResult(controller=getattr(controller, "name", type(controller).__name__),
+                      ids=[b.id for b in blds], index=idx, T=hist.T[:, k0:k1], u=hist.u[:, k0:k1],
+                      u2=hist.u2[:, k0:k1], T_low=np.asarray(lo, float), T_up=np.asarray(hi, float),
+                      predictions=preds, seconds=secs, fallbacks=fallbacks,
+                      history={"T": hist.T, "u": hist.u, "T_out": hist.T_out, "Q_dir": hist.Q_dir,
+                               "Q_dif": hist.Q_dif, "index": sim.index,
+                               "schedule": std.schedule},
+                      k0=k0, extra={"thetas": getattr(controller, "thetas", None)})

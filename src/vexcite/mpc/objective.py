@@ -1,0 +1,62 @@
+"""The MPC objective of the paper (§2.2, SPEC §6) and its settings.
+
+Over the horizon k = 0..H-1:
+
+``J = sum_k w0 eps_k^2 + w1 u_k^2 + w2 (u_k - u_{k-1})^2``,
+``eps_k = max(0, T_low_{k+1} - T_hat_{k+1}, T_hat_{k+1} - T_up_{k+1})``,
+
+with ``u_{-1}`` the last applied signal and the band taken at the end instant of each interval.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from vexcite.control import comfort_band_seconds
+
+__all__ = ["Weights", "horizon_band", "cost_numpy", "cost_torch"]
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Objective weights: comfort w0, heating w1, smoothness w2 (paper: 1, 1, 10)."""
+
+    w0: float = 1.0
+    w1: float = 1.0
+    w2: float = 10.0
+
+    def __post_init__(self):
+        for k, v in asdict(self).items():
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"weight {k} must be a finite number >= 0, got {v!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def horizon_band(t_now: float, horizon: int, step: float = 900.0, band=comfort_band_seconds):
+    """Band (T_low, T_up), each (H,), at the end instants t_now + (k+1) step of the horizon."""
+    t = t_now + step * (np.arange(horizon) + 1.0)
+    lo, hi = band(t)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if np.any(lo > hi):
+        raise ValueError("comfort band has T_low > T_up")
+    return lo, hi
+
+
+def cost_numpy(T_hat, u, u_prev, T_low, T_up, w: Weights = Weights()) -> np.ndarray:
+    """Objective per building, numpy. Shapes: T_hat, u (B, H); u_prev (B,); band (H,) or (B, H)."""
+    eps = np.maximum(0.0, np.maximum(T_low - T_hat, T_hat - T_up))
+    du = np.diff(np.concatenate([np.asarray(u_prev)[:, None], u], axis=1), axis=1)
+    return (w.w0 * eps**2 + w.w1 * u**2 + w.w2 * du**2).sum(axis=1)
+
+
+def cost_torch(T_hat, u, u_prev, T_low, T_up, w: Weights = Weights()):
+    """Objective per building, torch (differentiable in u and T_hat)."""
+    import torch
+
+    eps = torch.clamp(torch.maximum(T_low - T_hat, T_hat - T_up), min=0.0)
+    du = torch.diff(torch.cat([u_prev[:, None], u], dim=1), dim=1)
+    return (w.w0 * eps**2 + w.w1 * u**2 + w.w2 * du**2).sum(dim=1)

@@ -1,0 +1,145 @@
+"""MPC with an affine predictor as one convex QP for all buildings, solved by OSQP (SPEC §6).
+
+For a predictor that is affine in the future heating signal, ``T_hat = G u + c`` (the online linear
+model, or the plant's own model for the oracle), the objective of :mod:`vexcite.mpc.objective` is
+a convex QP in ``z = [u, eps]`` per building with explicit slacks:
+
+    minimise   w0 |eps|^2 + w1 |u|^2 + w2 |D u - e0 u_prev|^2
+    subject to 0 <= u <= 1,  eps >= 0,  G u + eps >= T_low - c,  -G u + eps >= c - T_up.
+
+All buildings form one block-diagonal problem (one OSQP solve per MPC step, no Python loop over
+buildings); the sparsity pattern is fixed (G's full lower triangle), so a refitted model only
+updates the matrix values, and every solve is warm-started from the previous one. A solve that
+does not reach ``solved`` falls back to the shifted previous plan, and the fallback is counted.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from vexcite.mpc.objective import Weights
+
+__all__ = ["QPMPC"]
+
+
+class QPMPC:
+    """Batched QP-based MPC for ``n`` buildings over ``horizon`` steps."""
+
+    def __init__(self, n: int, horizon: int = 48, weights: Weights = Weights(), *,
+                 eps_abs: float = 1e-5, eps_rel: float = 1e-5, max_iter: int = 10000,
+                 polish: bool = True):
+        import osqp
+
+        if not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be a positive integer, got {n!r}")
+        self.n, self.H, self.w = int(n), int(horizon), weights
+        H, N = self.H, self.n
+        nz = 2 * H
+        # --- objective (constant)
+        D = sp.eye(H, format="csc") - sp.eye(H, k=-1, format="csc")
+        Pu = 2 * (weights.w1 * sp.eye(H) + weights.w2 * (D.T @ D))
+        Pe = 2 * weights.w0 * sp.eye(H)
+        # tiny regularisation keeps P positive definite when a weight is zero
+        Pb = sp.block_diag([Pu, Pe]) + 1e-9 * sp.eye(nz)
+        P = sp.triu(sp.block_diag([Pb] * N), format="csc")
+        # --- constraint pattern, fixed: per building rows [u bounds; eps >= 0; lower; upper]
+        rows, cols, self._tri = [], [], np.tril_indices(H)
+        ti, tj = self._tri
+        ntri = len(ti)
+        for b in range(N):
+            r0, c0 = b * 4 * H, b * nz
+            # identity on u, identity on eps
+            rows += [r0 + np.arange(H), r0 + H + np.arange(H)]
+            cols += [c0 + np.arange(H), c0 + H + np.arange(H)]
+            # lower constraint: G (lower triangle) and I
+            rows += [r0 + 2 * H + ti, r0 + 2 * H + np.arange(H)]
+            cols += [c0 + tj, c0 + H + np.arange(H)]
+            # upper constraint: -G and I
+            rows += [r0 + 3 * H + ti, r0 + 3 * H + np.arange(H)]
+            cols += [c0 + tj, c0 + H + np.arange(H)]
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        self._per_b = 2 * H + 2 * (ntri + H)
+        ids = np.arange(1, len(rows) + 1, dtype=float)
+        A = sp.csc_matrix((ids, (rows, cols)), shape=(N * 4 * H, N * nz))
+        self._perm = (A.data - 1).astype(np.int64)  # CSC position -> COO position
+        self._A_shape = A.shape
+        self._A = A
+        self._G = None
+        self._prob = osqp.OSQP()
+        self._settings = dict(eps_abs=eps_abs, eps_rel=eps_rel, max_iter=max_iter, polishing=polish,
+                              warm_starting=True, verbose=False)
+        self._P = P
+        self._setup = False
+        self._last_z = None
+        self.n_fallback = 0
+        self.n_solves = 0
+
+    def _coo_values(self, G: np.ndarray) -> np.ndarray:
+        H, N = self.H, self.n
+        ti, tj = self._tri
+        g = G[:, ti, tj]  # (N, ntri)
+        one = np.ones((N, H))
+        vals = np.concatenate([one, one, g, one, -g, one], axis=1)  # per building, COO order
+        return vals.ravel()
+
+    def solve(self, G, c, T_low, T_up, u_prev, u_fallback=None) -> tuple[np.ndarray, dict]:
+        """Optimal plans (N, H) and info for the predictor ``T_hat = G u + c``.
+
+        ``G`` (N, H, H), ``c`` (N, H), ``T_low``/``T_up`` (H,) or (N, H) [degC], ``u_prev`` (N,).
+        ``u_fallback`` (N, H): plans used where the solve fails (default: hold ``u_prev``).
+        """
+        N, H = self.n, self.H
+        G = np.asarray(G, float)
+        c = np.asarray(c, float)
+        if G.shape != (N, H, H) or c.shape != (N, H):
+            raise ValueError(f"G must be ({N}, {H}, {H}) and c ({N}, {H}); got {G.shape}, {c.shape}")
+        T_low = np.broadcast_to(np.asarray(T_low, float), (N, H))
+        T_up = np.broadcast_to(np.asarray(T_up, float), (N, H))
+        if np.any(T_low > T_up):
+            raise ValueError("comfort band has T_low > T_up")
+        u_prev = np.asarray(u_prev, float).reshape(N)
+        q = np.zeros((N, 2 * H))
+        q[:, 0] = -2.0 * self.w.w2 * u_prev
+        inf = np.inf
+        l = np.concatenate([np.zeros((N, H)), np.zeros((N, H)), T_low - c, c - T_up], axis=1).ravel()
+        u = np.concatenate([np.ones((N, H)), np.full((N, H), inf), np.full((N, H), inf),
+                            np.full((N, H), inf)], axis=1).ravel()
+        finite = np.all(np.isfinite(G)) and np.all(np.isfinite(c))
+        t0 = time.perf_counter()
+        status = "non-finite model"
+        z = None
+        if finite:
+            Ax = self._coo_values(G)[self._perm]
+            if not self._setup:
+                A = sp.csc_matrix((Ax, self._A.indices, self._A.indptr), shape=self._A_shape)
+                self._prob.setup(self._P, q.ravel(), A, l, u, **self._settings)
+                self._setup = True
+            else:
+                if self._G is None or not np.array_equal(G, self._G):
+                    self._prob.update(q=q.ravel(), l=l, u=u, Ax=Ax)
+                else:
+                    self._prob.update(q=q.ravel(), l=l, u=u)
+                if self._last_z is not None:
+                    zs = self._last_z.reshape(N, 2, H)
+                    zs = np.concatenate([zs[:, :, 1:], zs[:, :, -1:]], axis=2)  # shift the plans
+                    self._prob.warm_start(x=zs.ravel())
+            self._G = G.copy()
+            res = self._prob.solve(raise_error=False)
+            status = str(res.info.status)
+            if res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x)):
+                z = np.asarray(res.x)
+        dt = time.perf_counter() - t0
+        self.n_solves += 1
+        if z is None:
+            self.n_fallback += 1
+            plan = (np.repeat(u_prev[:, None], H, axis=1) if u_fallback is None
+                    else np.asarray(u_fallback, float))
+            self._last_z = None
+            return np.clip(plan, 0.0, 1.0), {"status": status, "fallback": True, "seconds": dt}
+        self._last_z = z
+        plan = np.clip(z.reshape(N, 2, H)[:, 0, :], 0.0, 1.0)
+        return plan, {"status": status, "fallback": False, "seconds": dt,
+                      "iterations": int(res.info.iter)}

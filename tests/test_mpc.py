@@ -1,0 +1,206 @@
+"""MPC, baselines and the closed loop on small real problems (SPEC §6, §7)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from vexcite.buildings import buildings_from_frame, target_population
+from vexcite.control import PIController, epoch_seconds
+from vexcite.evaluation import bootstrap_ci, costs, prediction_mae
+from vexcite.models.linear import LAGS, arx_design, fit_arx
+from vexcite.mpc import (GradientMPC, GradientSettings, LinearMPC, LoopSettings, NeuralMPC, OracleMPC,
+                         PIControl, QPMPC, Weights, cost_numpy, horizon_band, run_closed_loop)
+from vexcite.mpc.plant import PlantModel
+from vexcite.sim import Simulator, simulate
+from vexcite.weather import synthetic_weather
+
+
+@pytest.fixture(scope="module")
+def targets():
+    return buildings_from_frame(target_population(4, seed=1))
+
+
+@pytest.fixture(scope="module")
+def tweather(targets):
+    return {c: synthetic_weather(c, 2, 0) for c in sorted({b.city for b in targets})}
+
+
+@pytest.fixture(scope="module")
+def problem(targets, tweather):
+    """A real MPC step: the plant's affine prediction at 2 Jan 05:00 after a day at u = 0.3."""
+    sim = Simulator(targets, tweather, "2025-01-01", "2025-01-04")
+    sim.run(np.full(116, 0.3), 116)
+    pm = PlantModel(sim)
+    G, c = pm.affine(sim.x, sim.w[:, sim.k:sim.k + 48])
+    lo, hi = horizon_band(epoch_seconds(sim.time), 48)
+    return G, c, lo, hi, np.full(4, 0.3)
+
+
+class AffinePredictor(torch.nn.Module):
+    """T_hat = G u + c as a torch predictor (a user-side wrapper of an affine model)."""
+
+    def __init__(self, G, c):
+        super().__init__()
+        self.G = torch.tensor(G)
+        self.c = torch.tensor(c)
+
+    def encode(self, lookback, future_weather):
+        return {}
+
+    def predict(self, ctx, u):
+        return torch.einsum("nij,nj->ni", self.G.to(u.dtype), u) + self.c.to(u.dtype)
+
+
+def test_qp_optimum_respects_constraints(problem):
+    G, c, lo, hi, up = problem
+    qp = QPMPC(4)
+    plan, info = qp.solve(G, c, lo, hi, up)
+    assert info["status"] == "solved" and not info["fallback"]
+    assert plan.min() >= 0 and plan.max() <= 1
+    z = qp._last_z.reshape(4, 2, 48)
+    assert z[:, 1].min() >= -1e-6  # eps >= 0
+    T = np.einsum("nij,nj->ni", G, plan) + c
+    eps = np.maximum(0, np.maximum(lo - T, T - hi))
+    np.testing.assert_allclose(z[:, 1], eps, atol=2e-3)  # slack equals the violation at the optimum
+    # the QP's optimum is no worse than nearby perturbations (convexity + optimality)
+    base = cost_numpy(T, plan, up, lo, hi)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        p = np.clip(plan + rng.normal(0, 0.02, plan.shape), 0, 1)
+        assert np.all(cost_numpy(np.einsum("nij,nj->ni", G, p) + c, p, up, lo, hi) >= base - 1e-4)
+
+
+def test_qp_meets_a_reachable_band_exactly(problem):
+    G, c, lo, hi, up = problem
+    # a band the plant reaches with u = 0.5 held: centred on that trajectory, 1 K wide
+    T_half = np.einsum("nij,nj->ni", G, np.full((4, 48), 0.5)) + c
+    # with discomfort dominating the objective the optimum sits inside the band
+    plan, _ = QPMPC(4, weights=Weights(1e6, 1.0, 0.0)).solve(G, c, T_half - 0.5, T_half + 0.5, up)
+    T = np.einsum("nij,nj->ni", G, plan) + c
+    assert np.all(T >= T_half - 0.5 - 1e-3) and np.all(T <= T_half + 0.5 + 1e-3)
+
+
+def test_gradient_mpc_reaches_the_qp_optimum_on_a_linear_predictor(problem):
+    G, c, lo, hi, up = problem
+    qp_plan, _ = QPMPC(4).solve(G, c, lo, hi, up)
+    qp_cost = cost_numpy(np.einsum("nij,nj->ni", G, qp_plan) + c, qp_plan, up, lo, hi)
+    mpc = GradientMPC(AffinePredictor(G, c), settings=GradientSettings(iterations=200))
+    plan, info = mpc.plan(np.zeros((4, 96, 5)), np.zeros((4, 48, 3)), lo, hi, up)
+    g_cost = cost_numpy(np.einsum("nij,nj->ni", G, plan) + c, plan, up, lo, hi)
+    assert plan.min() >= 0 and plan.max() <= 1
+    assert np.all(g_cost <= qp_cost * 1.02 + 1e-6)
+    np.testing.assert_allclose(info["cost"], g_cost, rtol=1e-4)  # float32 vs float64
+
+
+def test_gradient_mpc_keeps_the_best_iterate_and_warm_starts(problem):
+    G, c, lo, hi, up = problem
+    mpc = GradientMPC(AffinePredictor(G, c), settings=GradientSettings(iterations=30))
+    _, info = mpc.plan(np.zeros((4, 96, 5)), np.zeros((4, 48, 3)), lo, hi, up, record=True)
+    curve = info["curve"]
+    assert np.all(np.diff(curve, axis=0) <= 1e-9)  # best-so-far never increases
+    first = mpc.initial_plan(4)
+    np.testing.assert_allclose(first[:, :-1], mpc._prev[:, 1:])  # shifted previous plan
+
+
+def test_arx_recovers_known_coefficients():
+    rng = np.random.default_rng(5)
+    N, K = 3, 3000
+    theta = np.zeros((N, 19))
+    theta[:, 0] = 0.5
+    theta[:, 1:7] = [0.8, 0.3, 0.1, 0.05, 0.02, 0.01]
+    theta[:, 7:10] = [0.02, 0.01, 0.005]
+    theta[:, 10:14] = [1e-3, 5e-4, 2e-4, 1e-4]
+    theta[:, 14:18] = [2e-3, 1e-3, 5e-4, 2e-4]
+    theta[:, 18] = 0.95
+    s = {"u": rng.uniform(0, 1, (N, K)), "T_out": rng.normal(0, 5, (N, K)),
+         "Q_dir": rng.uniform(0, 500, (N, K)), "Q_dif": rng.uniform(0, 200, (N, K)), "T": np.zeros((N, K))}
+    s["T"][:, :10] = 20.0
+    for k in range(10, K):
+        x = arx_design(s, np.array([k]))[:, 0]
+        s["T"][:, k] = (x * theta).sum(1) + rng.normal(0, 1e-4, N)
+    m = fit_arx(s, K, 1152)
+    np.testing.assert_allclose(m.theta, theta, atol=2e-3)
+    # rolled out over a horizon, the affine form equals the recursion
+    past = {k: v[:, :K - 48] for k, v in s.items()}
+    fut = {k: s[k][:, K - 48:] for k in ("T_out", "Q_dir", "Q_dif")}
+    G, cc = m.rollout_matrices({k: v[:, -8:] for k, v in past.items()}, fut, 48)
+    pred = np.einsum("nij,nj->ni", G, s["u"][:, K - 48:]) + cc
+    np.testing.assert_allclose(pred, s["T"][:, K - 48:], atol=0.05)
+    assert np.allclose(np.triu(G[0], 1), 0)  # causal
+
+
+def test_pi_holds_a_constant_set_point_in_steady_conditions(targets, tweather):
+    steady = {}
+    for city, f in tweather.items():
+        g = f.assign(T_out=0.0, Q_dir=0.0, Q_dif=0.0, Q_glo=0.0)
+        g.attrs = dict(f.attrs)
+        steady[city] = g
+    r = simulate(targets, steady, PIController(21.0), "2025-01-01", "2025-01-15", warmup="30D")
+    assert np.all(np.abs(r.T[:, -96:] - 21.0) < 0.01)
+    assert np.all(r.u[:, -96:].std(axis=1) < 0.01)
+
+
+def test_costs_on_a_hand_made_trajectory():
+    T = np.array([[20.5, 19.0, 22.0, 25.0]])
+    u2 = np.array([[0.25, 1.0, 0.0, 0.04]])
+    lo = np.array([20.0, 20.0, 17.0, 17.0])
+    hi = np.array([21.0, 21.0, 24.0, 24.0])
+    c = costs(T, u2, lo, hi, Weights(2.0, 1.0, 10.0))
+    assert c.discomfort[0] == pytest.approx(0 + 1.0 + 0 + 1.0)
+    assert c.heating[0] == pytest.approx(1.29)
+    assert c.total[0] == pytest.approx(2 * 2.0 + 1.29)
+    assert c.normalized[0] == pytest.approx((2 * 2.0 + 1.29) / 2)
+    est, lo_, hi_ = bootstrap_ci(np.array([10.0, 12, 11, 9]), np.array([8.0, 9, 10, 8]))
+    assert est == pytest.approx((42 - 35) / 42) and lo_ <= est <= hi_
+
+
+def test_bad_inputs(problem):
+    G, c, lo, hi, up = problem
+    with pytest.raises(ValueError, match="w1"):
+        Weights(1.0, -1.0, 10.0)
+    with pytest.raises(ValueError, match="T_low > T_up"):
+        QPMPC(4).solve(G, c, hi, lo, up)
+    with pytest.raises(ValueError, match="T_low > T_up"):
+        costs(np.zeros((1, 2)), np.zeros((1, 2)), [21, 21], [20, 20])
+    with pytest.raises(ValueError, match="iterations"):
+        GradientSettings(iterations=0)
+    with pytest.raises(ValueError, match="start"):
+        run_closed_loop(target_population(2, seed=1), {}, PIControl(),
+                        LoopSettings(start="2025-02-01", end="2025-01-15"))
+
+
+class NaNForOne(AffinePredictor):
+    def predict(self, ctx, u):
+        y = super().predict(ctx, u)
+        return torch.cat([y[:1] * float("nan"), y[1:]])
+
+
+def test_nan_predictor_falls_back_and_the_run_goes_on(targets, tweather):
+    s = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-01 06:00")
+    G = np.tile(np.tril(np.full((48, 48), 0.1)), (4, 1, 1))
+    ctrl = NeuralMPC(NaNForOne(G, np.full((4, 48), 20.0)), settings=GradientSettings(iterations=5))
+    r = run_closed_loop(targets, tweather, ctrl, s)
+    assert r.fallbacks == 24  # building 0 at each of the 24 steps
+    assert np.all(np.isfinite(r.T)) and np.all((r.u >= 0) & (r.u <= 1))
+
+
+def test_closed_loop_short_run_orders_the_controllers(targets, tweather):
+    """Two days of January: the oracle MPC costs no more than PI and the linear MPC."""
+    s = LoopSettings(start="2025-01-01", end="2025-01-03")
+    res = {C.__name__: run_closed_loop(targets, tweather, C(), s) for C in (PIControl, OracleMPC, LinearMPC)}
+    tot = {k: costs(r.T, r.u2, r.T_low, r.T_up).total.mean() for k, r in res.items()}
+    assert tot["OracleMPC"] <= tot["PIControl"] and tot["OracleMPC"] <= tot["LinearMPC"] * 1.001
+    o = res["OracleMPC"]
+    assert o.predictions.shape == (4, 192, 48) and o.fallbacks == 0
+    # the oracle's 1-step predictions are exact
+    np.testing.assert_allclose(o.predictions[:, :, 0], o.T, atol=1e-4)
+    # PI's logged u2 is the 90 s mean of u^2 (>= the square of the mean)
+    p = res["PIControl"]
+    assert np.all(p.u2 >= p.u**2 - 1e-12)
+    # prediction_mae lines up the 1 h-ahead target: a persistence forecast T_hat = T_now gives
+    # exactly the mean |T[k-1] - T[k+3]| over the evaluated steps
+    mae = prediction_mae(lambda lb, fw, u: lb[:, -1, :1] + 0 * u, p.history, p.k0, p.k0 + 192)
+    T = p.history["T"]
+    ks = np.arange(p.k0, p.k0 + 192 - 48 + 1)
+    np.testing.assert_allclose(mae, np.abs(T[:, ks - 1] - T[:, ks + 3]).mean(axis=1))
