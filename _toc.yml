@@ -6,6 +6,7 @@ parts:
       - file: notebooks/01_simulation_environment
       - file: notebooks/02_excitation_and_source_data
       - file: notebooks/03_pretraining
+      - file: notebooks/04_mpc
   - caption: About this book
     chapters:
       - file: book/reproducibility

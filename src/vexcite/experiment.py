@@ -29,12 +29,15 @@ from vexcite.datasets import DatasetError, DatasetSettings, generate_source_data
 from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.io import atomic_write
 from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings, load_model, save_model
+from vexcite.mpc.gradient import GradientSettings
+from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
 from vexcite.weather import synthetic_weather
 
 __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "save_figure",
            "populations", "source_weather", "target_weather", "repo_root", "source_datasets",
-           "generalized_models", "TrainedModel", "ArchPlan", "TrainingPlan"]
+           "generalized_models", "TrainedModel", "ArchPlan", "TrainingPlan", "closed_loop",
+           "NeuralMPCPlan", "MPCPlan", "CONTROLLERS"]
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,27 @@ def _quick_plan() -> TrainingPlan:
 
 
 @dataclass(frozen=True)
+class NeuralMPCPlan:
+    """How the neural MPC of one architecture runs in a profile (reductions for slow models)."""
+
+    gradient: GradientSettings = field(default_factory=GradientSettings)
+    #: evaluate on the first ``n_targets`` targets only (None: all)
+    n_targets: int | None = None
+    #: end of the evaluation period (None: the loop's end)
+    end: str | None = None
+
+
+@dataclass(frozen=True)
+class MPCPlan:
+    mlp: NeuralMPCPlan = field(default_factory=NeuralMPCPlan)
+    lstm: NeuralMPCPlan = field(default_factory=NeuralMPCPlan)
+    transformer: NeuralMPCPlan = field(default_factory=NeuralMPCPlan)
+
+    def get(self, arch: str) -> NeuralMPCPlan:
+        return getattr(self, arch)
+
+
+@dataclass(frozen=True)
 class Profile:
     """Settings of one experiment profile (SPEC §1-§4 defaults)."""
 
@@ -104,6 +128,9 @@ class Profile:
     dataset: DatasetSettings = DatasetSettings()
     #: training of the generalized models (SPEC §5, Appendix A)
     training: TrainingPlan = field(default_factory=TrainingPlan)
+    #: the closed loop on the targets (period, weights) and the neural MPC per architecture
+    loop: LoopSettings = field(default_factory=LoopSettings)
+    mpc: MPCPlan = field(default_factory=MPCPlan)
     #: chapter 1: generated years averaged when comparing the generator with the city figures
     weather_check_years: int = 20
     #: chapter 1: buildings shown in the January trajectories
@@ -122,17 +149,26 @@ class Profile:
 
 
 PROFILES: dict[str, Profile] = {
-    "smoke": Profile("smoke", n_sources=8, weather_check_years=2, demo_buildings=2,
+    "smoke": Profile("smoke", n_sources=8, n_targets=4, weather_check_years=2, demo_buildings=2,
                      training=_smoke_plan(),
+                     loop=LoopSettings(warmup_start="2024-12-15", end="2025-01-03"),
+                     mpc=MPCPlan(*(NeuralMPCPlan(GradientSettings(iterations=10)) for _ in range(3))),
                      reductions=("8 source buildings instead of 64",
                                  "weather check over 2 generated years instead of 20",
-                                 "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed")),
+                                 "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed",
+                                 "4 targets, closed loop 1-2 January after a 17-day warm-up, "
+                                 "10 optimiser iterations")),
     "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
+                     mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=25), n_targets=8, end="2025-01-04"),
+                                 transformer=NeuralMPCPlan(GradientSettings(iterations=25), n_targets=8,
+                                                           end="2025-01-03")),
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
                                  "LSTMs and Transformers: every 192nd training window, at most 3 epochs, "
-                                 "patience 2, one seed")),
+                                 "patience 2, one seed",
+                                 "LSTM MPC: 25 warm-started iterations, 8 targets, 1-3 January; Transformer "
+                                 "MPC: 25 warm-started iterations, 8 targets, 1-2 January")),
     "paper": Profile("paper"),
 }
 
@@ -302,3 +338,58 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
                     scheme, arch, int(seed), model, extra["log"], extra["best_epoch"], extra["best_val"],
                     extra["seconds"], path)
     return out
+
+
+#: baseline controllers of the closed-loop stage; neural MPCs are named "mpc:<scheme>:<arch>:<seed>"
+CONTROLLERS = ("pi", "oracle", "linear", "standard")
+
+
+def closed_loop(profile: str | Profile, controller: str, progress: bool = True):
+    """Closed-loop run of ``controller`` on the profile's targets, computed once and then loaded.
+
+    ``controller``: ``"pi"``, ``"oracle"``, ``"linear"``, ``"standard"`` (standard operation through
+    the period, the MAE test set) or ``"mpc:<scheme>:<arch>:<seed>"`` (gradient MPC through that
+    generalized model, with the profile's plan for the architecture).
+    """
+    from vexcite.mpc.loop import (LinearMPC, NeuralMPC, OracleMPC, PIControl, StandardControl, load_loop,
+                                  run_closed_loop, save_loop)
+
+    p = get_profile(profile)
+    if not isinstance(controller, str):
+        raise TypeError(f"controller must be a string, got {type(controller).__name__}")
+    _, tgt = populations(p)
+    loop = p.loop
+    parts = controller.split(":")
+    key_parts = [p.key("n_targets", "target_seed", "weather_seed", "target_weather_year", "loop"), controller]
+    if parts[0] == "mpc":
+        if len(parts) != 4:
+            raise ValueError(f"neural controller must be 'mpc:<scheme>:<arch>:<seed>', got {controller!r}")
+        scheme, arch, seed = check_scheme(parts[1]), parts[2], int(parts[3])
+        plan = p.mpc.get(arch)
+        tm = generalized_models(p, schemes=[scheme], archs=[arch], seeds=[seed], progress=progress)
+        tm = tm[(scheme, arch, seed)]
+        key_parts += [tm.path.name, asdict_safe(plan)]
+        if plan.n_targets is not None:
+            tgt = tgt.iloc[: plan.n_targets]
+        if plan.end is not None:
+            loop = dataclasses.replace(loop, end=plan.end)
+        ctrl = NeuralMPC(tm.model, loop.weights, plan.gradient, name=f"{arch}-{scheme}")
+    elif controller in CONTROLLERS:
+        ctrl = {"pi": PIControl, "oracle": lambda: OracleMPC(loop.weights),
+                "linear": lambda: LinearMPC(loop.weights), "standard": StandardControl}[controller]()
+    else:
+        raise ValueError(f"unknown controller {controller!r}; use one of {list(CONTROLLERS)} or "
+                         "'mpc:<scheme>:<arch>:<seed>'")
+    key = hashlib.sha256(json.dumps(key_parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    path = artifact_dir(p) / "loops" / f"{controller.replace(':', '-')}-{key}.npz"
+    try:
+        return load_loop(path)
+    except (FileNotFoundError, ValueError):
+        pass
+    res = run_closed_loop(tgt, target_weather(p), ctrl, loop, progress=progress)
+    save_loop(res, path)
+    return load_loop(path)
+
+
+def asdict_safe(obj) -> dict:
+    return json.loads(json.dumps(dataclasses.asdict(obj), default=str))

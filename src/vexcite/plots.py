@@ -197,3 +197,38 @@ def response_bars(table: "pd.DataFrame"):
     ax.legend(fontsize=8, frameon=False, ncol=4)
     fig.tight_layout()
     return fig
+
+
+def closed_loop_trajectories(runs: dict, i: int = 0, days: float | None = 7.0, every: int = 8,
+                             shaded: tuple[str, ...] = ()):
+    """Fig. 7: indoor temperature and heating signal of target ``i`` under several controllers.
+
+    ``runs``: {label: LoopResult}. For the labels in ``shaded`` the predicted horizons of every
+    ``every``-th applied plan are drawn as translucent lines.
+    """
+    n = len(runs)
+    fig, axes = plt.subplots(n, 1, figsize=(11, 2.4 * n), sharex=True, squeeze=False)
+    for ax, (label, r) in zip(axes[:, 0], runs.items()):
+        K = len(r.index) if days is None else min(len(r.index), int(days * 96))
+        t_end = r.index[:K] + pd.Timedelta(minutes=15)
+        ax.fill_between(t_end, r.T_low[:K], r.T_up[:K], step="pre", color="g", alpha=0.10, lw=0,
+                        label="comfort band")
+        if label in shaded and r.predictions is not None:
+            H = r.predictions.shape[2]
+            for k in range(0, K, every):
+                tt = r.index[k] + pd.Timedelta(minutes=15) * np.arange(1, H + 1)
+                ax.plot(tt, r.predictions[i, k], color="tab:orange", alpha=0.25, lw=0.6)
+            ax.plot([], [], color="tab:orange", alpha=0.6, lw=0.8, label=f"predicted horizons (every {every * 15} min)")
+        ax.plot(t_end, r.T[i, :K], color="tab:blue", lw=1.2, label="T")
+        ax.set_ylabel("T [°C]")
+        ax.set_ylim(min(15.5, np.nanmin(r.T[i, :K]) - 0.5), max(25, np.nanmax(r.T[i, :K]) + 0.5))
+        ax2 = ax.twinx()
+        ax2.step(r.index[:K], r.u[i, :K], where="post", color="tab:red", lw=0.7, alpha=0.7)
+        ax2.set_ylim(0, 3)
+        ax2.set_yticks([0, 0.5, 1])
+        ax2.set_ylabel("u", color="tab:red")
+        ax.set_title(label, loc="left", fontsize=10)
+        ax.set_xlim(r.index[0], t_end[-1])
+        ax.legend(fontsize=7, frameon=False, loc="upper right", ncol=3)
+    fig.tight_layout()
+    return fig

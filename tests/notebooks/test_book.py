@@ -32,6 +32,8 @@ EXPECTED = {
                        "artifacts": ["appendixA_hyperparameters.csv", "ch03_training_summary.csv",
                                      "ch03_response_test.csv", "ch03_learning_curves.png",
                                      "ch03_response_test.png"]},
+    "04_mpc": {"figures": 1, "tables": 2,
+               "artifacts": ["table2_comfort_band.csv", "ch04_closed_loop_costs.csv", "fig7_trajectories.png"]},
 }
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]

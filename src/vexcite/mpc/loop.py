@@ -33,7 +33,7 @@ from vexcite.mpc.qp import QPMPC
 from vexcite.sim import Simulator
 
 __all__ = ["LoopSettings", "LoopResult", "run_closed_loop", "PIControl", "OracleMPC", "LinearMPC",
-           "NeuralMPC", "StandardOperation"]
+           "NeuralMPC", "StandardOperation", "StandardControl", "save_loop", "load_loop"]
 
 STEP = 900.0
 
@@ -99,6 +99,20 @@ class StandardOperation:
     def __init__(self, n: int, seed: int):
         self.schedule = draw_standard_schedules(n, np.random.default_rng([seed, 7]))
         self.ctrl = PController(self.schedule)
+
+    def substep_controller(self):
+        return self.ctrl
+
+
+class StandardControl:
+    """Standard operation through the evaluation period too (the MAE test set (1), SPEC §7): the
+    same P controller and schedules as in December."""
+
+    kind = "substep"
+    name = "standard operation"
+
+    def __init__(self):
+        self.ctrl = None
 
     def substep_controller(self):
         return self.ctrl
@@ -230,6 +244,8 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
         raise ValueError("the warm-up before start is too short for the lookback / the linear model's fit window")
     # December: standard operation
     std = StandardOperation(sim.n, s.schedule_seed)
+    if isinstance(controller, StandardControl):
+        controller.ctrl = std.substep_controller()
     for k in range(k0):
         T, um, u2 = sim.step_controller(std.substep_controller())
         hist.T[:, k], hist.u[:, k], hist.u2[:, k] = T, um, u2
@@ -271,3 +287,73 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
                                "Q_dif": hist.Q_dif, "index": sim.index,
                                "schedule": std.schedule},
                       k0=k0, extra={"thetas": getattr(controller, "thetas", None)})
+
+
+def save_loop(result: LoopResult, path) -> "Path":
+    """Write a LoopResult as a compressed .npz atomically (predictions in float32)."""
+    import io as _io
+    import json
+
+    from vexcite.io import atomic_write
+
+    h = result.history or {}
+    sched = h.get("schedule")
+    arrays = {
+        "T": result.T, "u": result.u, "u2": result.u2, "T_low": result.T_low, "T_up": result.T_up,
+        "seconds": result.seconds,
+        "index": pd.DatetimeIndex(result.index).as_unit("ns").asi8,
+        "h_T": h.get("T"), "h_u": h.get("u"), "h_T_out": h.get("T_out"), "h_Q_dir": h.get("Q_dir"),
+        "h_Q_dif": h.get("Q_dif"),
+        "h_index": pd.DatetimeIndex(h["index"]).as_unit("ns").asi8 if "index" in h else None,
+        "sched_day": None if sched is None else sched.day_setpoint,
+        "sched_setback": None if sched is None else sched.setback,
+    }
+    if result.predictions is not None:
+        arrays["predictions"] = result.predictions.astype(np.float32)
+    thetas = (result.extra or {}).get("thetas")
+    if thetas:
+        arrays["theta_steps"] = np.array(sorted(thetas))
+        arrays["thetas"] = np.stack([thetas[k] for k in sorted(thetas)])
+    meta = {"controller": result.controller, "ids": list(result.ids), "fallbacks": int(result.fallbacks),
+            "k0": int(result.k0), "format": "vexcite-loop-1",
+            "extra": {k: v for k, v in (result.extra or {}).items() if k != "thetas"}}
+    arrays = {k: v for k, v in arrays.items() if v is not None}
+
+    def write(p):
+        buf = _io.BytesIO()
+        np.savez_compressed(buf, meta=np.frombuffer(json.dumps(meta, default=str).encode(), dtype=np.uint8), **arrays)
+        p.write_bytes(buf.getvalue())
+
+    return atomic_write(path, write)
+
+
+def load_loop(path) -> LoopResult:
+    """Read a LoopResult written by :func:`save_loop`; a foreign or incomplete file raises."""
+    import json
+    from pathlib import Path
+
+    from vexcite.control import StandardSchedule
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"closed-loop result not found: {str(path)!r}")
+    try:
+        z = np.load(path, allow_pickle=False)
+        meta = json.loads(bytes(z["meta"]).decode())
+    except Exception as e:
+        raise ValueError(f"{path.name} is not a complete closed-loop result ({e})") from None
+    if meta.get("format") != "vexcite-loop-1":
+        raise ValueError(f"{path.name} is not a vexcite closed-loop result")
+    hist = {k[2:]: z[k] for k in ("h_T", "h_u", "h_T_out", "h_Q_dir", "h_Q_dif") if k in z}
+    if "h_index" in z:
+        hist["index"] = pd.DatetimeIndex(z["h_index"].astype("datetime64[ns]"))
+    if "sched_day" in z:
+        hist["schedule"] = StandardSchedule(z["sched_day"], z["sched_setback"])
+    extra = dict(meta.get("extra") or {})
+    if "thetas" in z:
+        extra["thetas"] = {int(k): t for k, t in zip(z["theta_steps"], z["thetas"])}
+    return LoopResult(controller=meta["controller"], ids=meta["ids"],
+                      index=pd.DatetimeIndex(z["index"].astype("datetime64[ns]")), T=z["T"], u=z["u"],
+                      u2=z["u2"], T_low=z["T_low"], T_up=z["T_up"],
+                      predictions=z["predictions"] if "predictions" in z else None, seconds=z["seconds"],
+                      fallbacks=meta["fallbacks"], history=hist, k0=meta["k0"], extra=extra)
