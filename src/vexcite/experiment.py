@@ -393,3 +393,13 @@ def closed_loop(profile: str | Profile, controller: str, progress: bool = True):
 
 def asdict_safe(obj) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(obj), default=str))
+
+
+def paper_table(name: str) -> pd.DataFrame:
+    """The paper's reference values ``data/paper/<name>.csv`` (table3, table4, appendixB, appendixC,
+    appendixD, headline, timings)."""
+    path = repo_root() / "data" / "paper" / f"{name}.csv"
+    if not path.is_file():
+        avail = sorted(p.stem for p in path.parent.glob("*.csv"))
+        raise FileNotFoundError(f"no paper table {name!r}; available: {avail}")
+    return pd.read_csv(path)
