@@ -150,3 +150,25 @@ def test_early_stopping_keeps_best_checkpoint(data):
     assert len(vals) <= r.best_epoch + 3  # stopped `patience` epochs after the best
     from vexcite.training import evaluate
     assert evaluate(r.model, va)["mse"] == pytest.approx(r.best_val, rel=1e-5)
+
+
+@pytest.mark.parametrize("arch", ["mlp", "lstm"])
+def test_stacked_models_equal_each_model(arch, batch):
+    from vexcite.models import stack_models
+
+    ds, b = batch
+    models = []
+    for seed in range(3):
+        torch.manual_seed(seed)
+        models.append(build_model(ARCH[arch], {k: (v[0] + seed, v[1] * (1 + seed)) for k, v in
+                                               ds.normalization.items()}).double().eval())
+    st = stack_models(models).double()
+    lb = torch.cat([b["lookback"].double()] * 3)
+    fw = torch.cat([b["future_weather"].double()] * 3)
+    u = torch.rand(48 * 0 + 48, dtype=torch.float64).expand(48, 48)[:16].clone()
+    u = torch.cat([u, u.flip(1), u * 0.5])
+    with torch.no_grad():
+        y = st(lb, fw, u)
+        for m, model in enumerate(models):
+            ref = model(lb[m * 16:(m + 1) * 16], fw[m * 16:(m + 1) * 16], u[m * 16:(m + 1) * 16])
+            torch.testing.assert_close(y[m * 16:(m + 1) * 16], ref, rtol=1e-10, atol=1e-10)

@@ -9,11 +9,11 @@ import torch
 
 from vexcite.models.base import CheckpointError, FEATURES, ModelSettings, Predictor
 from vexcite.models.lstm import LSTMPredictor
-from vexcite.models.mlp import MLPPredictor
+from vexcite.models.mlp import MLPPredictor, StackedMLP, StackedPredictor
 from vexcite.models.transformer import TransformerPredictor
 
 __all__ = ["ModelSettings", "Predictor", "build_model", "save_model", "load_model", "ARCHS",
-           "PAPER_SETTINGS", "CheckpointError", "FEATURES"]
+           "PAPER_SETTINGS", "CheckpointError", "FEATURES", "stack_models", "StackedMLP", "StackedPredictor"]
 
 ARCHS = ("mlp", "lstm", "transformer")
 _CLASSES = {"mlp": MLPPredictor, "lstm": LSTMPredictor, "transformer": TransformerPredictor}
@@ -60,3 +60,10 @@ def load_model(path, settings: ModelSettings | None = None, map_location="cpu") 
     model.load_state_dict(blob["state_dict"])
     model.eval()
     return model, blob.get("extra", {})
+
+
+def stack_models(models: list):
+    """One predictor for several models (model-major rows): batched kernels for MLPs."""
+    if all(isinstance(m, MLPPredictor) for m in models) and len({m.settings for m in models}) == 1:
+        return StackedMLP(models)
+    return StackedPredictor(models)

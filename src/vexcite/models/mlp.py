@@ -32,3 +32,81 @@ class MLPPredictor(Predictor):
 
     def _predict(self, ctx, u_n):
         return self.rest(ctx["h0"] + self.first_u(u_n))
+
+
+class StackedMLP(nn.Module):
+    """Several MLP predictors evaluated as one batch (batched matrix products, one set of kernels).
+
+    Rows are model-major: with M models and B rows each, row ``m * B + b`` belongs to model m. This
+    is how the MPC optimises the plans of every (model, target) pair of an experiment in one tensor;
+    the predictions equal each model's own (see the tests).
+    """
+
+    def __init__(self, models: list[MLPPredictor]):
+        super().__init__()
+        if not models or not all(isinstance(m, MLPPredictor) for m in models):
+            raise TypeError("StackedMLP needs a non-empty list of MLPPredictor models")
+        s0 = models[0].settings
+        if any(m.settings != s0 for m in models):
+            raise ValueError("all stacked models must have the same settings")
+        self.settings = s0
+        self.M = len(models)
+        st = lambda f: torch.stack([f(m).detach() for m in models])  # noqa: E731
+        self.register_buffer("mean", st(lambda m: m.mean))
+        self.register_buffer("std", st(lambda m: m.std))
+        self.register_buffer("W_ctx", st(lambda m: m.first_ctx.weight.T))
+        self.register_buffer("b_ctx", st(lambda m: m.first_ctx.bias[None, :]))
+        self.register_buffer("W_u", st(lambda m: m.first_u.weight.T))
+        lin = [i for i, l in enumerate(models[0].rest) if isinstance(l, nn.Linear)]
+        self.n_layers = len(lin)
+        for j, i in enumerate(lin):
+            self.register_buffer(f"W{j}", st(lambda m: m.rest[i].weight.T))
+            self.register_buffer(f"b{j}", st(lambda m: m.rest[i].bias[None, :]))
+
+    def _split(self, x):
+        return x.reshape(self.M, -1, *x.shape[1:])
+
+    def encode(self, lookback, future_weather):
+        lb = self._split(lookback)
+        fw = self._split(future_weather)
+        mean, std = self.mean[:, None, None, :], self.std[:, None, None, :]
+        lb_n = (lb - mean) / std
+        fw_n = (fw - mean[..., 1:4]) / std[..., 1:4]
+        x = torch.cat([lb_n.flatten(2), fw_n.flatten(2)], dim=2)
+        return {"h0": torch.baddbmm(self.b_ctx, x, self.W_ctx), "T_last": lb[:, :, -1, 0]}
+
+    def predict(self, ctx, u):
+        u = self._split(u)
+        u_n = (u - self.mean[:, None, 4:5]) / self.std[:, None, 4:5]
+        z = ctx["h0"] + torch.bmm(u_n, self.W_u)
+        for j in range(self.n_layers):
+            z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), getattr(self, f"W{j}"))
+        if self.settings.output == "absolute":
+            out = z * self.std[:, None, 0:1] + self.mean[:, None, 0:1]
+        else:
+            out = ctx["T_last"][:, :, None] + z * self.std[:, None, 0:1]
+        return out.reshape(-1, out.shape[-1])
+
+    def forward(self, lookback, future_weather, u):
+        return self.predict(self.encode(lookback, future_weather), u)
+
+
+class StackedPredictor(nn.Module):
+    """Generic stacking (any architecture): model-major rows, one model call per group."""
+
+    def __init__(self, models: list):
+        super().__init__()
+        self.models = nn.ModuleList(models)
+        self.M = len(models)
+
+    def encode(self, lookback, future_weather):
+        lbs = lookback.reshape(self.M, -1, *lookback.shape[1:])
+        fws = future_weather.reshape(self.M, -1, *future_weather.shape[1:])
+        return {"ctx": [m.encode(a, b) for m, a, b in zip(self.models, lbs, fws)]}
+
+    def predict(self, ctx, u):
+        us = u.reshape(self.M, -1, u.shape[-1])
+        return torch.cat([m.predict(c, uu) for m, c, uu in zip(self.models, ctx["ctx"], us)])
+
+    def forward(self, lookback, future_weather, u):
+        return self.predict(self.encode(lookback, future_weather), u)

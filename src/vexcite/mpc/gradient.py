@@ -11,6 +11,7 @@ protocol: Adam, lr 0.05, 200 iterations, float32.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass
 
@@ -104,33 +105,46 @@ class GradientMPC:
             raise ValueError("comfort band has T_low > T_up")
         up = torch.as_tensor(np.asarray(u_prev, float).reshape(B), dtype=dt, device=dev)
         init = self.initial_plan(B)
-        u = torch.tensor(init, dtype=dt, device=dev, requires_grad=True)
-        opt = (torch.optim.Adam([u], lr=self.s.lr) if self.s.optimizer == "adam"
-               else torch.optim.SGD([u], lr=self.s.lr))
+        u = torch.tensor(init, dtype=dt, device=dev)
         n_it = self.s.iterations if iterations is None else int(iterations)
-        best_u = u.detach().clone()
+        best_u = u.clone()
         best_c = torch.full((B,), float("inf"), dtype=dt, device=dev)
         curve = [] if record else None
+        # Adam written out (identical update to torch.optim.Adam with default betas/eps and no
+        # weight decay): it saves the optimizer's per-step Python overhead, which dominates for
+        # small models
+        b1, b2, eps, lr = 0.9, 0.999, 1e-8, self.s.lr
+        m1 = torch.zeros_like(u)
+        m2 = torch.zeros_like(u)
         with torch.no_grad():
             ctx = self.model.encode(lb, fw)
         for it in range(n_it + 1):
+            u.requires_grad_(True)
             T_hat = self.model.predict(ctx, u)
             c = cost_torch(T_hat, u, up, lo, hi, self.w)
+            finite = torch.isfinite(c)
+            last = it == n_it
+            if not last:
+                (g,) = torch.autograd.grad(torch.where(finite, c, torch.zeros_like(c)).sum(), u)
             with torch.no_grad():
-                ok = torch.isfinite(c)
-                better = ok & (c < best_c)
-                best_c = torch.where(better, c, best_c)
-                best_u[better] = u.detach()[better]
+                u = u.detach()
+                better = finite & (c.detach() < best_c)
+                best_c = torch.where(better, c.detach(), best_c)
+                best_u = torch.where(better[:, None], u, best_u)
                 if record:
-                    curve.append(best_c.detach().cpu().numpy().copy())
-            if it == n_it:
-                break  # the last iterate was evaluated; no further step
-            opt.zero_grad(set_to_none=True)
-            torch.where(torch.isfinite(c), c, torch.zeros_like(c)).sum().backward()
-            opt.step()
-            with torch.no_grad():
-                u.clamp_(0.0, 1.0)
-                u.nan_to_num_(nan=0.0)
+                    curve.append(best_c.cpu().numpy().copy())
+                if last:
+                    break  # the last iterate was evaluated; no further step
+                g = torch.nan_to_num(g, nan=0.0, posinf=0.0, neginf=0.0)
+                if self.s.optimizer == "adam":
+                    t = it + 1
+                    m1.mul_(b1).add_(g, alpha=1 - b1)
+                    m2.mul_(b2).addcmul_(g, g, value=1 - b2)
+                    denom = (m2.sqrt() / math.sqrt(1 - b2**t)).add_(eps)
+                    u = u.addcdiv(m1, denom, value=-lr / (1 - b1**t))
+                else:
+                    u = u - lr * g
+                u = u.clamp_(0.0, 1.0)
         plan = best_u.cpu().numpy().astype(float)
         failed = ~np.isfinite(best_c.cpu().numpy())
         if failed.any():
