@@ -204,3 +204,22 @@ def test_closed_loop_short_run_orders_the_controllers(targets, tweather):
     T = p.history["T"]
     ks = np.arange(p.k0, p.k0 + 192 - 48 + 1)
     np.testing.assert_allclose(mae, np.abs(T[:, ks - 1] - T[:, ks + 3]).mean(axis=1))
+
+
+def test_stacked_batch_equals_separate_runs(targets, tweather):
+    """Models sharing one MPC batch (copies of the targets) give each model's own closed loop."""
+    from vexcite.models import ModelSettings, build_model, stack_models
+    from vexcite.mpc.loop import split_copies
+
+    norm = {"T": (21.0, 2.0), "T_out": (2.0, 5.0), "Q_dir": (40.0, 100.0), "Q_dif": (30.0, 50.0), "u": (0.5, 0.3)}
+    ms = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        ms.append(build_model(ModelSettings("mlp", hidden=16, layers=2), norm).double())
+    s = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-01 12:00")
+    g = GradientSettings(iterations=10, dtype="float64")
+    single = [run_closed_loop(targets, tweather, NeuralMPC(m, settings=g), s) for m in ms]
+    both = run_closed_loop(targets, tweather, NeuralMPC(stack_models(ms), settings=g), s, copies=2)
+    for a, b in zip(single, split_copies(both, 2)):
+        np.testing.assert_allclose(b.T, a.T, atol=1e-8)
+        np.testing.assert_allclose(b.u, a.u, atol=1e-8)

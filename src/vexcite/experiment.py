@@ -37,7 +37,7 @@ from vexcite.weather import synthetic_weather
 __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "save_figure",
            "populations", "source_weather", "target_weather", "repo_root", "source_datasets",
            "generalized_models", "TrainedModel", "ArchPlan", "TrainingPlan", "closed_loop",
-           "NeuralMPCPlan", "MPCPlan", "CONTROLLERS"]
+           "NeuralMPCPlan", "MPCPlan", "CONTROLLERS", "neural_loops", "paper_table"]
 
 
 @dataclass(frozen=True)
@@ -344,6 +344,32 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
 CONTROLLERS = ("pi", "oracle", "linear", "standard")
 
 
+def _loop_path(p: Profile, controller: str, extra_key=()) -> Path:
+    key_parts = [p.key("n_targets", "target_seed", "weather_seed", "target_weather_year", "loop"), controller,
+                 *extra_key]
+    key = hashlib.sha256(json.dumps(key_parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    return artifact_dir(p) / "loops" / f"{controller.replace(':', '-')}-{key}.npz"
+
+
+def _load_or_none(path: Path):
+    from vexcite.mpc.loop import load_loop
+
+    if not path.is_file():
+        return None
+    return load_loop(path)  # a corrupt or foreign file raises a clear error
+
+
+def _neural_setup(p: Profile, arch: str):
+    plan = p.mpc.get(arch)
+    _, tgt = populations(p)
+    loop = p.loop
+    if plan.n_targets is not None:
+        tgt = tgt.iloc[: plan.n_targets]
+    if plan.end is not None:
+        loop = dataclasses.replace(loop, end=plan.end)
+    return plan, tgt, loop
+
+
 def closed_loop(profile: str | Profile, controller: str, progress: bool = True):
     """Closed-loop run of ``controller`` on the profile's targets, computed once and then loaded.
 
@@ -351,44 +377,70 @@ def closed_loop(profile: str | Profile, controller: str, progress: bool = True):
     the period, the MAE test set) or ``"mpc:<scheme>:<arch>:<seed>"`` (gradient MPC through that
     generalized model, with the profile's plan for the architecture).
     """
-    from vexcite.mpc.loop import (LinearMPC, NeuralMPC, OracleMPC, PIControl, StandardControl, load_loop,
-                                  run_closed_loop, save_loop)
+    from vexcite.mpc.loop import (LinearMPC, OracleMPC, PIControl, StandardControl, run_closed_loop,
+                                  save_loop)
 
     p = get_profile(profile)
     if not isinstance(controller, str):
         raise TypeError(f"controller must be a string, got {type(controller).__name__}")
-    _, tgt = populations(p)
-    loop = p.loop
     parts = controller.split(":")
-    key_parts = [p.key("n_targets", "target_seed", "weather_seed", "target_weather_year", "loop"), controller]
     if parts[0] == "mpc":
         if len(parts) != 4:
             raise ValueError(f"neural controller must be 'mpc:<scheme>:<arch>:<seed>', got {controller!r}")
         scheme, arch, seed = check_scheme(parts[1]), parts[2], int(parts[3])
-        plan = p.mpc.get(arch)
-        tm = generalized_models(p, schemes=[scheme], archs=[arch], seeds=[seed], progress=progress)
-        tm = tm[(scheme, arch, seed)]
-        key_parts += [tm.path.name, asdict_safe(plan)]
-        if plan.n_targets is not None:
-            tgt = tgt.iloc[: plan.n_targets]
-        if plan.end is not None:
-            loop = dataclasses.replace(loop, end=plan.end)
-        ctrl = NeuralMPC(tm.model, loop.weights, plan.gradient, name=f"{arch}-{scheme}")
-    elif controller in CONTROLLERS:
-        ctrl = {"pi": PIControl, "oracle": lambda: OracleMPC(loop.weights),
-                "linear": lambda: LinearMPC(loop.weights), "standard": StandardControl}[controller]()
-    else:
+        return neural_loops(p, arch, schemes=[scheme], seeds=[seed], progress=progress)[(scheme, seed)]
+    if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; use one of {list(CONTROLLERS)} or "
                          "'mpc:<scheme>:<arch>:<seed>'")
-    key = hashlib.sha256(json.dumps(key_parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
-    path = artifact_dir(p) / "loops" / f"{controller.replace(':', '-')}-{key}.npz"
-    try:
-        return load_loop(path)
-    except (FileNotFoundError, ValueError):
-        pass
+    path = _loop_path(p, controller)
+    hit = _load_or_none(path)
+    if hit is not None:
+        return hit
+    _, tgt = populations(p)
+    loop = p.loop
+    ctrl = {"pi": PIControl, "oracle": lambda: OracleMPC(loop.weights),
+            "linear": lambda: LinearMPC(loop.weights), "standard": StandardControl}[controller]()
     res = run_closed_loop(tgt, target_weather(p), ctrl, loop, progress=progress)
     save_loop(res, path)
-    return load_loop(path)
+    return _load_or_none(path)
+
+
+def neural_loops(profile: str | Profile, arch: str, schemes=SCHEMES, seeds=None,
+                 progress: bool = True) -> dict:
+    """Closed loops of the neural MPC for several generalized models of one architecture.
+
+    All models that are not cached yet run together in one batch: the targets are simulated once
+    per model and a stacked predictor (:func:`vexcite.models.stack_models`) serves every
+    (model, target) row of one gradient-MPC tensor. Returns ``{(scheme, seed): LoopResult}``.
+    """
+    from vexcite.models import stack_models
+    from vexcite.mpc.loop import NeuralMPC, run_closed_loop, save_loop, split_copies
+
+    p = get_profile(profile)
+    plan, tgt, loop = _neural_setup(p, arch)
+    schemes = [check_scheme(s) for s in ([schemes] if isinstance(schemes, str) else schemes)]
+    seeds = list(p.training.get(arch).seeds) if seeds is None else [int(s) for s in seeds]
+    models = generalized_models(p, schemes=schemes, archs=[arch], seeds=seeds, progress=progress)
+    out, todo = {}, []
+    for s in schemes:
+        for seed in seeds:
+            tm = models[(s, arch, seed)]
+            path = _loop_path(p, f"mpc:{s}:{arch}:{seed}", (tm.path.name, asdict_safe(plan)))
+            hit = _load_or_none(path)
+            if hit is None:
+                todo.append((s, seed, tm, path))
+            else:
+                out[(s, seed)] = hit
+    if todo:
+        stacked = stack_models([t[2].model for t in todo])
+        name = f"{arch} ({len(todo)} models)"
+        ctrl = NeuralMPC(stacked, loop.weights, plan.gradient, name=name)
+        res = run_closed_loop(tgt, target_weather(p), ctrl, loop, progress=progress, copies=len(todo))
+        parts = split_copies(res, len(todo), names=[f"{arch}-{s}-s{seed}" for s, seed, _, _ in todo])
+        for (s, seed, _, path), part in zip(todo, parts):
+            save_loop(part, path)
+            out[(s, seed)] = _load_or_none(path)
+    return {(s, seed): out[(s, seed)] for s in schemes for seed in seeds}
 
 
 def asdict_safe(obj) -> dict:

@@ -33,7 +33,7 @@ from vexcite.mpc.qp import QPMPC
 from vexcite.sim import Simulator
 
 __all__ = ["LoopSettings", "LoopResult", "run_closed_loop", "PIControl", "OracleMPC", "LinearMPC",
-           "NeuralMPC", "StandardOperation", "StandardControl", "save_loop", "load_loop"]
+           "NeuralMPC", "StandardOperation", "StandardControl", "save_loop", "load_loop", "split_copies"]
 
 STEP = 900.0
 
@@ -227,9 +227,18 @@ class LoopResult:
 
 
 def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopSettings(),
-                    progress: bool = False) -> LoopResult:
-    """Run ``controller`` in closed loop on all ``targets`` (population frame or Buildings)."""
+                    progress: bool = False, copies: int = 1) -> LoopResult:
+    """Run ``controller`` in closed loop on all ``targets`` (population frame or Buildings).
+
+    ``copies``: simulate ``copies`` independent copies of the targets in one batch (row
+    ``c * n + i`` is copy c of target i, with target i's schedule and weather), e.g. one copy per
+    model of a stacked predictor; :func:`split_copies` separates the result.
+    """
     blds = buildings_from_frame(targets) if isinstance(targets, pd.DataFrame) else list(targets)
+    n_base = len(blds)
+    if not isinstance(copies, (int, np.integer)) or copies < 1:
+        raise ValueError(f"copies must be an integer >= 1, got {copies!r}")
+    blds = blds * int(copies)
     s = settings
     start, end = pd.Timestamp(s.start), pd.Timestamp(s.end)
     w0 = pd.Timestamp(s.warmup_start)
@@ -242,8 +251,12 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
     k1 = sim.step_index(end)
     if k0 < s.lookback or (isinstance(controller, LinearMPC) and k0 < controller.fit_days * 96 + 8):
         raise ValueError("the warm-up before start is too short for the lookback / the linear model's fit window")
-    # December: standard operation
-    std = StandardOperation(sim.n, s.schedule_seed)
+    # December: standard operation, each target on its own schedule (the same in every copy)
+    std = StandardOperation(n_base, s.schedule_seed)
+    if copies > 1:
+        sch = std.schedule
+        std.schedule = type(sch)(np.tile(sch.day_setpoint, copies), np.tile(sch.setback, copies))
+        std.ctrl = PController(std.schedule)
     if isinstance(controller, StandardControl):
         controller.ctrl = std.substep_controller()
     for k in range(k0):
@@ -254,6 +267,7 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
     preds = np.full((sim.n, K, H), np.nan, dtype=np.float32) if controller.kind == "mpc" else None
     secs = np.zeros(K)
     fallbacks = 0
+    fb_rows = np.zeros(sim.n, dtype=np.int64)
     it = range(k0, k1)
     if progress:
         from tqdm.auto import tqdm
@@ -271,7 +285,10 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
             plan, T_hat, info = controller.step(ctx)
             secs[k - k0] = time.perf_counter() - t0
             fb = info.get("fallback")
-            fallbacks += int(np.sum(fb)) if fb is not None else 0
+            if fb is not None:
+                fb = np.broadcast_to(np.asarray(fb, bool), (sim.n,))
+                fallbacks += int(fb.sum())
+                fb_rows += fb
             preds[:, k - k0] = T_hat
             um = np.clip(plan[:, 0], 0.0, 1.0)
             T = sim.step(um)
@@ -286,7 +303,7 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
                       history={"T": hist.T, "u": hist.u, "T_out": hist.T_out, "Q_dir": hist.Q_dir,
                                "Q_dif": hist.Q_dif, "index": sim.index,
                                "schedule": std.schedule},
-                      k0=k0, extra={"thetas": getattr(controller, "thetas", None)})
+                      k0=k0, extra={"thetas": getattr(controller, "thetas", None), "fallback_rows": fb_rows})
 
 
 def save_loop(result: LoopResult, path) -> "Path":
@@ -316,7 +333,8 @@ def save_loop(result: LoopResult, path) -> "Path":
         arrays["thetas"] = np.stack([thetas[k] for k in sorted(thetas)])
     meta = {"controller": result.controller, "ids": list(result.ids), "fallbacks": int(result.fallbacks),
             "k0": int(result.k0), "format": "vexcite-loop-1",
-            "extra": {k: v for k, v in (result.extra or {}).items() if k != "thetas"}}
+            "extra": {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                      for k, v in (result.extra or {}).items() if k != "thetas"}}
     arrays = {k: v for k, v in arrays.items() if v is not None}
 
     def write(p):
@@ -357,3 +375,32 @@ def load_loop(path) -> LoopResult:
                       u2=z["u2"], T_low=z["T_low"], T_up=z["T_up"],
                       predictions=z["predictions"] if "predictions" in z else None, seconds=z["seconds"],
                       fallbacks=meta["fallbacks"], history=hist, k0=meta["k0"], extra=extra)
+
+
+def split_copies(result: LoopResult, copies: int, names: list[str] | None = None) -> list[LoopResult]:
+    """Split a batched run (see ``copies`` of :func:`run_closed_loop`) into one result per copy.
+
+    Each part keeps the batch's solve time per step (``extra["batch_rows"]`` says how many rows the
+    batch had), so per-building times are ``seconds / batch_rows``.
+    """
+    N = len(result.ids)
+    if N % copies:
+        raise ValueError(f"{N} rows cannot be split into {copies} copies")
+    n = N // copies
+    out = []
+    for c in range(copies):
+        sl = slice(c * n, (c + 1) * n)
+        h = dict(result.history)
+        for k in ("T", "u", "T_out", "Q_dir", "Q_dif"):
+            h[k] = result.history[k][sl]
+        sch = result.history.get("schedule")
+        if sch is not None:
+            h["schedule"] = type(sch)(sch.day_setpoint[sl], sch.setback[sl])
+        out.append(LoopResult(
+            controller=names[c] if names else result.controller, ids=result.ids[sl], index=result.index,
+            T=result.T[sl], u=result.u[sl], u2=result.u2[sl], T_low=result.T_low, T_up=result.T_up,
+            predictions=None if result.predictions is None else result.predictions[sl],
+            seconds=result.seconds, fallbacks=int(result.extra.get("fallback_rows", np.zeros(N))[sl].sum())
+            if "fallback_rows" in result.extra else result.fallbacks,
+            history=h, k0=result.k0, extra={"batch_rows": N, "copies": copies}))
+    return out
