@@ -81,3 +81,22 @@ def prediction_mae(predict_fn, history: dict, k_from: int, k_to: int, lookback: 
                           uu.reshape(N * C, horizon)).reshape(N, C, horizon)
         err[:, s:s + C] = np.abs(pred[:, :, step - 1] - T[:, kk + step - 1])
     return err.mean(axis=1)
+
+
+def torch_predict_fn(model, batch: int = 4096):
+    """numpy (lookback, future_weather, u) -> T_hat through a torch predictor, in chunks."""
+    import torch
+
+    p = next(iter(model.parameters()), None) if hasattr(model, "parameters") else None
+    b = next(iter(model.buffers()), None) if hasattr(model, "buffers") else None
+    dtype = (p if p is not None else b).dtype if (p is not None or b is not None) else torch.float32
+
+    @torch.no_grad()
+    def f(lb, fw, u):
+        out = []
+        for s in range(0, len(lb), batch):
+            t = [torch.as_tensor(np.asarray(x[s:s + batch]), dtype=dtype) for x in (lb, fw, u)]
+            out.append(model.predict(model.encode(t[0], t[1]), t[2]).cpu().numpy())
+        return np.concatenate(out).astype(float)
+
+    return f

@@ -232,3 +232,39 @@ def closed_loop_trajectories(runs: dict, i: int = 0, days: float | None = 7.0, e
         ax.legend(fontsize=7, frameon=False, loc="upper right", ncol=3)
     fig.tight_layout()
     return fig
+
+
+def cost_boxplots(table: "pd.DataFrame", paper: "pd.DataFrame | None" = None):
+    """Fig. 4: total MPC cost per target (log scale), box per (architecture, scheme).
+
+    ``table``: one row per (arch, scheme, target) with column ``total`` (mean over seeds).
+    ``paper``: optional Table 3 means, drawn as black diamonds.
+    """
+    archs = list(dict.fromkeys(table.arch))
+    schemes = list(SCHEME_LABELS)
+    fig, ax = plt.subplots(figsize=(11, 4))
+    w = 0.8 / len(archs)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, a in enumerate(archs):
+        data, pos = [], []
+        for j, s in enumerate(schemes):
+            v = table[(table.arch == a) & (table.scheme == s)].total.to_numpy()
+            if len(v):
+                data.append(v)
+                pos.append(j + (i - (len(archs) - 1) / 2) * w)
+        bp = ax.boxplot(data, positions=pos, widths=w * 0.9, patch_artist=True, showfliers=True,
+                        flierprops={"markersize": 3})
+        for b in bp["boxes"]:
+            b.set_facecolor(colors[i]); b.set_alpha(0.6)
+        ax.plot([], [], color=colors[i], lw=8, alpha=0.6, label=ARCH_LABELS.get(a, a))
+        if paper is not None:
+            pm = paper[paper.arch == a].set_index("scheme").reindex(schemes).total.to_numpy()
+            ax.scatter(np.arange(len(schemes)) + (i - (len(archs) - 1) / 2) * w, pm, marker="D", s=18,
+                       color="k", zorder=5, label="paper (mean)" if i == 0 else None)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(schemes)), [SCHEME_LABELS[s] for s in schemes])
+    ax.set_xlabel("pretraining data (excitation scheme)")
+    ax.set_ylabel("total MPC cost per target (log)")
+    ax.legend(fontsize=8, frameon=False, ncol=4)
+    fig.tight_layout()
+    return fig

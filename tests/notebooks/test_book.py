@@ -34,6 +34,9 @@ EXPECTED = {
                                      "ch03_response_test.png"]},
     "04_mpc": {"figures": 1, "tables": 2,
                "artifacts": ["table2_comfort_band.csv", "ch04_closed_loop_costs.csv", "fig7_trajectories.png"]},
+    "05_zero_shot_mpc": {"figures": 1, "tables": 1,
+                         "artifacts": ["table3_generalized_models.csv", "fig4_cost_boxplots.png",
+                                       "ch05_per_target.csv"]},
 }
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
