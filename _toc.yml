@@ -8,6 +8,10 @@ parts:
       - file: notebooks/03_pretraining
       - file: notebooks/04_mpc
       - file: notebooks/05_zero_shot_mpc
+      - file: notebooks/06_accuracy_paradox
+      - file: notebooks/07_benchmarks
+      - file: notebooks/08_appendix
+      - file: notebooks/09_performance
   - caption: About this book
     chapters:
       - file: book/reproducibility

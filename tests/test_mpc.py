@@ -223,3 +223,17 @@ def test_stacked_batch_equals_separate_runs(targets, tweather):
     for a, b in zip(single, split_copies(both, 2)):
         np.testing.assert_allclose(b.T, a.T, atol=1e-8)
         np.testing.assert_allclose(b.u, a.u, atol=1e-8)
+
+
+def test_row_weights_equal_separate_weight_runs(problem):
+    G, c, lo, hi, up = problem
+    pred = AffinePredictor(np.concatenate([G, G]), np.concatenate([c, c]))
+    w_a, w_b = Weights(1, 1, 10), Weights(100, 1, 10)
+    rw = np.array([[1, 1, 10]] * 4 + [[100, 1, 10]] * 4, float)
+    both, _ = GradientMPC(pred, settings=GradientSettings(iterations=50, dtype="float64")).plan(
+        np.zeros((8, 96, 5)), np.zeros((8, 48, 3)), lo, hi, np.concatenate([up, up]), row_weights=rw)
+    for k, w in enumerate((w_a, w_b)):
+        one, _ = GradientMPC(AffinePredictor(G, c), weights=w,
+                             settings=GradientSettings(iterations=50, dtype="float64")).plan(
+            np.zeros((4, 96, 5)), np.zeros((4, 48, 3)), lo, hi, up)
+        np.testing.assert_allclose(both[4 * k:4 * (k + 1)], one, atol=1e-10)

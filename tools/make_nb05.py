@@ -34,27 +34,7 @@ display(Markdown(f"**Profile `{P.name}`** — reductions against the paper's pro
                  + ("; ".join(P.reductions) if P.reductions else "none")))
 """),
 ("hide", r"""
-rows = []
-loops = {a: ex.neural_loops(P, a) for a in ARCHS}
-models = ex.generalized_models(P, progress=False)
-std = ex.closed_loop(P, "standard")
-for arch, runs in loops.items():
-    plan = P.mpc.get(arch)
-    for (scheme, seed), r in runs.items():
-        c = costs(r.T, r.u2, r.T_low, r.T_up, P.loop.weights)
-        m = models[(scheme, arch, seed)].model
-        f = torch_predict_fn(m)
-        n = len(r.ids)
-        K = len(r.index)
-        h_std = {k: v[:n] for k, v in std.history.items() if isinstance(v, np.ndarray)}
-        mae1 = prediction_mae(f, h_std, std.k0, std.k0 + K)
-        mae2 = prediction_mae(f, r.history, r.k0, r.k0 + K)
-        rows += [{"arch": arch, "scheme": scheme, "seed": seed, "target": r.ids[i], "total": c.total.iloc[i],
-                  "discomfort": c.discomfort.iloc[i], "heating": c.heating.iloc[i], "mae_standard": mae1[i],
-                  "mae_mpc": mae2[i], "days": K / 96, "iterations": plan.gradient.iterations,
-                  "seconds_per_step": r.seconds.mean(), "batch_rows": r.extra.get("batch_rows", n),
-                  "fallbacks": r.fallbacks} for i in range(n)]
-per = pd.DataFrame(rows)
+per = ex.zero_shot_evaluation(P)
 ex.save_table(per, "ch05_per_target", P)
 display(Markdown(f"{per.groupby(['arch', 'scheme', 'seed']).ngroups} closed-loop runs, "
                  f"{len(per)} (model, target) pairs."))

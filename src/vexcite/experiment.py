@@ -22,6 +22,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from vexcite.buildings import source_population, target_population
@@ -37,7 +38,8 @@ from vexcite.weather import synthetic_weather
 __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "save_figure",
            "populations", "source_weather", "target_weather", "repo_root", "source_datasets",
            "generalized_models", "TrainedModel", "ArchPlan", "TrainingPlan", "closed_loop",
-           "NeuralMPCPlan", "MPCPlan", "CONTROLLERS", "neural_loops", "paper_table"]
+           "NeuralMPCPlan", "MPCPlan", "CONTROLLERS", "neural_loops", "paper_table", "AppendixPlan",
+           "weight_sweep", "ten_weeks", "zero_shot_evaluation"]
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,17 @@ class MPCPlan:
 
 
 @dataclass(frozen=True)
+class AppendixPlan:
+    """Appendix experiments: the weight sweep (B) and the ten-week run (E)."""
+
+    weight_pairs: tuple[tuple[float, float], ...] = ((1, 1), (10, 1), (100, 1), (1, 10), (1, 100))
+    #: end of the weight sweep's period (None: the loop's end, i.e. all of January)
+    sweep_end: str | None = None
+    tenweek_end: str = "2025-03-12"
+    mlp_seed: int = 0
+
+
+@dataclass(frozen=True)
 class Profile:
     """Settings of one experiment profile (SPEC §1-§4 defaults)."""
 
@@ -131,6 +144,7 @@ class Profile:
     #: the closed loop on the targets (period, weights) and the neural MPC per architecture
     loop: LoopSettings = field(default_factory=LoopSettings)
     mpc: MPCPlan = field(default_factory=MPCPlan)
+    appendix: AppendixPlan = field(default_factory=AppendixPlan)
     #: chapter 1: generated years averaged when comparing the generator with the city figures
     weather_check_years: int = 20
     #: chapter 1: buildings shown in the January trajectories
@@ -153,22 +167,25 @@ PROFILES: dict[str, Profile] = {
                      training=_smoke_plan(),
                      loop=LoopSettings(warmup_start="2024-12-15", end="2025-01-03"),
                      mpc=MPCPlan(*(NeuralMPCPlan(GradientSettings(iterations=10)) for _ in range(3))),
+                     appendix=AppendixPlan(tenweek_end="2025-01-08"),
                      reductions=("8 source buildings instead of 64",
                                  "weather check over 2 generated years instead of 20",
                                  "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed",
                                  "4 targets, closed loop 1-2 January after a 17-day warm-up, "
-                                 "10 optimiser iterations")),
+                                 "10 optimiser iterations", "'ten weeks' are one week")),
     "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
                      mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=25), n_targets=8, end="2025-01-04"),
                                  transformer=NeuralMPCPlan(GradientSettings(iterations=25), n_targets=8,
                                                            end="2025-01-03")),
+                     appendix=AppendixPlan(sweep_end="2025-01-15"),
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
                                  "LSTMs and Transformers: every 192nd training window, at most 3 epochs, "
                                  "patience 2, one seed",
                                  "LSTM MPC: 25 warm-started iterations, 8 targets, 1-3 January; Transformer "
-                                 "MPC: 25 warm-started iterations, 8 targets, 1-2 January")),
+                                 "MPC: 25 warm-started iterations, 8 targets, 1-2 January",
+                                 "weight sweep (Appendix B) over 1-14 January")),
     "paper": Profile("paper"),
 }
 
@@ -455,3 +472,121 @@ def paper_table(name: str) -> pd.DataFrame:
         avail = sorted(p.stem for p in path.parent.glob("*.csv"))
         raise FileNotFoundError(f"no paper table {name!r}; available: {avail}")
     return pd.read_csv(path)
+
+
+def zero_shot_evaluation(profile: str | Profile, archs=ARCHS, progress: bool = True) -> pd.DataFrame:
+    """Per (architecture, scheme, seed, target): costs of the neural MPC and the 1 h-ahead MAE on
+    the standard-operation test set (1) and the model's own MPC log (2) (SPEC §7).
+
+    Cached as ``<artifacts>/<profile>/zero_shot-<key>.csv``, keyed by the closed-loop files it reads.
+    """
+    from vexcite.evaluation import costs, prediction_mae, torch_predict_fn
+
+    p = get_profile(profile)
+    loops = {a: neural_loops(p, a, progress=progress) for a in archs}
+    std = closed_loop(p, "standard", progress=progress)
+    key = hashlib.sha256(json.dumps(sorted(
+        f"{a}:{s}:{seed}:{r.controller}:{len(r.ids)}:{len(r.index)}:{float(np.nansum(r.T)):.6f}"
+        for a, runs in loops.items() for (s, seed), r in runs.items())).encode()).hexdigest()[:12]
+    path = artifact_dir(p) / f"zero_shot-{key}.csv"
+    if path.is_file():
+        return pd.read_csv(path)
+    models = generalized_models(p, archs=list(archs), progress=progress)
+    rows = []
+    for arch, runs in loops.items():
+        plan = p.mpc.get(arch)
+        for (scheme, seed), r in runs.items():
+            c = costs(r.T, r.u2, r.T_low, r.T_up, p.loop.weights)
+            f = torch_predict_fn(models[(scheme, arch, seed)].model)
+            n, K = len(r.ids), len(r.index)
+            h_std = {k: v[:n] for k, v in std.history.items() if isinstance(v, np.ndarray)}
+            mae1 = prediction_mae(f, h_std, std.k0, std.k0 + K)
+            mae2 = prediction_mae(f, r.history, r.k0, r.k0 + K)
+            rows += [{"arch": arch, "scheme": scheme, "seed": seed, "target": r.ids[i],
+                      "total": c.total.iloc[i], "discomfort": c.discomfort.iloc[i], "heating": c.heating.iloc[i],
+                      "mae_standard": mae1[i], "mae_mpc": mae2[i], "days": K / 96,
+                      "iterations": plan.gradient.iterations, "seconds_per_step": r.seconds.mean(),
+                      "batch_rows": r.extra.get("batch_rows", n), "fallbacks": r.fallbacks}
+                     for i in range(n)]
+    df = pd.DataFrame(rows)
+    atomic_write(path, lambda t: df.to_csv(t, index=False))
+    return df
+
+
+def _cached_loop(p: Profile, name: str, key_extra, make):
+    """Load the closed-loop result keyed by (profile keys, name, key_extra) or compute it with make()."""
+    from vexcite.mpc.loop import save_loop
+
+    path = _loop_path(p, name, key_extra)
+    hit = _load_or_none(path)
+    if hit is not None:
+        return hit
+    save_loop(make(), path)
+    return _load_or_none(path)
+
+
+def weight_sweep(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """Appendix B: MLP-ramp and linear MPC under the weight pairs (w0, w1), w2 = 10 fixed.
+
+    The MLP runs all pairs in one batch (one copy of the targets per pair, per-row weights).
+    Returns one row per (method, w0, w1, target) with discomfort, heating, total and normalised cost
+    under that run's own weights.
+    """
+    from vexcite.evaluation import costs
+    from vexcite.models import stack_models
+    from vexcite.mpc.loop import LinearMPC, NeuralMPC, run_closed_loop, split_copies
+    from vexcite.mpc.objective import Weights
+
+    p = get_profile(profile)
+    ap = p.appendix
+    _, tgt = populations(p)
+    loop = p.loop if ap.sweep_end is None else dataclasses.replace(p.loop, end=ap.sweep_end)
+    pairs = [tuple(map(float, w)) for w in ap.weight_pairs]
+    W = target_weather(p)
+    tm = generalized_models(p, schemes=["ramp"], archs=["mlp"], seeds=[ap.mlp_seed], progress=progress)
+    tm = tm[("ramp", "mlp", ap.mlp_seed)]
+    plan = p.mpc.get("mlp")
+    rows = []
+
+    def mlp_batch():
+        ctrl = NeuralMPC(stack_models([tm.model] * len(pairs)), loop.weights, plan.gradient, name="MLP-ramp sweep")
+        ctrl.mpc.row_weights = np.repeat(np.array([[w0, w1, 10.0] for w0, w1 in pairs]), len(tgt), axis=0)
+        return run_closed_loop(tgt, W, ctrl, loop, progress=progress, copies=len(pairs))
+
+    both = _cached_loop(p, "sweep:mlp", [tm.path.name, asdict_safe(plan), pairs, asdict_safe(loop)], mlp_batch)
+    for (w0, w1), r in zip(pairs, split_copies(both, len(pairs))):
+        c = costs(r.T, r.u2, r.T_low, r.T_up, Weights(w0, w1, 10.0))
+        rows += [{"method": "MLP - Ramp", "w0": w0, "w1": w1, "target": r.ids[i], **c.iloc[i].to_dict()}
+                 for i in range(len(r.ids))]
+    for w0, w1 in pairs:
+        wts = Weights(w0, w1, 10.0)
+        r = _cached_loop(p, f"sweep:linear:{w0:g}:{w1:g}", [asdict_safe(loop)],
+                         lambda: run_closed_loop(tgt, W, LinearMPC(wts), loop, progress=progress))
+        c = costs(r.T, r.u2, r.T_low, r.T_up, wts)
+        rows += [{"method": "Linear model", "w0": w0, "w1": w1, "target": r.ids[i], **c.iloc[i].to_dict()}
+                 for i in range(len(r.ids))]
+    return pd.DataFrame(rows)
+
+
+def ten_weeks(profile: str | Profile, progress: bool = True) -> dict:
+    """Appendix E: MLP-ramp, linear MPC and PI from 1 January for ten weeks (to 12 March)."""
+    from vexcite.mpc.loop import LinearMPC, NeuralMPC, PIControl, run_closed_loop
+
+    p = get_profile(profile)
+    ap = p.appendix
+    _, tgt = populations(p)
+    loop = dataclasses.replace(p.loop, end=ap.tenweek_end)
+    W = target_weather(p)
+    tm = generalized_models(p, schemes=["ramp"], archs=["mlp"], seeds=[ap.mlp_seed], progress=progress)
+    tm = tm[("ramp", "mlp", ap.mlp_seed)]
+    plan = p.mpc.get("mlp")
+    out = {}
+    out["MLP - Ramp"] = _cached_loop(
+        p, "tenweeks:mlp", [tm.path.name, asdict_safe(plan), asdict_safe(loop)],
+        lambda: run_closed_loop(tgt, W, NeuralMPC(tm.model, loop.weights, plan.gradient, name="MLP-ramp"),
+                                loop, progress=progress))
+    out["Linear model"] = _cached_loop(p, "tenweeks:linear", [asdict_safe(loop)],
+                                       lambda: run_closed_loop(tgt, W, LinearMPC(loop.weights), loop, progress=progress))
+    out["PI controller"] = _cached_loop(p, "tenweeks:pi", [asdict_safe(loop)],
+                                        lambda: run_closed_loop(tgt, W, PIControl(), loop, progress=progress))
+    return out

@@ -268,3 +268,81 @@ def cost_boxplots(table: "pd.DataFrame", paper: "pd.DataFrame | None" = None):
     ax.legend(fontsize=8, frameon=False, ncol=4)
     fig.tight_layout()
     return fig
+
+
+def accuracy_vs_cost(per: "pd.DataFrame"):
+    """Fig. 5: 1 h-ahead MAE vs total MPC cost per target, per architecture, both test sets (log-log)."""
+    archs = list(dict.fromkeys(per.arch))
+    fig, axes = plt.subplots(2, len(archs), figsize=(4.0 * len(archs), 7), squeeze=False, sharey=True)
+    markers = {"standard": "o", "prbs": "s", "ramp": "^", "random_walk": "D"}
+    for j, a in enumerate(archs):
+        for i, (col, title) in enumerate((("mae_standard", "standard-operation test set (1)"),
+                                          ("mae_mpc", "MPC-based test set (2)"))):
+            ax = axes[i, j]
+            for s, m in markers.items():
+                d = per[(per.arch == a) & (per.scheme == s)]
+                ax.scatter(d[col], d.total, marker=m, s=14, alpha=0.7, label=SCHEME_LABELS[s])
+            ax.set_xscale("log"); ax.set_yscale("log")
+            ax.set_title(f"{ARCH_LABELS.get(a, a)}: {title}", fontsize=9)
+            ax.set_xlabel("MAE 1 h ahead [K] (log)")
+            if j == 0:
+                ax.set_ylabel("total MPC cost (log)")
+    axes[0, 0].legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def discomfort_vs_heating(per: "pd.DataFrame", w0: float = 1.0, w1: float = 1.0):
+    """Fig. 6: discomfort (log) vs heating activity per target and method, iso-cost lines, means."""
+    fig, ax = plt.subplots(figsize=(8, 5))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    h_all = per.heating.to_numpy()
+    hx = np.linspace(h_all.min() * 0.9, h_all.max() * 1.05, 200)
+    for i, (m, d) in enumerate(per.groupby("method", sort=False)):
+        c = colors[i % len(colors)]
+        ax.scatter(d.heating, np.maximum(d.discomfort, 1e-2), s=16, alpha=0.6, color=c, label=m)
+        mh, md = d.heating.mean(), d.discomfort.mean()
+        ax.scatter([mh], [max(md, 1e-2)], marker="*", s=260, color=c, edgecolor="k", zorder=5)
+        total = w0 * md + w1 * mh
+        y = (total - w1 * hx) / w0
+        ok = y > 1e-2
+        ax.plot(hx[ok], y[ok], ls=":", color=c, lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("heating activity Σu²")
+    ax.set_ylabel("thermal discomfort Σε² (log)")
+    ax.set_title("Per target; stars: means; dotted: constant total cost through each mean", fontsize=9)
+    ax.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def mae_bars(table: "pd.DataFrame"):
+    """Appendix D: MAE per model on both test sets (bars: mean over targets; dots: targets), log."""
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    models = list(dict.fromkeys(table.model))
+    for j, (col, lab) in enumerate((("mae_standard", "standard-operation test set (1)"),
+                                    ("mae_mpc", "MPC-based test set (2)"))):
+        x = np.arange(len(models)) + (j - 0.5) * 0.38
+        means = [table[table.model == m][col].mean() for m in models]
+        ax.bar(x, means, 0.36, alpha=0.6, label=lab)
+        for xi, m in zip(x, models):
+            v = table[table.model == m][col].to_numpy()
+            ax.scatter(np.full(len(v), xi), v, s=8, color="k", alpha=0.5, zorder=3)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(models)), models)
+    ax.set_ylabel("MAE 1 h ahead [K] (log)")
+    ax.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def weekly_costs(weekly: "pd.DataFrame"):
+    """Appendix E: mean total cost per week and method."""
+    fig, ax = plt.subplots(figsize=(8, 3.4))
+    for m, d in weekly.groupby("method", sort=False):
+        ax.plot(d.week, d.total, marker="o", label=m)
+    ax.set_xlabel("week")
+    ax.set_ylabel("mean total cost per target")
+    ax.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig

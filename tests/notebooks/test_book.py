@@ -37,6 +37,16 @@ EXPECTED = {
     "05_zero_shot_mpc": {"figures": 1, "tables": 1,
                          "artifacts": ["table3_generalized_models.csv", "fig4_cost_boxplots.png",
                                        "ch05_per_target.csv"]},
+    "06_accuracy_paradox": {"figures": 1, "tables": 1,
+                            "artifacts": ["fig5_accuracy_vs_cost.png", "ch06_prediction_gap.csv"]},
+    "07_benchmarks": {"figures": 1, "tables": 2,
+                      "artifacts": ["table4_benchmarks.csv", "ch07_improvements.csv",
+                                    "fig6_discomfort_vs_heating.png"]},
+    "08_appendix": {"figures": 2, "tables": 4,
+                    "artifacts": ["appendixB_weights.csv", "appendixC_buildings.csv", "appendixD_linear_mae.csv",
+                                  "appendixE_weekly.csv", "appendixD_mae.png", "appendixE_weekly.png"]},
+    "09_performance": {"figures": 0, "tables": 3,
+                       "artifacts": ["ch09_simulation.csv", "ch09_training.csv", "ch09_mpc_time.csv"]},
 }
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LAGS", "ARXModel", "fit_arx", "arx_design"]
+__all__ = ["LAGS", "ARXModel", "fit_arx", "arx_design", "arx_predict_fn"]
 
 #: number of lags per input (lag 0 = the current interval)
 LAGS = {"u": 6, "T_out": 3, "Q_dir": 4, "Q_dif": 4, "T": 1}
@@ -103,3 +103,19 @@ def fit_arx(series: dict[str, np.ndarray], end: int, n_samples: int) -> ARXModel
     y = series["T"][:, k]
     theta = np.einsum("nij,nj->ni", np.linalg.pinv(X, rcond=1e-10), y)
     return ARXModel(theta=theta)
+
+
+def arx_predict_fn(theta: np.ndarray):
+    """A ``predict_fn`` for :func:`vexcite.evaluation.prediction_mae`: windows (building-major) ->
+    T_hat with each building's ARX coefficients ``theta`` (N, 19)."""
+    theta = np.asarray(theta, float)
+
+    def f(lb, fw, u):
+        n = len(lb) // theta.shape[0]
+        th = np.repeat(theta, n, axis=0)
+        past = {"T": lb[:, -8:, 0], "T_out": lb[:, -8:, 1], "Q_dir": lb[:, -8:, 2], "Q_dif": lb[:, -8:, 3],
+                "u": lb[:, -8:, 4]}
+        fut = {"T_out": fw[:, :, 0], "Q_dir": fw[:, :, 1], "Q_dif": fw[:, :, 2]}
+        return ARXModel(th).predict(past, fut, np.asarray(u, float))
+
+    return f

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import torch
@@ -73,6 +74,8 @@ class GradientMPC:
         self._prev = None
         self.n_fallback = 0
         self.history: list | None = None
+        #: optional (B, 3) per-row objective weights (see ``plan``)
+        self.row_weights = None
 
     def reset(self) -> None:
         self._prev = None
@@ -86,13 +89,14 @@ class GradientMPC:
         return np.concatenate([p[:, 1:], p[:, -1:]], axis=1)
 
     def plan(self, lookback, future_weather, T_low, T_up, u_prev, *, iterations: int | None = None,
-             record: bool = False) -> tuple[np.ndarray, dict]:
+             record: bool = False, row_weights=None) -> tuple[np.ndarray, dict]:
         """Optimise the plans of all buildings; returns (plans (B, H) in [0, 1], info).
 
         ``lookback`` (B, lb, 5), ``future_weather`` (B, H, 3) physical units (numpy or torch);
         ``T_low``/``T_up`` (H,) or (B, H) band at the horizon's end instants; ``u_prev`` (B,).
         A non-finite prediction or cost makes that building fall back to the shifted previous
-        plan (counted in ``info["fallback"]`` and ``self.n_fallback``).
+        plan (counted in ``info["fallback"]`` and ``self.n_fallback``). ``row_weights`` (B, 3):
+        objective weights (w0, w1, w2) per row instead of the controller's (weight sweeps in one batch).
         """
         t0 = time.perf_counter()
         dev, dt = self.device, self.dtype
@@ -104,6 +108,12 @@ class GradientMPC:
         if torch.any(lo > hi):
             raise ValueError("comfort band has T_low > T_up")
         up = torch.as_tensor(np.asarray(u_prev, float).reshape(B), dtype=dt, device=dev)
+        rw = self.row_weights if row_weights is None else row_weights
+        if rw is not None:
+            rw = torch.as_tensor(np.asarray(rw, float).reshape(B, 3), dtype=dt, device=dev)
+            wts = SimpleNamespace(w0=rw[:, 0:1], w1=rw[:, 1:2], w2=rw[:, 2:3])
+        else:
+            wts = self.w
         init = self.initial_plan(B)
         u = torch.tensor(init, dtype=dt, device=dev)
         n_it = self.s.iterations if iterations is None else int(iterations)
@@ -121,7 +131,7 @@ class GradientMPC:
         for it in range(n_it + 1):
             u.requires_grad_(True)
             T_hat = self.model.predict(ctx, u)
-            c = cost_torch(T_hat, u, up, lo, hi, self.w)
+            c = cost_torch(T_hat, u, up, lo, hi, wts)
             finite = torch.isfinite(c)
             last = it == n_it
             if not last:

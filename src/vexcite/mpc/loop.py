@@ -400,7 +400,7 @@ def split_copies(result: LoopResult, copies: int, names: list[str] | None = None
             controller=names[c] if names else result.controller, ids=result.ids[sl], index=result.index,
             T=result.T[sl], u=result.u[sl], u2=result.u2[sl], T_low=result.T_low, T_up=result.T_up,
             predictions=None if result.predictions is None else result.predictions[sl],
-            seconds=result.seconds, fallbacks=int(result.extra.get("fallback_rows", np.zeros(N))[sl].sum())
+            seconds=result.seconds, fallbacks=int(np.asarray(result.extra.get("fallback_rows", np.zeros(N)))[sl].sum())
             if "fallback_rows" in result.extra else result.fallbacks,
             history=h, k0=result.k0, extra={"batch_rows": N, "copies": copies}))
     return out
