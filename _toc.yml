@@ -14,4 +14,4 @@ parts:
       - file: notebooks/09_performance
   - caption: About this book
     chapters:
-      - file: book/reproducibility
+      - file: notebooks/99_reproducibility

@@ -47,6 +47,7 @@ EXPECTED = {
                                   "appendixE_weekly.csv", "appendixD_mae.png", "appendixE_weekly.png"]},
     "09_performance": {"figures": 0, "tables": 3,
                        "artifacts": ["ch09_simulation.csv", "ch09_training.csv", "ch09_mpc_time.csv"]},
+    "99_reproducibility": {"figures": 0, "tables": 1, "artifacts": ["reproducibility_reductions.csv"]},
 }
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
