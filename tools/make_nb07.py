@@ -42,7 +42,7 @@ base = {"Linear model": ex.closed_loop(P, "linear"), "PI controller": ex.closed_
         "Oracle MPC": ex.closed_loop(P, "oracle")}
 per = pd.concat([mlp_mean] + [per_target(r, m) for m, r in base.items()], ignore_index=True)
 lstm_c = per_target(lstm, "LSTM - Standard")
-ex.save_table(pd.concat([per, lstm_c]), "ch07_per_target", P)
+_ = ex.save_table(pd.concat([per, lstm_c]), "ch07_per_target", P)
 """),
 ("md", "## Table 4: average costs per method"),
 ("hide", r"""

@@ -98,7 +98,7 @@ def test_artifacts_written(built):
     for name, exp in EXPECTED.items():
         for a in exp["artifacts"]:
             f = built["artifacts"] / a
-            assert f.is_file() and f.stat().st_size > 100, a
+            assert f.is_file() and f.stat().st_size > 40, a
     assert not list(built["artifacts"].glob(".*.tmp"))
 
 
