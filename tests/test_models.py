@@ -48,7 +48,7 @@ def test_overfits_a_tiny_dataset(arch, data):
         loss = ((out - tgt) ** 2).mean()
         first = float(loss.detach()) if first is None else first
         opt.zero_grad(); loss.backward(); opt.step()
-    assert float(loss) < first / 100
+    assert float(loss.detach()) < first / 100
 
 
 @pytest.mark.parametrize("arch", list(ARCH))

@@ -280,10 +280,14 @@ def source_datasets(profile: str | Profile, schemes=SCHEMES, progress: bool = Tr
     out, todo = {}, []
     for s in schemes:
         path = d / f"{s}-{key}.parquet"
+        if not path.is_file():
+            todo.append(s)
+            continue
         try:
             out[s] = load_dataset(path, scheme=s, settings=p.dataset)
-        except (FileNotFoundError, DatasetError):
-            todo.append(s)
+        except DatasetError as e:  # corrupt or foreign: never silently overwritten
+            raise DatasetError(f"{e}. The artifact store holds a corrupt or foreign file at {path}; "
+                               "delete it to have it recomputed") from None
     if todo:
         src, _ = populations(p)
         fresh = generate_source_data(src, source_weather(p, "A"), source_weather(p, "B"), schemes=todo,
@@ -337,7 +341,7 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
                 path = d / f"{scheme}-{arch}-s{seed}-{key}.pt"
                 try:
                     model, extra = load_model(path, plan.model)
-                except (FileNotFoundError, ValueError):
+                except FileNotFoundError:
                     if data is None:
                         data = source_datasets(p, progress=progress)
                     tr = WindowDataset(data[scheme], "A", stride=ts.stride)
@@ -373,7 +377,11 @@ def _load_or_none(path: Path):
 
     if not path.is_file():
         return None
-    return load_loop(path)  # a corrupt or foreign file raises a clear error
+    try:
+        return load_loop(path)
+    except ValueError as e:  # corrupt or foreign: never silently overwritten
+        raise ValueError(f"{e}. The artifact store holds a corrupt or foreign file at {path}; "
+                         "delete it to have it recomputed") from None
 
 
 def _neural_setup(p: Profile, arch: str):

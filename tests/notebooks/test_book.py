@@ -49,6 +49,9 @@ EXPECTED = {
                        "artifacts": ["ch09_simulation.csv", "ch09_training.csv", "ch09_mpc_time.csv"]},
     "99_reproducibility": {"figures": 0, "tables": 1, "artifacts": ["reproducibility_reductions.csv"]},
 }
+#: chapters with equations: their math must be rendered by the vendored MathJax
+MATH = {"01_simulation_environment", "02_excitation_and_source_data", "03_pretraining", "04_mpc",
+        "05_zero_shot_mpc", "07_benchmarks", "08_appendix"}
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
@@ -140,10 +143,11 @@ def test_chapter_page_in_headless_chromium(built, name, tmp_path):
         f = (page.parent / s).resolve()
         assert f.is_file() and f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", s
     assert p.tables >= EXPECTED[name]["tables"]
-    assert p.math > 0, "MathJax did not render (is book/_static/mathjax vendored?)"
+    if name in MATH:
+        assert p.math > 0, "MathJax did not render (is book/_static/mathjax vendored?)"
     # the page says which profile produced it
-    assert re.search(r"Profile\s*<code[^>]*>(<span[^>]*>)?smoke", dom) or "profile smoke" in dom.lower() \
-        or "Profile smoke" in re.sub("<[^>]+>", "", dom)
+    text = re.sub(r"\s+", " ", re.sub("<[^>]+>", " ", dom))
+    assert re.search(r"profile\s+smoke", text, re.IGNORECASE)
     # and takes a screenshot a person could look at
     shot = tmp_path / "page.png"
     subprocess.run([_chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile2'}",

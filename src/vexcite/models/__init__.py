@@ -49,7 +49,7 @@ def load_model(path, settings: ModelSettings | None = None, map_location="cpu") 
     try:
         blob = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:
-        raise CheckpointError(f"{path.name} is not a readable model file ({e})") from None
+        raise CheckpointError(f"{path} is not a readable model file ({e}); delete it to have it recomputed") from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise CheckpointError(f"{path.name} is not a vexcite model file")
     s = ModelSettings(**blob["settings"])

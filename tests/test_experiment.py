@@ -1,0 +1,54 @@
+"""The experiment layer: profiles, the artifact store, cached stages, corrupt artifacts."""
+
+import numpy as np
+import pytest
+
+from vexcite import experiment as ex
+from vexcite.datasets import DatasetError
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("VEXCITE_ARTIFACTS", str(tmp_path))
+    return tmp_path
+
+
+def test_profiles_and_errors():
+    assert set(ex.PROFILES) == {"smoke", "quick", "paper"}
+    assert ex.get_profile("paper").reductions == ()
+    assert all(ex.get_profile(n).reductions for n in ("smoke", "quick"))
+    with pytest.raises(ValueError, match="unknown profile"):
+        ex.get_profile("fast")
+    with pytest.raises(TypeError, match="profile must be a string"):
+        ex.get_profile(3)
+    # the key of a stage changes exactly when a setting it depends on changes
+    p = ex.get_profile("smoke")
+    import dataclasses
+    q = dataclasses.replace(p, weather_check_years=7)
+    assert p.key("dataset", "n_sources") == q.key("dataset", "n_sources")
+    assert p.key() != q.key()
+
+
+def test_cached_stage_recomputes_nothing_and_rejects_corrupt_files(store):
+    d1 = ex.source_datasets("smoke", schemes=["ramp"], progress=False)["ramp"]
+    files = list((store / "smoke" / "datasets").glob("ramp-*.parquet"))
+    assert len(files) == 1
+    mtime = files[0].stat().st_mtime_ns
+    d2 = ex.source_datasets("smoke", schemes=["ramp"], progress=False)["ramp"]
+    assert files[0].stat().st_mtime_ns == mtime  # loaded, not regenerated
+    np.testing.assert_array_equal(d1["T"].to_numpy(), d2["T"].to_numpy())
+    files[0].write_bytes(b"garbage")
+    with pytest.raises(DatasetError, match="delete it"):
+        ex.source_datasets("smoke", schemes=["ramp"], progress=False)
+
+
+def test_closed_loop_stage_is_cached_and_unknown_controller_raises(store):
+    r1 = ex.closed_loop("smoke", "pi", progress=False)
+    r2 = ex.closed_loop("smoke", "pi", progress=False)
+    np.testing.assert_array_equal(r1.T, r2.T)
+    with pytest.raises(ValueError, match="unknown controller"):
+        ex.closed_loop("smoke", "bang-bang", progress=False)
+    f = next((store / "smoke" / "loops").glob("pi-*.npz"))
+    f.write_bytes(b"not a result")
+    with pytest.raises(ValueError, match="corrupt or foreign"):
+        ex.closed_loop("smoke", "pi", progress=False)
