@@ -1,5 +1,5 @@
 import sys; sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
-from nb import write_notebook
+from nb import profile_cells, write_notebook
 cells = [
 ("md", r"""
 # 1 · The building simulation environment
@@ -25,12 +25,7 @@ from vexcite.sim import simulate, state_space
 from vexcite.sim.model import N_EXO, STATES
 from vexcite.weather import CITIES, city_table, lag1_autocorr, monthly_climate, synthetic_weather
 """),
-("params", 'profile = "quick"'),
-("code", r"""
-P = ex.get_profile(profile)
-display(Markdown(f"**Profile `{P.name}`** — reductions against the paper's protocol: "
-                 + ("; ".join(P.reductions) if P.reductions else "none")))
-"""),
+*profile_cells(),
 ("md", r"""
 ## The model
 

@@ -1,7 +1,7 @@
 import sys
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
-from nb import write_notebook
+from nb import profile_cells, write_notebook
 
 cells = [
 ("md", r"""
@@ -36,12 +36,7 @@ from vexcite.diagnostics import plant_step_response, response_test
 from vexcite.excitation import SCHEMES
 from vexcite.models import ARCHS, PAPER_SETTINGS
 """),
-("params", 'profile = "quick"'),
-("code", r"""
-P = ex.get_profile(profile)
-display(Markdown(f"**Profile `{P.name}`** — reductions against the paper's protocol: "
-                 + ("; ".join(P.reductions) if P.reductions else "none")))
-"""),
+*profile_cells(),
 ("md", "## Appendix A: hyperparameters (as used in this run, beside the paper's)"),
 ("hide", r"""
 rows = []

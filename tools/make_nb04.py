@@ -1,7 +1,7 @@
 import sys
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
-from nb import write_notebook
+from nb import profile_cells, write_notebook
 
 cells = [
 ("md", r"""
@@ -23,12 +23,7 @@ from vexcite import experiment as ex, plots
 from vexcite.control import COMFORT_BAND
 from vexcite.evaluation import costs
 """),
-("params", 'profile = "quick"'),
-("code", r"""
-P = ex.get_profile(profile)
-display(Markdown(f"**Profile `{P.name}`** — reductions against the paper's protocol: "
-                 + ("; ".join(P.reductions) if P.reductions else "none")))
-"""),
+*profile_cells(),
 ("md", r"""
 ## The MPC problem
 

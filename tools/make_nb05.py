@@ -1,7 +1,7 @@
 import sys
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
-from nb import write_notebook
+from nb import profile_cells, write_notebook
 
 cells = [
 ("md", r"""
@@ -27,12 +27,7 @@ from vexcite.evaluation import costs, prediction_mae, torch_predict_fn
 from vexcite.excitation import SCHEMES
 from vexcite.models import ARCHS
 """),
-("params", 'profile = "quick"'),
-("code", r"""
-P = ex.get_profile(profile)
-display(Markdown(f"**Profile `{P.name}`** — reductions against the paper's protocol: "
-                 + ("; ".join(P.reductions) if P.reductions else "none")))
-"""),
+*profile_cells(),
 ("hide", r"""
 per = ex.zero_shot_evaluation(P)
 ex.save_table(per, "ch05_per_target", P)

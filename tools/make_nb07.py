@@ -1,7 +1,7 @@
 import sys
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
-from nb import write_notebook
+from nb import profile_cells, write_notebook
 
 cells = [
 ("md", r"""
@@ -22,12 +22,7 @@ from IPython.display import Markdown, display
 from vexcite import experiment as ex, plots
 from vexcite.evaluation import bootstrap_ci, costs
 """),
-("params", 'profile = "quick"'),
-("code", r"""
-P = ex.get_profile(profile)
-display(Markdown(f"**Profile `{P.name}`** — reductions against the paper's protocol: "
-                 + ("; ".join(P.reductions) if P.reductions else "none")))
-"""),
+*profile_cells(),
 ("hide", r"""
 w = P.loop.weights
 def per_target(r, method):

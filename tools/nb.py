@@ -32,3 +32,9 @@ def write_notebook(path, cells):
     nb.cells = out
     nbformat.validate(nb)
     nbformat.write(nb, str(path))
+
+
+def profile_cells():
+    """The papermill parameters cell and the profile banner every chapter starts with."""
+    return [("params", 'profile = "quick"'),
+            ("code", "P = ex.get_profile(profile)\ndisplay(Markdown(ex.banner(P)))")]

@@ -114,7 +114,20 @@ def draw_standard_schedules(n: int, rng: np.random.Generator, p_setback: float =
     return StandardSchedule(day_setpoint=day, setback=np.where(has, depth, 0.0))
 
 
-class PController:
+class _Stateless:
+    """Controller without internal state: reset/get_state/set_state do nothing."""
+
+    def reset(self) -> None:
+        pass
+
+    def get_state(self) -> dict:
+        return {}
+
+    def set_state(self, state: dict) -> None:
+        pass
+
+
+class PController(_Stateless):
     """BuilDa's P controller of standard operation: ``u = clip(k (T_set(t) - T), 0, 1)``.
 
     Parameters
@@ -133,14 +146,6 @@ class PController:
     def __call__(self, T, t) -> np.ndarray:
         return np.clip(self.k * (self._sp(t) - T), 0.0, 1.0)
 
-    def reset(self) -> None:
-        pass
-
-    def get_state(self) -> dict:
-        return {}
-
-    def set_state(self, state: dict) -> None:
-        pass
 
 
 class PIController:
@@ -193,7 +198,7 @@ def _setpoint_fn(setpoint):
     return lambda t: arr
 
 
-class SignalController:
+class SignalController(_Stateless):
     """Open-loop controller replaying a precomputed sub-step signal (e.g. the PRBS excitation).
 
     ``u`` (N, n_substeps) holds the value for each sub-step starting at ``t0 + i dt``
@@ -217,11 +222,3 @@ class SignalController:
                              f"{self.u.shape[1]} samples)")
         return self.u[:, j]
 
-    def reset(self) -> None:
-        pass
-
-    def get_state(self) -> dict:
-        return {}
-
-    def set_state(self, state: dict) -> None:
-        pass

@@ -598,3 +598,10 @@ def ten_weeks(profile: str | Profile, progress: bool = True) -> dict:
     out["PI controller"] = _cached_loop(p, "tenweeks:pi", [asdict_safe(loop)],
                                         lambda: run_closed_loop(tgt, W, PIControl(), loop, progress=progress))
     return out
+
+
+def banner(profile: str | Profile) -> str:
+    """One Markdown line naming the profile and its reductions (the top of every chapter)."""
+    p = get_profile(profile)
+    return (f"**Profile `{p.name}`** — reductions against the paper's protocol: "
+            + ("; ".join(p.reductions) if p.reductions else "none"))
