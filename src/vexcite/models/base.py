@@ -116,7 +116,7 @@ class Predictor(nn.Module):
         return (target - lookback[:, -1:, 0]) / self.std[0]
 
     # ----- checks -----------------------------------------------------------------------------
-    def _check(self, lookback=None, future_weather=None, u=None):
+    def _check(self, lookback=None, future_weather=None, u=None, nan: bool = True):
         s = self.settings
         for name, x, shape in (("lookback", lookback, (s.lookback, 5)),
                                ("future_weather", future_weather, (s.horizon, 3)),
@@ -128,7 +128,7 @@ class Predictor(nn.Module):
             if x.dim() != len(shape) + 1 or tuple(x.shape[1:]) != shape:
                 raise ValueError(f"{name} must have shape (batch, {', '.join(map(str, shape))}), "
                                  f"got {tuple(x.shape)}")
-            if torch.isnan(x).any():
+            if nan and torch.isnan(x).any():
                 raise ValueError(f"{name} contains NaN")
 
     # ----- the interface ------------------------------------------------------------------------
@@ -140,12 +140,17 @@ class Predictor(nn.Module):
         return ctx
 
     def predict(self, context: dict, u):
-        """T_hat (B, H) [degC] for the heating signal ``u`` (B, H); differentiable in ``u``."""
-        self._check(u=u)
+        """T_hat (B, H) [degC] for the heating signal ``u`` (B, H); differentiable in ``u``.
+
+        Only the shape of ``u`` is checked here (this is the MPC's inner loop); ``forward`` also
+        rejects NaN in ``u``.
+        """
+        self._check(u=u, nan=False)
         out = self._predict(context, self._norm_u(u))
         return self._denorm(out, context["T_last"])
 
     def forward(self, lookback, future_weather, u):
+        self._check(u=u)
         return self.predict(self.encode(lookback, future_weather), u)
 
     def forward_normalised(self, lookback, future_weather, u):
