@@ -74,8 +74,12 @@ $\sum_t \epsilon_t^2$ over the 15-min instants, heating activity $\sum u^2$, tot
 $= w_0\,\text{discomfort} + w_1\,\text{heating}$.
 """),
 ("hide", r"""
-names = {"pi": "PI", "linear": "linear MPC", "mpc:ramp:mlp:0": "MLP-ramp MPC", "oracle": "oracle MPC"}
+names = {"pi": "PI", "linear": "linear MPC", "oracle": "oracle MPC"}
 runs = {label: ex.closed_loop(P, c) for c, label in names.items()}
+# the MLPs of all schemes and seeds share one MPC batch (chapter 5 reuses it); here: ramp, seed 0
+runs = {"PI": runs["PI"], "linear MPC": runs["linear MPC"],
+        "MLP-ramp MPC": ex.neural_loops(P, "mlp")[("ramp", P.training.mlp.seeds[0])],
+        "oracle MPC": runs["oracle MPC"]}
 rows = []
 for label, r in runs.items():
     c = costs(r.T, r.u2, r.T_low, r.T_up, P.loop.weights)
