@@ -25,3 +25,13 @@ def weather_AC():
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+def source_winters(n: int, seed: int):
+    """A small source population and its two winters' weather (A: year 0, B: year 1)."""
+    from vexcite.buildings import source_population
+
+    pop = source_population(n, seed=seed)
+    cities = sorted(set(pop.city))
+    return (pop, {c: synthetic_weather(c, 0, 0) for c in cities},
+            {c: synthetic_weather(c, 1, 0) for c in cities})

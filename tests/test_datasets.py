@@ -4,20 +4,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vexcite.buildings import source_population
+from conftest import source_winters
+
 from vexcite.datasets import (DatasetError, DatasetSettings, WindowDataset, generate_source_data,
                               load_dataset, normalization_stats, save_dataset)
-from vexcite.weather import synthetic_weather
 
 SET = DatasetSettings(start="2025-01-01", end="2025-01-11", warmup_days=3)
 
 
 @pytest.fixture(scope="module")
 def small():
-    pop = source_population(6, seed=3)
-    cities = sorted(set(pop.city))
-    wA = {c: synthetic_weather(c, 0, 0) for c in cities}
-    wB = {c: synthetic_weather(c, 1, 0) for c in cities}
+    pop, wA, wB = source_winters(6, seed=3)
     return pop, wA, wB, generate_source_data(pop, wA, wB, settings=SET)
 
 

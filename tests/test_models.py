@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from vexcite.buildings import source_population
+from conftest import source_winters
+
 from vexcite.datasets import DatasetSettings, WindowDataset, generate_source_data
 from vexcite.models import CheckpointError, ModelSettings, PAPER_SETTINGS, build_model, load_model, save_model
 from vexcite.training import TrainSettings, train
-from vexcite.weather import synthetic_weather
 
 ARCH = {
     "mlp": ModelSettings("mlp", hidden=32, layers=2),
@@ -19,10 +19,7 @@ ARCH = {
 
 @pytest.fixture(scope="module")
 def data():
-    pop = source_population(3, seed=4)
-    cities = sorted(set(pop.city))
-    wA = {c: synthetic_weather(c, 0, 0) for c in cities}
-    wB = {c: synthetic_weather(c, 1, 0) for c in cities}
+    pop, wA, wB = source_winters(3, seed=4)
     s = DatasetSettings(start="2025-01-01", end="2025-01-09", warmup_days=2)
     return generate_source_data(pop, wA, wB, schemes=["ramp"], settings=s)["ramp"]
 
