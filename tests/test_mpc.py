@@ -237,3 +237,42 @@ def test_row_weights_equal_separate_weight_runs(problem):
                              settings=GradientSettings(iterations=50, dtype="float64")).plan(
             np.zeros((4, 96, 5)), np.zeros((4, 48, 3)), lo, hi, up)
         np.testing.assert_allclose(both[4 * k:4 * (k + 1)], one, atol=1e-10)
+
+
+@pytest.mark.parametrize("output", ["absolute", "residual"])
+def test_written_out_mlp_gradient_equals_autograd(problem, output):
+    """The MLP's predict_vjp path gives autograd's plans (single and stacked, per-row weights)."""
+    from vexcite.models import ModelSettings, build_model, stack_models
+    from vexcite.mpc.objective import cost_and_grads_torch, cost_torch
+
+    _, _, lo, hi, up = problem
+    norm = {"T": (21.0, 2.0), "T_out": (2.0, 5.0), "Q_dir": (40.0, 100.0), "Q_dif": (30.0, 50.0), "u": (0.5, 0.3)}
+    ms = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        ms.append(build_model(ModelSettings("mlp", hidden=24, layers=3, output=output), norm).double())
+    rng = np.random.default_rng(0)
+    lb = np.concatenate([rng.normal(21, 1, (4, 96, 1)), rng.normal(2, 4, (4, 96, 1)), rng.uniform(0, 300, (4, 96, 2)),
+                         rng.uniform(0, 1, (4, 96, 1))], axis=2)
+    fw = np.concatenate([rng.normal(2, 4, (4, 48, 1)), rng.uniform(0, 300, (4, 48, 2))], axis=2)
+    # the cost's written-out partials equal autograd's
+    T = torch.tensor(rng.normal(21, 2, (4, 48)), requires_grad=True)
+    u = torch.tensor(rng.uniform(0, 1, (4, 48)), requires_grad=True)
+    a = [torch.tensor(x) for x in (up, lo, hi)]
+    gT, gu = torch.autograd.grad(cost_torch(T, u, *a).sum(), (T, u))
+    J, gT2, gu2 = cost_and_grads_torch(T.detach(), u.detach(), *a)
+    torch.testing.assert_close(J, cost_torch(T, u, *a).detach())
+    torch.testing.assert_close(gT2, gT)
+    torch.testing.assert_close(gu2, gu)
+    for pred, B in ((ms[0], 4), (stack_models(ms), 8)):
+        args = (np.concatenate([lb] * (B // 4)), np.concatenate([fw] * (B // 4)), lo, hi,
+                np.concatenate([up] * (B // 4)))
+        rw = np.tile([[1, 1, 10], [30, 1, 10]], (B // 2, 1)).astype(float)
+        plans = {}
+        for mode in ("auto", "autograd"):
+            mpc = GradientMPC(pred, settings=GradientSettings(iterations=40, dtype="float64", gradient=mode))
+            assert (mpc._vjp_model is not None) == (mode == "auto")
+            plans[mode] = [mpc.plan(*args, row_weights=rw)[0] for _ in range(2)]  # the second warm-started
+        for x, y in zip(plans["auto"], plans["autograd"]):
+            np.testing.assert_allclose(x, y, atol=1e-9)
+        assert np.ptp(plans["auto"][0]) > 0.01  # a non-trivial plan

@@ -87,6 +87,38 @@ class StackedMLP(nn.Module):
             out = ctx["T_last"][:, :, None] + z * self.std[:, None, 0:1]
         return out.reshape(-1, out.shape[-1])
 
+    def predict_vjp(self, ctx, u):
+        """``(T_hat, vjp)`` with ``vjp(g_T) = g_T @ dT_hat/du`` written out (no autograd graph).
+
+        The gradient MPC's inner loop: one forward that keeps the ReLU masks and one backward of
+        the input gradient only (no weight gradients), about half the cost of autograd for a few
+        buildings (``benchmarks/mpc.py``); equal to autograd to float rounding (tests).
+        """
+        with torch.no_grad():
+            u3 = self._split(u)
+            s_u = self.std[:, None, 4:5]
+            z = ctx["h0"] + torch.bmm((u3 - self.mean[:, None, 4:5]) / s_u, self.W_u)
+            masks = []
+            for j in range(self.n_layers):
+                masks.append(z > 0)
+                z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), getattr(self, f"W{j}"))
+            s_T = self.std[:, None, 0:1]
+            if self.settings.output == "absolute":
+                out = z * s_T + self.mean[:, None, 0:1]
+            else:
+                out = ctx["T_last"][:, :, None] + z * s_T
+            H = out.shape[-1]
+
+        def vjp(g_T):
+            with torch.no_grad():
+                g = self._split(g_T) * s_T
+                for j in reversed(range(self.n_layers)):
+                    g = torch.bmm(g, getattr(self, f"W{j}").transpose(1, 2)) * masks[j]
+                g = torch.bmm(g, self.W_u.transpose(1, 2)) / s_u
+                return g.reshape(-1, g.shape[-1])
+
+        return out.reshape(-1, H), vjp
+
     def forward(self, lookback, future_weather, u):
         return self.predict(self.encode(lookback, future_weather), u)
 

@@ -7,6 +7,10 @@ weights frozen), projecting onto [0, 1] after each step, and keeping per buildin
 sequence seen over all iterates, the last included. The initial plan is the previous plan shifted
 by one step with its last value repeated (zeros at the first step). Defaults reproduce the paper's
 protocol: Adam, lr 0.05, 200 iterations, float32.
+
+The gradient comes from autograd for any predictor; MLPs (single or stacked) provide
+``predict_vjp``, a written-out forward/backward of the input gradient, which the optimiser uses
+when ``gradient="auto"`` (the same numbers to float rounding, up to 2x faster for small batches).
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from types import SimpleNamespace
 import numpy as np
 import torch
 
-from vexcite.mpc.objective import Weights, cost_torch
+from vexcite.mpc.objective import Weights, cost_and_grads_torch, cost_torch
 
 __all__ = ["GradientSettings", "GradientMPC"]
 
@@ -35,6 +39,8 @@ class GradientSettings:
     #: "shift" (previous plan shifted; zeros first) or "zeros" or "half"
     init: str = "shift"
     dtype: str = "float32"
+    #: "auto" (the model's written-out ``predict_vjp`` where it has one, else autograd) or "autograd"
+    gradient: str = "auto"
 
     def __post_init__(self):
         if not isinstance(self.iterations, int) or self.iterations < 1:
@@ -71,6 +77,14 @@ class GradientMPC:
             predictor.eval()
         if hasattr(predictor, "to"):
             predictor.to(device=self.device, dtype=self.dtype)
+        self._vjp_model = None
+        if settings.gradient == "auto":
+            from vexcite.models.mlp import MLPPredictor, StackedMLP
+
+            if isinstance(predictor, MLPPredictor):
+                self._vjp_model = StackedMLP([predictor]).to(device=self.device, dtype=self.dtype)
+            elif hasattr(predictor, "predict_vjp"):
+                self._vjp_model = predictor
         self._prev = None
         self.n_fallback = 0
         self.history: list | None = None
@@ -126,16 +140,24 @@ class GradientMPC:
         b1, b2, eps, lr = 0.9, 0.999, 1e-8, self.s.lr
         m1 = torch.zeros_like(u)
         m2 = torch.zeros_like(u)
+        vm = self._vjp_model
         with torch.no_grad():
-            ctx = self.model.encode(lb, fw)
+            ctx = (vm or self.model).encode(lb, fw)
         for it in range(n_it + 1):
-            u.requires_grad_(True)
-            T_hat = self.model.predict(ctx, u)
-            c = cost_torch(T_hat, u, up, lo, hi, wts)
-            finite = torch.isfinite(c)
             last = it == n_it
-            if not last:
-                (g,) = torch.autograd.grad(torch.where(finite, c, torch.zeros_like(c)).sum(), u)
+            if vm is not None:
+                T_hat, vjp = vm.predict_vjp(ctx, u)
+                c, g_T, g_u = cost_and_grads_torch(T_hat, u, up, lo, hi, wts)
+                finite = torch.isfinite(c)
+                if not last:
+                    g = torch.where(finite[:, None], g_u + vjp(g_T), 0.0)
+            else:
+                u.requires_grad_(True)
+                T_hat = self.model.predict(ctx, u)
+                c = cost_torch(T_hat, u, up, lo, hi, wts)
+                finite = torch.isfinite(c)
+                if not last:
+                    (g,) = torch.autograd.grad(torch.where(finite, c, torch.zeros_like(c)).sum(), u)
             with torch.no_grad():
                 u = u.detach()
                 better = finite & (c.detach() < best_c)
@@ -165,7 +187,7 @@ class GradientMPC:
             self.n_fallback += int(failed.sum())
         self._prev = plan.copy()
         with torch.no_grad():
-            T_hat = self.model.predict(ctx, torch.as_tensor(plan, dtype=dt, device=dev)).cpu().numpy()
+            T_hat = (vm or self.model).predict(ctx, torch.as_tensor(plan, dtype=dt, device=dev)).cpu().numpy()
         info = {"seconds": time.perf_counter() - t0, "cost": best_c.cpu().numpy().astype(float),
                 "fallback": failed, "T_hat": T_hat.astype(float)}
         if record:

@@ -16,7 +16,7 @@ import numpy as np
 
 from vexcite.control import comfort_band_seconds
 
-__all__ = ["Weights", "horizon_band", "cost_numpy", "cost_torch"]
+__all__ = ["Weights", "horizon_band", "cost_numpy", "cost_torch", "cost_and_grads_torch"]
 
 
 @dataclass(frozen=True)
@@ -60,3 +60,23 @@ def cost_torch(T_hat, u, u_prev, T_low, T_up, w: Weights = Weights()):
     eps = torch.clamp(torch.maximum(T_low - T_hat, T_hat - T_up), min=0.0)
     du = torch.diff(torch.cat([u_prev[:, None], u], dim=1), dim=1)
     return (w.w0 * eps**2 + w.w1 * u**2 + w.w2 * du**2).sum(dim=1)
+
+
+def cost_and_grads_torch(T_hat, u, u_prev, T_low, T_up, w: Weights = Weights()):
+    """The objective per building and its partial derivatives, written out (no autograd).
+
+    Returns ``(J, dJ/dT_hat, dJ/du)`` where ``dJ/du`` is the direct dependence through the heating
+    and smoothness terms only (the model's part comes from its vector-Jacobian product). Equal to
+    autograd of :func:`cost_torch`, with the subgradient 0 at the band edges.
+    """
+    import torch
+
+    d_lo, d_hi = T_low - T_hat, T_hat - T_up
+    eps = torch.clamp(torch.maximum(d_lo, d_hi), min=0.0)
+    du = torch.diff(torch.cat([u_prev[:, None], u], dim=1), dim=1)
+    J = (w.w0 * eps**2 + w.w1 * u**2 + w.w2 * du**2).sum(dim=1)
+    g_T = (2 * w.w0) * eps * torch.where(d_hi > d_lo, 1.0, -1.0)
+    g_du = (2 * w.w2) * du
+    g_u = (2 * w.w1) * u + g_du
+    g_u[:, :-1] -= g_du[:, 1:]
+    return J, g_T, g_u
