@@ -169,3 +169,35 @@ def test_stacked_models_equal_each_model(arch, batch):
         for m, model in enumerate(models):
             ref = model(lb[m * 16:(m + 1) * 16], fw[m * 16:(m + 1) * 16], u[m * 16:(m + 1) * 16])
             torch.testing.assert_close(y[m * 16:(m + 1) * 16], ref, rtol=1e-10, atol=1e-10)
+
+
+def test_stacked_training_equals_separate_training(data, tmp_path):
+    """train_stacked gives each member what train() gives it alone, and resumes like train()."""
+    from vexcite.training import train_stacked
+
+    tr = WindowDataset(data, "A", stride=25)
+    va = WindowDataset(data, "B", stride=50)
+    s = ModelSettings("mlp", hidden=32, layers=3, output="residual")
+    ts = [TrainSettings(batch_size=8, lr=1e-2, epochs=5, patience=10, seed=3, device="cpu"),
+          TrainSettings(batch_size=8, lr=1e-2, epochs=5, patience=0, seed=5, device="cpu"),
+          TrainSettings(batch_size=8, lr=1e-2, epochs=3, patience=10, seed=7, device="cpu")]
+    alone = [train(s, tr, va, t, progress=False) for t in ts]
+    together = train_stacked(s, [(tr, va, t) for t in ts], progress=False)
+    for a, b in zip(alone, together):
+        assert b.best_epoch == a.best_epoch and len(b.log) == len(a.log)
+        np.testing.assert_allclose([r["val_loss"] for r in b.log], [r["val_loss"] for r in a.log], rtol=1e-4)
+        torch.testing.assert_close(_weights(b.model), _weights(a.model), rtol=1e-4, atol=1e-5)
+        assert b.model.normalization == a.model.normalization
+    assert len(alone[2].log) == 3 and len(alone[0].log) == 5
+    ck = tmp_path / "group.ckpt"
+    part = train_stacked(s, [(tr, va, t) for t in ts], checkpoint=ck, progress=False, stop_after=2)
+    for p, a in zip(part, together):
+        assert [r["val_loss"] for r in p.log] == [r["val_loss"] for r in a.log][:2]
+    rest = train_stacked(s, [(tr, va, t) for t in ts], checkpoint=ck, progress=False)
+    for a, b in zip(together, rest):
+        assert torch.equal(_weights(a.model), _weights(b.model))
+    with pytest.raises(ValueError, match="share lr"):
+        train_stacked(s, [(tr, va, ts[0]), (tr, va, TrainSettings(**{**ts[1].to_dict(), "lr": 1e-3}))],
+                      progress=False)
+    with pytest.raises(ValueError, match="equal length"):
+        train_stacked(s, [(tr, va, ts[0]), (WindowDataset(data, "A", stride=30), va, ts[1])], progress=False)

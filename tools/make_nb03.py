@@ -84,6 +84,9 @@ plt.show()
 Validation on winter B of the sources: the best validation loss (normalised MSE), the mean absolute
 error over the horizon and 1 h ahead, in kelvin; mean ± standard deviation over seeds where there
 are several. Training times are wall-clock on this machine, beside the paper's (an RTX A6000 GPU).
+The MLPs of a run train together as one stacked network (`vexcite.training.train_stacked`: each
+model sees exactly the initialisation, batches and Adam steps it would see alone, about 2.5 times
+cheaper per model on a CPU), so their time is the group's divided by the number of MLPs.
 """),
 ("hide", r"""
 paper_minutes = {"mlp": 17, "lstm": 5 * 60 + 25, "transformer": 51}

@@ -301,18 +301,62 @@ class WindowDataset:
         b = self.__getitems__([i])
         return {k: v[0] for k, v in b.items()}
 
-    def loader(self, batch_size: int, shuffle: bool = True, seed: int = 0, drop_last: bool = False):
-        """A torch DataLoader that fetches whole batches by index arithmetic (shuffled across
-        buildings with a seeded generator)."""
+    def batch_sampler(self, batch_size: int, shuffle: bool = True, seed: int = 0, drop_last: bool = False):
+        """The batches of window indices :meth:`loader` fetches (shuffled with a seeded generator)."""
         import torch
-        from torch.utils.data import BatchSampler, DataLoader, RandomSampler, SequentialSampler
+        from torch.utils.data import BatchSampler, RandomSampler, SequentialSampler
 
         if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
         g = torch.Generator().manual_seed(int(seed))
         base = RandomSampler(self, generator=g) if shuffle else SequentialSampler(self)
-        sampler = BatchSampler(base, batch_size=int(batch_size), drop_last=drop_last)
-        return DataLoader(self, batch_sampler=sampler, collate_fn=_identity)
+        return BatchSampler(base, batch_size=int(batch_size), drop_last=drop_last)
+
+    def loader(self, batch_size: int, shuffle: bool = True, seed: int = 0, drop_last: bool = False):
+        """A torch DataLoader that fetches whole batches by index arithmetic (shuffled across
+        buildings with a seeded generator)."""
+        from torch.utils.data import DataLoader
+
+        return DataLoader(self, batch_sampler=self.batch_sampler(batch_size, shuffle, seed, drop_last),
+                          collate_fn=_identity)
+
+
+class StackedWindows:
+    """Fetches one batch of windows from each of several :class:`WindowDataset` objects in one
+    gather, concatenated model-major (stacked training; see :func:`vexcite.training.train_stacked`).
+
+    The datasets must have the same window geometry; datasets sharing their table are stored once.
+    """
+
+    def __init__(self, datasets: list[WindowDataset]):
+        import torch
+
+        d0 = datasets[0]
+        geo = lambda d: (d._data.shape, d.stride, d.lookback, d.horizon, d.windows_per_series)  # noqa: E731
+        if any(geo(d) != geo(d0) for d in datasets):
+            raise ValueError("stacked datasets must have the same shape, stride and window lengths")
+        slot: dict[int, int] = {}
+        tables = []
+        for d in datasets:
+            if id(d._data) not in slot:
+                slot[id(d._data)] = len(tables)
+                tables.append(d._data)
+        self._data = torch.stack(tables)
+        self._which = torch.tensor([slot[id(d._data)] for d in datasets])
+        self._d0 = d0
+
+    def __call__(self, index_lists) -> dict:
+        import torch
+
+        d = self._d0
+        idx = torch.as_tensor(np.concatenate([np.asarray(i, np.int64) for i in index_lists]))
+        which = torch.repeat_interleave(self._which, torch.tensor([len(i) for i in index_lists]))
+        s = idx // d.windows_per_series
+        rows = ((idx % d.windows_per_series) * d.stride)[:, None] + d._arange[None, :]
+        win = self._data[which[:, None], s[:, None], rows]
+        lb = d.lookback
+        return {"lookback": win[:, :lb][:, :, d._lb_cols], "future_weather": win[:, lb:][:, :, d._fw_cols],
+                "future_u": win[:, lb:, d._u_col], "target": win[:, lb:, d._T_col]}
 
 
 def _identity(batch):

@@ -84,8 +84,9 @@ def _smoke_plan() -> TrainingPlan:
 def _quick_plan() -> TrainingPlan:
     return TrainingPlan(
         mlp=_paper_plan("mlp", epochs=16, patience=4, stride=4, val_stride=8, seeds=(0, 1, 2)),
-        lstm=_paper_plan("lstm", epochs=3, patience=2, stride=192, val_stride=192),
-        transformer=_paper_plan("transformer", epochs=3, patience=2, stride=192, val_stride=192),
+        lstm=_paper_plan("lstm", epochs=2, patience=2, stride=384, val_stride=768, seeds=(0, 1, 2)),
+        transformer=_paper_plan("transformer", epochs=2, patience=2, stride=384, val_stride=768,
+                                seeds=(0, 1, 2)),
     )
 
 
@@ -119,6 +120,8 @@ class AppendixPlan:
     sweep_end: str | None = None
     tenweek_end: str = "2025-03-12"
     mlp_seed: int = 0
+    #: optimiser of the MLP MPC in both experiments (None: the profile's MLP plan)
+    gradient: GradientSettings | None = None
 
 
 @dataclass(frozen=True)
@@ -174,18 +177,19 @@ PROFILES: dict[str, Profile] = {
                                  "4 targets, closed loop 1-2 January after a 17-day warm-up, "
                                  "10 optimiser iterations", "'ten weeks' are one week")),
     "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
-                     mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=25), n_targets=8, end="2025-01-04"),
-                                 transformer=NeuralMPCPlan(GradientSettings(iterations=25), n_targets=8,
-                                                           end="2025-01-03")),
-                     appendix=AppendixPlan(sweep_end="2025-01-15"),
+                     mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=4, end="2025-01-02"),
+                                 transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=4,
+                                                           end="2025-01-02")),
+                     appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
-                                 "LSTMs and Transformers: every 192nd training window, at most 3 epochs, "
-                                 "patience 2, one seed",
-                                 "LSTM MPC: 25 warm-started iterations, 8 targets, 1-3 January; Transformer "
-                                 "MPC: 25 warm-started iterations, 8 targets, 1-2 January",
-                                 "weight sweep (Appendix B) over 1-14 January")),
+                                 "LSTMs and Transformers: every 384th training window (every 768th for "
+                                 "validation), at most 2 epochs, 3 seeds instead of 5",
+                                 "LSTM and Transformer MPC: 10 warm-started iterations instead of 200, "
+                                 "the first 4 targets, 1 January only",
+                                 "weight sweep (Appendix B) over 1-14 January; weight sweep and ten-week run "
+                                 "(Appendix E): 50 warm-started MLP iterations instead of 200")),
     "paper": Profile("paper"),
 }
 
@@ -318,11 +322,13 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
     """The generalized models (scheme x architecture x seed), trained once per profile and settings.
 
     A model file ``<artifacts>/<profile>/models/<scheme>-<arch>-s<seed>-<key>.pt`` is keyed by the
-    dataset and training settings; an interrupted training resumes from its ``.ckpt`` file.
+    dataset and training settings. The MLPs still to train are trained together as one stacked
+    network (:func:`vexcite.training.train_stacked`: each model exactly as if alone); LSTMs and
+    Transformers one by one. An interrupted training resumes from its ``.ckpt`` file.
     ``seeds``: restrict to these seeds (default: all of the plan).
     """
     from vexcite.datasets import WindowDataset
-    from vexcite.training import train
+    from vexcite.training import train, train_stacked
 
     p = get_profile(profile)
     schemes = [check_scheme(s) for s in ([schemes] if isinstance(schemes, str) else schemes)]
@@ -331,34 +337,48 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
     d = artifact_dir(p) / "models"
     out = {}
     data = None
+
+    def extra_of(r, tr, va, ts, **more):
+        return {"log": r.log, "best_epoch": r.best_epoch, "best_val": r.best_val, "seconds": r.seconds,
+                "n_train_windows": len(tr), "n_val_windows": len(va), "train_settings": ts.to_dict(), **more}
+
     for arch in archs:
         plan = p.training.get(arch)
+        todo = []
         for scheme in schemes:
             for seed in (plan.seeds if seeds is None else [s for s in plan.seeds if s in seeds]):
                 ts = TrainSettings(**{**plan.train.to_dict(), "seed": int(seed)})
                 key = hashlib.sha256(json.dumps([data_key, plan.model.to_dict(), ts.to_dict()],
                                                 sort_keys=True).encode()).hexdigest()[:12]
                 path = d / f"{scheme}-{arch}-s{seed}-{key}.pt"
-                try:
-                    model, extra = load_model(path, plan.model)
-                except FileNotFoundError:
-                    if data is None:
-                        data = source_datasets(p, progress=progress)
-                    tr = WindowDataset(data[scheme], "A", stride=ts.stride)
-                    va = WindowDataset(data[scheme], "B", stride=ts.val_stride)
+                if not path.is_file():
+                    todo.append((scheme, int(seed), ts, path))
+                out[(scheme, arch, int(seed))] = path
+        if todo:
+            if data is None:
+                data = source_datasets(p, progress=progress)
+            sets = [(WindowDataset(data[sc], "A", stride=ts.stride), WindowDataset(data[sc], "B", stride=ts.val_stride), ts)
+                    for sc, _, ts, _ in todo]
+            if arch == "mlp" and len(todo) > 1 and not plan.model.dropout:
+                gkey = hashlib.sha256(json.dumps(sorted(str(t[3].name) for t in todo)).encode()).hexdigest()[:12]
+                ck = d / f"mlp-group-{gkey}.ckpt"
+                rs = train_stacked(plan.model, sets, checkpoint=ck, progress=progress,
+                                   desc=f"{len(todo)} MLPs (stacked)")
+                for (sc, seed, ts, path), r, (tr, va, _) in zip(todo, rs, sets):
+                    save_model(r.model.cpu(), path, extra=extra_of(r, tr, va, ts, trained_with=len(todo)))
+                ck.unlink(missing_ok=True)
+            else:
+                for (sc, seed, ts, path), (tr, va, _) in zip(todo, sets):
                     ck = path.with_suffix(".ckpt")
-                    r = train(plan.model, tr, va, ts, checkpoint=ck, progress=progress,
-                              desc=f"{arch}-{scheme}-s{seed}")
-                    extra = {"log": r.log, "best_epoch": r.best_epoch, "best_val": r.best_val,
-                             "seconds": r.seconds, "n_train_windows": len(tr), "n_val_windows": len(va),
-                             "train_settings": ts.to_dict()}
-                    save_model(r.model.cpu(), path, extra=extra)
+                    r = train(plan.model, tr, va, ts, checkpoint=ck, progress=progress, desc=f"{arch}-{sc}-s{seed}")
+                    save_model(r.model.cpu(), path, extra=extra_of(r, tr, va, ts))
                     ck.unlink(missing_ok=True)
-                    model, extra = load_model(path, plan.model)
-                out[(scheme, arch, int(seed))] = TrainedModel(
-                    scheme, arch, int(seed), model, extra["log"], extra["best_epoch"], extra["best_val"],
-                    extra["seconds"], path)
-    return out
+    res = {}
+    for (scheme, arch, seed), path in out.items():
+        model, extra = load_model(path, p.training.get(arch).model)
+        res[(scheme, arch, seed)] = TrainedModel(scheme, arch, seed, model, extra["log"], extra["best_epoch"],
+                                                 extra["best_val"], extra["seconds"], path)
+    return res
 
 
 #: baseline controllers of the closed-loop stage; neural MPCs are named "mpc:<scheme>:<arch>:<seed>"
@@ -533,6 +553,12 @@ def _cached_loop(p: Profile, name: str, key_extra, make):
     return _load_or_none(path)
 
 
+def _appendix_plan(p: Profile) -> NeuralMPCPlan:
+    plan = p.mpc.get("mlp")
+    g = p.appendix.gradient
+    return plan if g is None else dataclasses.replace(plan, gradient=g)
+
+
 def weight_sweep(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
     """Appendix B: MLP-ramp and linear MPC under the weight pairs (w0, w1), w2 = 10 fixed.
 
@@ -553,7 +579,7 @@ def weight_sweep(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
     W = target_weather(p)
     tm = generalized_models(p, schemes=["ramp"], archs=["mlp"], seeds=[ap.mlp_seed], progress=progress)
     tm = tm[("ramp", "mlp", ap.mlp_seed)]
-    plan = p.mpc.get("mlp")
+    plan = _appendix_plan(p)
     rows = []
 
     def mlp_batch():
@@ -587,7 +613,7 @@ def ten_weeks(profile: str | Profile, progress: bool = True) -> dict:
     W = target_weather(p)
     tm = generalized_models(p, schemes=["ramp"], archs=["mlp"], seeds=[ap.mlp_seed], progress=progress)
     tm = tm[("ramp", "mlp", ap.mlp_seed)]
-    plan = p.mpc.get("mlp")
+    plan = _appendix_plan(p)
     out = {}
     out["MLP - Ramp"] = _cached_loop(
         p, "tenweeks:mlp", [tm.path.name, asdict_safe(plan), asdict_safe(loop)],

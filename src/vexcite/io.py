@@ -1,6 +1,7 @@
 """Atomic file writes: write to a temporary file in the target folder, then rename.
 
-An interrupted run therefore never leaves a half-written artifact under its final name.
+An interrupted run therefore never leaves a half-written artifact under its final name. The file
+gets the usual permissions (0666 less the umask), not the private 0600 of a temporary file.
 """
 
 from __future__ import annotations
@@ -22,11 +23,18 @@ def atomic_write(path, write: Callable[[Path], None]) -> Path:
     tmp = Path(tmp)
     try:
         write(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_text(path, text: str) -> Path:

@@ -6,6 +6,11 @@ without improvement. Training is seeded and deterministic on the CPU (weights in
 ``seed``, each epoch's shuffle from ``(seed, epoch)``), resumable (a checkpoint after every epoch,
 written atomically, holds the model, optimiser, best state and log), and runs on CUDA when one is
 available (``device="auto"``) with no code change.
+
+:func:`train_stacked` trains several MLPs at once (other seeds, other datasets) as one batched
+network: every member sees exactly the batches, initialisation and Adam updates it would see
+alone (Adam is elementwise), so the results equal :func:`train`'s to float rounding, at about
+half the cost per model on a CPU where small matrix products are overhead-bound.
 """
 
 from __future__ import annotations
@@ -16,10 +21,11 @@ from pathlib import Path
 
 import torch
 
+from vexcite.datasets import StackedWindows
 from vexcite.io import atomic_write
 from vexcite.models import ModelSettings, Predictor, build_model
 
-__all__ = ["TrainSettings", "TrainResult", "train", "evaluate", "resolve_device"]
+__all__ = ["TrainSettings", "TrainResult", "train", "train_stacked", "evaluate", "resolve_device"]
 
 
 @dataclass(frozen=True)
@@ -166,3 +172,142 @@ def train(settings: ModelSettings, train_ds, val_ds, ts: TrainSettings = TrainSe
     model.load_state_dict(best_state)
     model.eval()
     return TrainResult(model=model, log=log, best_epoch=best_epoch, best_val=best_val, seconds=elapsed)
+
+
+@torch.no_grad()
+def _evaluate_stacked(net, val_sets, batch_size: int = 512) -> list[dict]:
+    M = len(val_sets)
+    se = torch.zeros(M, dtype=torch.float64)
+    ae, n = None, 0
+    device = net.W_u.device
+    fetch = StackedWindows(val_sets)
+    for idx in zip(*(v.batch_sampler(batch_size, shuffle=False) for v in val_sets)):
+        b = _to(fetch(idx), device)
+        out = net.forward_normalised(b["lookback"], b["future_weather"], b["future_u"])
+        tgt = net.normalised_target(b["target"], b["lookback"])
+        k = len(idx[0])
+        se += ((out - tgt) ** 2).reshape(M, -1).sum(1).double().cpu()
+        std_T = net.std[:, 0:1, None]
+        if net.settings.output == "absolute":
+            T_hat = out.reshape(M, k, -1) * std_T + net.mean[:, 0:1, None]
+        else:
+            T_hat = b["lookback"][:, -1, 0].reshape(M, k, 1) + out.reshape(M, k, -1) * std_T
+        e = (T_hat - b["target"].reshape(M, k, -1)).abs().sum(1)
+        ae = e if ae is None else ae + e
+        n += k
+    H = ae.shape[1]
+    mae = (ae / n).cpu()
+    return [{"mse": float(se[m]) / (n * H), "mae": float(mae[m].mean()), "mae_1h": float(mae[m, 3]),
+             "mae_by_step": mae[m].tolist()} for m in range(M)]
+
+
+def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | None = None,
+                  progress: bool = True, desc: str = "", stop_after: int | None = None) -> list[TrainResult]:
+    """Train several MLPs of ``settings`` together; ``members``: a list of ``(train_ds, val_ds, ts)``.
+
+    Each member is what :func:`train` would produce for its ``(train_ds, val_ds, ts)`` (same
+    initialisation from ``ts.seed``, same shuffles, same Adam steps, its own early stopping and best
+    epoch). Members must share ``batch_size``, ``lr`` and ``device`` and have training (and
+    validation) sets of equal length, so that their batches line up. A stopped member keeps being
+    updated with the others but its result is fixed at its best epoch. ``TrainResult.seconds`` is
+    the group's time divided by the number of members. Resumable from ``checkpoint`` like
+    :func:`train`.
+    """
+    from vexcite.models.mlp import StackedMLP
+
+    if settings.arch != "mlp":
+        raise ValueError(f"train_stacked trains MLPs only, got arch {settings.arch!r}; use train()")
+    if not members:
+        raise ValueError("members must be a non-empty list of (train_ds, val_ds, TrainSettings)")
+    tss = [m[2] for m in members]
+    for name in ("batch_size", "lr", "device"):
+        vals = {getattr(t, name) for t in tss}
+        if len(vals) > 1:
+            raise ValueError(f"stacked members must share {name}; got {sorted(map(str, vals))}")
+    for j, what in ((0, "training"), (1, "validation")):
+        lens = {len(m[j]) for m in members}
+        if len(lens) > 1:
+            raise ValueError(f"stacked members need {what} sets of equal length; got {sorted(lens)}")
+    M = len(members)
+    device = resolve_device(tss[0].device)
+    nets = []
+    for tr, _, ts in members:
+        torch.manual_seed(ts.seed)
+        nets.append(build_model(settings, tr.normalization))
+    net = StackedMLP(nets, trainable=True).to(device)
+    opt = torch.optim.Adam(net.parameters(), lr=tss[0].lr)
+    logs: list[list[dict]] = [[] for _ in range(M)]
+    best_val = [float("inf")] * M
+    best_epoch = [-1] * M
+    best_state: list[dict | None] = [None] * M
+    active = [True] * M
+    start_epoch, elapsed = 0, 0.0
+    key = {"model": settings.to_dict(), "train": [t.to_dict() for t in tss],
+           "n_train": [len(m[0]) for m in members], "n_val": [len(m[1]) for m in members], "stacked": M}
+    if checkpoint is not None and Path(checkpoint).is_file():
+        ck = torch.load(checkpoint, map_location=device, weights_only=False)
+        if ck.get("key") == key:
+            net.load_state_dict(ck["model"])
+            opt.load_state_dict(ck["opt"])
+            logs, best_val, best_epoch, best_state = ck["logs"], ck["best_val"], ck["best_epoch"], ck["best_state"]
+            active, start_epoch, elapsed = ck["active"], ck["epoch"] + 1, ck["elapsed"]
+    n_epochs = max(t.epochs for t in tss)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_epochs, initial=start_epoch, desc=desc or f"{M} MLPs", unit="epoch")
+    epoch, done_here = start_epoch, 0
+    params = dict(net.named_parameters())
+    fetch = StackedWindows([m[0] for m in members])
+    while any(active) and epoch < n_epochs:
+        t0 = time.perf_counter()
+        tot = torch.zeros(M, dtype=torch.float64)
+        n = 0
+        samplers = [tr.batch_sampler(ts.batch_size, shuffle=True, seed=ts.seed * 100_003 + epoch)
+                    for tr, _, ts in members]
+        for idx in zip(*samplers):
+            b = _to(fetch(idx), device)
+            out = net.forward_normalised(b["lookback"], b["future_weather"], b["future_u"])
+            per = ((out - net.normalised_target(b["target"], b["lookback"])) ** 2).reshape(M, -1).mean(1)
+            opt.zero_grad(set_to_none=True)
+            per.sum().backward()
+            opt.step()
+            k = len(idx[0])
+            tot += per.detach().double().cpu() * k
+            n += k
+        vals = _evaluate_stacked(net, [m[1] for m in members])
+        dt = time.perf_counter() - t0
+        elapsed += dt
+        for m in range(M):
+            if not active[m]:
+                continue
+            v = vals[m]
+            logs[m].append({"epoch": epoch, "train_loss": float(tot[m]) / n, "val_loss": v["mse"],
+                            "val_mae": v["mae"], "val_mae_1h": v["mae_1h"], "seconds": dt / M})
+            if v["mse"] < best_val[m]:
+                best_val[m], best_epoch[m] = v["mse"], epoch
+                best_state[m] = {k: p.detach()[m].clone() for k, p in params.items()}
+            if epoch + 1 >= tss[m].epochs or epoch - best_epoch[m] >= tss[m].patience:
+                active[m] = False
+        if checkpoint is not None:
+            blob = {"key": key, "model": net.state_dict(), "opt": opt.state_dict(), "logs": logs,
+                    "best_val": best_val, "best_epoch": best_epoch, "best_state": best_state,
+                    "active": active, "epoch": epoch, "elapsed": elapsed}
+            atomic_write(checkpoint, lambda p: torch.save(blob, p))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(active=sum(active), val=f"{min(v['mse'] for v in vals):.4f}")
+        epoch += 1
+        done_here += 1
+        if stop_after is not None and done_here >= stop_after:
+            break
+    if bar is not None:
+        bar.close()
+    with torch.no_grad():
+        for m in range(M):
+            for k, p in params.items():
+                p[m].copy_(best_state[m][k])
+    models = net.unstack()
+    return [TrainResult(model=models[m], log=logs[m], best_epoch=best_epoch[m], best_val=best_val[m],
+                        seconds=elapsed / M) for m in range(M)]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from vexcite.models.base import ModelSettings, Predictor
+from vexcite.models.base import FEATURES, ModelSettings, Predictor
 
 
 class MLPPredictor(Predictor):
@@ -42,26 +42,72 @@ class StackedMLP(nn.Module):
     the predictions equal each model's own (see the tests).
     """
 
-    def __init__(self, models: list[MLPPredictor]):
+    def __init__(self, models: list[MLPPredictor], trainable: bool = False):
         super().__init__()
         if not models or not all(isinstance(m, MLPPredictor) for m in models):
             raise TypeError("StackedMLP needs a non-empty list of MLPPredictor models")
         s0 = models[0].settings
         if any(m.settings != s0 for m in models):
             raise ValueError("all stacked models must have the same settings")
+        if trainable and s0.dropout:
+            raise ValueError("stacked training needs dropout 0 (the stacked forward has no dropout)")
         self.settings = s0
         self.M = len(models)
-        st = lambda f: torch.stack([f(m).detach() for m in models])  # noqa: E731
+        st = lambda f: torch.stack([f(m).detach() for m in models]).contiguous()  # noqa: E731
+
+        def reg(name, value):
+            if trainable:
+                self.register_parameter(name, nn.Parameter(value.clone()))
+            else:
+                self.register_buffer(name, value)
+
         self.register_buffer("mean", st(lambda m: m.mean))
         self.register_buffer("std", st(lambda m: m.std))
-        self.register_buffer("W_ctx", st(lambda m: m.first_ctx.weight.T))
-        self.register_buffer("b_ctx", st(lambda m: m.first_ctx.bias[None, :]))
-        self.register_buffer("W_u", st(lambda m: m.first_u.weight.T))
+        reg("W_ctx", st(lambda m: m.first_ctx.weight.T))
+        reg("b_ctx", st(lambda m: m.first_ctx.bias[None, :]))
+        reg("W_u", st(lambda m: m.first_u.weight.T))
         lin = [i for i, l in enumerate(models[0].rest) if isinstance(l, nn.Linear)]
+        self._lin = lin
         self.n_layers = len(lin)
         for j, i in enumerate(lin):
-            self.register_buffer(f"W{j}", st(lambda m: m.rest[i].weight.T))
-            self.register_buffer(f"b{j}", st(lambda m: m.rest[i].bias[None, :]))
+            reg(f"W{j}", st(lambda m: m.rest[i].weight.T))
+            reg(f"b{j}", st(lambda m: m.rest[i].bias[None, :]))
+
+    def unstack(self) -> list[MLPPredictor]:
+        """The member models as separate :class:`MLPPredictor` objects with the current weights."""
+        out = []
+        for m in range(self.M):
+            norm = {f: (float(a), float(b)) for f, a, b in zip(FEATURES, self.mean[m], self.std[m])}
+            net = MLPPredictor(self.settings, norm)
+            with torch.no_grad():
+                net.first_ctx.weight.copy_(self.W_ctx[m].T)
+                net.first_ctx.bias.copy_(self.b_ctx[m, 0])
+                net.first_u.weight.copy_(self.W_u[m].T)
+                for j, i in enumerate(self._lin):
+                    net.rest[i].weight.copy_(getattr(self, f"W{j}")[m].T)
+                    net.rest[i].bias.copy_(getattr(self, f"b{j}")[m, 0])
+            out.append(net.to(self.W_u.device).eval())
+        return out
+
+    def forward_normalised(self, lookback, future_weather, u):
+        """Network outputs in each model's own normalised units, (M * B, H) model-major (training)."""
+        lb, fw, uu = self._split(lookback), self._split(future_weather), self._split(u)
+        mean, std = self.mean[:, None, None, :], self.std[:, None, None, :]
+        x = torch.cat([((lb - mean) / std).flatten(2), ((fw - mean[..., 1:4]) / std[..., 1:4]).flatten(2)], dim=2)
+        z = torch.baddbmm(self.b_ctx, x, self.W_ctx)
+        z = z + torch.bmm((uu - self.mean[:, None, 4:5]) / self.std[:, None, 4:5], self.W_u)
+        for j in range(self.n_layers):
+            z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), getattr(self, f"W{j}"))
+        return z.reshape(-1, z.shape[-1])
+
+    def normalised_target(self, target, lookback):
+        """Training targets in each model's output units, (M * B, H) model-major."""
+        t, lb = self._split(target), self._split(lookback)
+        if self.settings.output == "absolute":
+            out = (t - self.mean[:, None, 0:1]) / self.std[:, None, 0:1]
+        else:
+            out = (t - lb[:, :, -1:, 0]) / self.std[:, None, 0:1]
+        return out.reshape(-1, out.shape[-1])
 
     def _split(self, x):
         return x.reshape(self.M, -1, *x.shape[1:])
