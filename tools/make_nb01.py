@@ -233,6 +233,48 @@ display(Markdown("January means per building: indoor temperature [°C] under eac
 ex.save_table(jan.reset_index(names="id"), "ch01_january_means", P)
 jan.style.format(precision=2)
 """),
+("md", r"""
+## The model as an FMU, and FMUs in the loop
+
+The paper's simulator is an FMU; users of this project will want the reverse too, this model in
+their FMI tools. `vexcite.sim.fmu.export_fmu` packs the model of one building and a weather year
+into an FMI 2.0 co-simulation FMU (pythonfmu; input `u`, outputs the air and mass temperatures and
+the weather, every `Building` field a parameter), and `FMUBuilding` runs any FMI 2.0 co-simulation
+FMU through fmpy behind the simulator's interface, so the project's controllers drive it
+unchanged. The variable mapping `BUILDA` names the reference FMU's variables
+(`ctrSignalHeating`, `thermalZone.TAir` in K, `weaBus.*`) and sets its parameters from a
+`Building` with the same formulas. Below, building A exported as an FMU and driven by the project's
+PI controller (every 90 s, 20 °C) for the first week of January, against the built-in simulator.
+"""),
+("code", r"""
+from vexcite.control import PIController
+from vexcite.sim import Simulator
+from vexcite.sim.fmu import FMUBuilding, export_fmu, fmu_variables
+
+fmu_path = export_fmu(bA, wAC["Munich"], ex.artifact_dir(P) / "fmu" / "building_A.fmu")
+variables = fmu_variables(fmu_path)
+display(Markdown(f"`{fmu_path.name}`: {len(variables)} variables "
+                 f"({', '.join(f'{n} {c}' for c, n in variables.causality.value_counts().items())})."))
+week = ("2025-01-01", "2025-01-08")
+t0 = time.perf_counter()
+with FMUBuilding(fmu_path, [bA], None, *week) as fmu:
+    r_fmu = fmu.run(PIController(20.0))
+t_fmu = time.perf_counter() - t0
+t0 = time.perf_counter()
+r_sim = Simulator([bA], wAC["Munich"], *week).run(PIController(20.0))
+t_sim = time.perf_counter() - t0
+fig = plots.fmu_parity(r_fmu, r_sim)
+ex.save_figure(fig, "ch01_fmu_parity", P)
+plt.show()
+parity = pd.DataFrame([{"path": "exported FMU through FMUBuilding (fmpy)", "seconds": t_fmu,
+                        "mean T [°C]": r_fmu.T.mean(), "mean u": r_fmu.u.mean()},
+                       {"path": "built-in Simulator", "seconds": t_sim, "mean T [°C]": r_sim.T.mean(),
+                        "mean u": r_sim.u.mean()}])
+fmu_dT = float(np.abs(r_fmu.T - r_sim.T).max())
+ex.save_table(parity.assign(max_abs_dT_K=fmu_dT), "ch01_fmu_parity", P)
+display(Markdown(f"Largest difference in indoor temperature over the week: **{fmu_dT:.1e} K**."))
+parity.style.format({"seconds": "{:.2f}", "mean T [°C]": "{:.3f}", "mean u": "{:.3f}"}).hide(axis="index")
+"""),
 ("md", "## What this run shows"),
 ("hide", r"""
 worst = check["deviation [%]"].abs().max()
@@ -246,6 +288,8 @@ lines = [
     f"{jan['T free float'].min():.1f}-{jan['T free float'].max():.1f} °C; under standard operation they sit "
     f"slightly below their set points (a P controller has a steady-state offset), with mean u "
     f"{jan['u P control'].min():.2f}-{jan['u P control'].max():.2f}.",
+    f"- Exported as an FMU and run through fmpy under the same PI controller, building A follows the "
+    f"built-in simulator to **{fmu_dT:.1e} K** (the target: 1e-6 K).",
 ]
 display(Markdown("\n".join(lines)))
 """),

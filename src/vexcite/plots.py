@@ -76,6 +76,28 @@ def trajectories(runs: dict[str, "object"], ids: list[str], band: pd.DataFrame |
     return fig
 
 
+def fmu_parity(r_fmu, r_sim):
+    """Indoor temperature and heating signal of one building through the FMU path and the built-in
+    simulator (top), and their difference (bottom, log scale)."""
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(11, 5), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    t = r_sim.index + pd.Timedelta(minutes=15)
+    ax.plot(t, r_sim.T[0], lw=2.5, color="0.75", label="built-in Simulator: T")
+    ax.plot(t, r_fmu.T[0], lw=0.9, color="C3", label="exported FMU via FMUBuilding: T")
+    axu = ax.twinx()
+    axu.plot(t, r_fmu.u[0], lw=0.6, color="C0", alpha=0.6)
+    axu.set_ylabel("u (FMU run, 15-min mean)", color="C0")
+    axu.set_ylim(0, 1.05)
+    ax.set_ylabel("T [°C]")
+    ax.legend(fontsize=8, frameon=False, loc="upper left")
+    d = np.abs(r_fmu.T[0] - r_sim.T[0])
+    ax2.semilogy(t, np.maximum(d, 1e-18), lw=0.8, color="k")
+    ax2.axhline(1e-6, color="C3", ls="--", lw=0.8, label="1e-6 K")
+    ax2.set_ylabel("|ΔT| [K]")
+    ax2.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def step_response(t_h: np.ndarray, responses: dict[str, np.ndarray], refs: dict[str, dict]):
     """Step responses u 0 -> 0.5 (with minus without step) with the reference points of SPEC §2b."""
     fig, ax = plt.subplots(figsize=(8, 3.4))

@@ -19,8 +19,9 @@ from vexcite import cli
 ROOT = Path(__file__).resolve().parents[2]
 #: figures (PNG outputs) and tables each chapter must show at least
 EXPECTED = {
-    "01_simulation_environment": {"figures": 4, "tables": 5,
+    "01_simulation_environment": {"figures": 5, "tables": 6,
                                   "artifacts": ["ch01_reference_check.csv", "table1_buildings.csv",
+                                                "ch01_fmu_parity.csv", "ch01_fmu_parity.png", "fmu/building_A.fmu",
                                                 "ch01_weather_deviation.csv", "ch01_step_response.png",
                                                 "ch01_nominal_power.png", "ch01_weather_check.png",
                                                 "ch01_january_trajectories.png",

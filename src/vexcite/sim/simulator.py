@@ -295,7 +295,7 @@ class Simulator:
     def run(self, control, n_steps: int | None = None) -> SimulationResult:
         """Run ``n_steps`` steps (default: to the end) with an array of u or a controller.
 
-        ``control``: an array (N, n_steps) or (n_steps,) of u in [0, 1] held per 15-min step, or a
+        ``control``: a number, an array (N, n_steps) or (n_steps,) of u in [0, 1] held per 15-min step, or a
         controller (see :meth:`step_controller`).
         """
         n_steps = self.n_steps - self.k if n_steps is None else int(n_steps)
@@ -338,11 +338,11 @@ def _check_u(u, n: int) -> np.ndarray:
 
 def _check_u_array(control, n: int, k: int) -> np.ndarray:
     a = np.asarray(control, dtype=float)
-    if a.ndim == 1 and a.shape[0] == k:
+    if a.ndim == 0 or (a.ndim == 1 and a.shape[0] == k):
         a = np.broadcast_to(a, (n, k))
     if a.shape != (n, k):
-        raise ValueError(f"control must be an array of shape ({n}, {k}) (buildings x 15-min steps) "
-                         f"or ({k},), got {a.shape}")
+        raise ValueError(f"control must be a number or an array of shape ({n}, {k}) (buildings x 15-min "
+                         f"steps) or ({k},), got {a.shape}")
     if not np.all(np.isfinite(a)) or a.min() < 0.0 or a.max() > 1.0:
         raise ValueError(f"control values must be finite and lie in [0, 1]; got {_describe(a)}")
     return np.ascontiguousarray(a)
