@@ -52,3 +52,41 @@ def test_closed_loop_stage_is_cached_and_unknown_controller_raises(store):
     f.write_bytes(b"not a result")
     with pytest.raises(ValueError, match="corrupt or foreign"):
         ex.closed_loop("smoke", "pi", progress=False)
+
+
+def test_interrupted_training_resumes_and_corrupt_models_are_refused(store, monkeypatch):
+    """An interrupt mid-stage leaves only a checkpoint; the rerun resumes from it and ends where an
+    uninterrupted run ends. A corrupt model file is refused with a clear error, never overwritten."""
+    import vexcite.training as tr
+    from vexcite.models import CheckpointError
+
+    real = tr._evaluate_stacked
+    calls = {"n": 0}
+
+    def interrupt_after_first_epoch(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(tr, "_evaluate_stacked", interrupt_after_first_epoch)
+    with pytest.raises(KeyboardInterrupt):
+        ex.generalized_models("smoke", archs=["mlp"], progress=False)
+    d = store / "smoke" / "models"
+    assert not list(d.glob("*.pt")) and len(list(d.glob("mlp-group-*.ckpt"))) == 1
+    monkeypatch.setattr(tr, "_evaluate_stacked", real)
+    resumed = ex.generalized_models("smoke", archs=["mlp"], progress=False)
+    assert not list(d.glob("*.ckpt")) and len(list(d.glob("*.pt"))) == 4
+    assert all([r["epoch"] for r in m.log] == [0, 1] for m in resumed.values())
+    for f in d.glob("*.pt"):
+        f.unlink()
+    fresh = ex.generalized_models("smoke", archs=["mlp"], progress=False)
+    for k, m in fresh.items():
+        w1 = np.concatenate([p.detach().numpy().ravel() for p in m.model.parameters()])
+        w2 = np.concatenate([p.detach().numpy().ravel() for p in resumed[k].model.parameters()])
+        np.testing.assert_array_equal(w1, w2)
+    victim = sorted(d.glob("*.pt"))[0]
+    victim.write_bytes(b"\x00garbage")
+    with pytest.raises(CheckpointError, match="delete it"):
+        ex.generalized_models("smoke", archs=["mlp"], progress=False)
+    assert victim.read_bytes() == b"\x00garbage"
