@@ -201,3 +201,39 @@ def test_stacked_training_equals_separate_training(data, tmp_path):
                       progress=False)
     with pytest.raises(ValueError, match="equal length"):
         train_stacked(s, [(tr, va, ts[0]), (WindowDataset(data, "A", stride=30), va, ts[1])], progress=False)
+
+
+def test_causal_mlp_has_exactly_zero_acausal_sensitivity(batch, data):
+    """T_hat_k of a causal MLP does not move with u_j, j > k: alone, stacked, and after training."""
+    from vexcite.diagnostics import causal_sensitivity
+    from vexcite.models import stack_models
+    from vexcite.training import train_stacked
+
+    ds, b = batch
+    s = ModelSettings("mlp", hidden=40, layers=3, causal=True)
+    torch.manual_seed(0)
+    m = build_model(s, ds.normalization)
+    u = torch.rand(16, 48)
+    cs = causal_sensitivity(m, b["lookback"], b["future_weather"], u)
+    J = cs["jacobian"]
+    assert np.all(J[:, np.triu_indices(48, 1)[0], np.triu_indices(48, 1)[1]] == 0.0)
+    assert np.abs(np.diagonal(J, axis1=1, axis2=2)).sum() > 0  # the causal part is alive
+    plain = causal_sensitivity(build_model(ModelSettings("mlp", hidden=40, layers=3), ds.normalization),
+                               b["lookback"], b["future_weather"], u)
+    assert plain["acausal_mean"] > 0
+    # the written-out MPC gradient of the stacked (frozen) model has the same structure
+    st = stack_models([m])
+    ctx = st.encode(b["lookback"], b["future_weather"])
+    T, vjp = st.predict_vjp(ctx, u)
+    torch.testing.assert_close(T, m.predict(m.encode(b["lookback"], b["future_weather"]), u))
+    g = torch.zeros(16, 48)
+    g[:, 5] = 1.0  # d T_hat_5 / du: zero beyond j = 5
+    assert torch.all(vjp(g)[:, 6:] == 0) and torch.any(vjp(g)[:, :6] != 0)
+    # training keeps the zeros (masks applied in the trainable stack)
+    tr = WindowDataset(data, "A", stride=25)
+    va = WindowDataset(data, "B", stride=50)
+    r = train_stacked(s, [(tr, va, TrainSettings(batch_size=8, lr=1e-2, epochs=2, seed=1, device="cpu"))],
+                      progress=False)[0]
+    J2 = causal_sensitivity(r.model, b["lookback"], b["future_weather"], u)["jacobian"]
+    assert np.all(J2[:, np.triu_indices(48, 1)[0], np.triu_indices(48, 1)[1]] == 0.0)
+    assert r.log[-1]["train_loss"] < r.log[0]["train_loss"] * 1.5

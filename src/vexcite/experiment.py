@@ -84,8 +84,8 @@ def _smoke_plan() -> TrainingPlan:
 def _quick_plan() -> TrainingPlan:
     return TrainingPlan(
         mlp=_paper_plan("mlp", epochs=16, patience=4, stride=4, val_stride=8, seeds=(0, 1, 2)),
-        lstm=_paper_plan("lstm", epochs=2, patience=2, stride=384, val_stride=768, seeds=(0, 1, 2)),
-        transformer=_paper_plan("transformer", epochs=2, patience=2, stride=384, val_stride=768,
+        lstm=_paper_plan("lstm", epochs=2, patience=2, stride=768, val_stride=1536, seeds=(0, 1, 2)),
+        transformer=_paper_plan("transformer", epochs=2, patience=2, stride=768, val_stride=1536,
                                 seeds=(0, 1, 2)),
     )
 
@@ -184,7 +184,7 @@ PROFILES: dict[str, Profile] = {
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
-                                 "LSTMs and Transformers: every 384th training window (every 768th for "
+                                 "LSTMs and Transformers: every 768th training window (every 1536th for "
                                  "validation), at most 2 epochs, 3 seeds instead of 5",
                                  "LSTM and Transformer MPC: 10 warm-started iterations instead of 200, "
                                  "the first 4 targets, 1 January only",

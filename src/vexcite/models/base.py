@@ -46,7 +46,8 @@ class ModelSettings:
     layers: hidden layers (MLP), LSTM layers, or Transformer encoder blocks (3);
     heads: attention heads (Transformer, 4); ff: Transformer feed-forward width (2 x hidden);
     lookback, horizon: 96 and 48 steps; output: "absolute" (default) or "residual";
-    dropout: 0 (training is deterministic); causal: Transformer with a causal attention mask.
+    dropout: 0 (training is deterministic); causal: a causal attention mask (Transformer) or
+    autoregressive weight masks (MLP: T_hat_k depends on u_0..u_k only).
     """
 
     arch: str

@@ -3,14 +3,31 @@
 The input is the flattened normalised lookback (lb x 5), future weather (H x 3) and future u (H).
 The first layer is split exactly into its u-independent part (computed once by ``encode``) and its
 u part, so an MPC iteration costs one (B, H) x (H, hidden) product plus the remaining layers.
+
+``causal=True`` (beyond the paper) masks the weights so that ``T_hat_k``, the temperature at the end
+of interval k, depends on the controls ``u_0..u_k`` only (and on the past and the weather), as the
+plant's does: each hidden unit gets a degree d (spread evenly over 0..H-1) and sees ``u_j`` for
+``j <= d`` and units of degree ``<= d``; output k reads units of degree ``<= k`` (the autoregressive
+masks of MADE, Germain et al. 2015). The masks are fixed buffers derived from the settings.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from vexcite.models.base import FEATURES, ModelSettings, Predictor
+
+
+def causal_masks(hidden: int, horizon: int, layers: int) -> list[torch.Tensor]:
+    """Masks (out, in) of the u layer, the hidden layers and the output layer of a causal MLP."""
+    d = (torch.arange(hidden) * horizon) // hidden  # degree of each hidden unit, 0..H-1
+    k = torch.arange(horizon)
+    m_u = (k[None, :] <= d[:, None]).float()  # (hidden, H): unit sees u_j for j <= d
+    m_h = (d[None, :] <= d[:, None]).float()  # (hidden, hidden): from degree <= own
+    m_out = (d[None, :] <= k[:, None]).float()  # (H, hidden): output k from degree <= k
+    return [m_u] + [m_h] * (layers - 1) + [m_out]
 
 
 class MLPPredictor(Predictor):
@@ -25,13 +42,40 @@ class MLPPredictor(Predictor):
             layers += [nn.ReLU(), nn.Dropout(s.dropout), nn.Linear(s.hidden, s.hidden)]
         layers += [nn.ReLU(), nn.Dropout(s.dropout), nn.Linear(s.hidden, s.horizon)]
         self.rest = nn.Sequential(*layers)
+        self._masks = causal_masks(s.hidden, s.horizon, s.layers) if s.causal else None
+        if self._masks is not None:
+            for i, m in enumerate(self._masks):
+                self.register_buffer(f"mask{i}", m, persistent=False)
+
+    def mask(self, i: int):
+        """Mask of linear map i (0: the u layer, then the hidden and output layers), or None."""
+        return getattr(self, f"mask{i}") if self._masks is not None else None
+
+    def linear_maps(self) -> list[tuple[torch.Tensor, torch.Tensor | None]]:
+        """(weight, bias) of the u layer and the later layers, masked where the model is causal."""
+        lin = [self.first_u] + [l for l in self.rest if isinstance(l, nn.Linear)]
+        out = []
+        for i, l in enumerate(lin):
+            m = self.mask(i)
+            out.append((l.weight if m is None else l.weight * m, l.bias))
+        return out
 
     def _encode(self, lb_n, fw_n):
         x = torch.cat([lb_n.flatten(1), fw_n.flatten(1)], dim=1)
         return {"h0": self.first_ctx(x)}
 
     def _predict(self, ctx, u_n):
-        return self.rest(ctx["h0"] + self.first_u(u_n))
+        if self._masks is None:
+            return self.rest(ctx["h0"] + self.first_u(u_n))
+        maps = self.linear_maps()
+        z = ctx["h0"] + F.linear(u_n, maps[0][0])
+        for l in self.rest:
+            if isinstance(l, nn.Linear):
+                w, b = maps.pop(1)
+                z = F.linear(z, w, b)
+            else:
+                z = l(z)
+        return z
 
 
 class StackedMLP(nn.Module):
@@ -63,15 +107,28 @@ class StackedMLP(nn.Module):
 
         self.register_buffer("mean", st(lambda m: m.mean))
         self.register_buffer("std", st(lambda m: m.std))
+        # frozen stacks hold the masked weights of causal models; trainable ones apply the masks
+        # in every forward, so that the zeros stay zeros under training
+        self._masked = bool(s0.causal) and trainable
+        maps = (lambda m: [(l.weight, l.bias) for l in [m.first_u] + [x for x in m.rest if isinstance(x, nn.Linear)]]
+                if trainable else m.linear_maps())
         reg("W_ctx", st(lambda m: m.first_ctx.weight.T))
         reg("b_ctx", st(lambda m: m.first_ctx.bias[None, :]))
-        reg("W_u", st(lambda m: m.first_u.weight.T))
+        reg("W_u", st(lambda m: maps(m)[0][0].T))
         lin = [i for i, l in enumerate(models[0].rest) if isinstance(l, nn.Linear)]
         self._lin = lin
         self.n_layers = len(lin)
         for j, i in enumerate(lin):
-            reg(f"W{j}", st(lambda m: m.rest[i].weight.T))
+            reg(f"W{j}", st(lambda m: maps(m)[j + 1][0].T))
             reg(f"b{j}", st(lambda m: m.rest[i].bias[None, :]))
+        if self._masked:
+            for j, mk in enumerate(causal_masks(s0.hidden, s0.horizon, s0.layers)):
+                self.register_buffer(f"M{j}", mk.T.contiguous(), persistent=False)
+
+    def _w(self, j: int):
+        """Weight (in, out) of linear map j (-1: the u layer), masked in a trainable causal stack."""
+        w = self.W_u if j < 0 else getattr(self, f"W{j}")
+        return w * getattr(self, f"M{j + 1}") if self._masked else w
 
     def unstack(self) -> list[MLPPredictor]:
         """The member models as separate :class:`MLPPredictor` objects with the current weights."""
@@ -95,9 +152,9 @@ class StackedMLP(nn.Module):
         mean, std = self.mean[:, None, None, :], self.std[:, None, None, :]
         x = torch.cat([((lb - mean) / std).flatten(2), ((fw - mean[..., 1:4]) / std[..., 1:4]).flatten(2)], dim=2)
         z = torch.baddbmm(self.b_ctx, x, self.W_ctx)
-        z = z + torch.bmm((uu - self.mean[:, None, 4:5]) / self.std[:, None, 4:5], self.W_u)
+        z = z + torch.bmm((uu - self.mean[:, None, 4:5]) / self.std[:, None, 4:5], self._w(-1))
         for j in range(self.n_layers):
-            z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), getattr(self, f"W{j}"))
+            z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), self._w(j))
         return z.reshape(-1, z.shape[-1])
 
     def normalised_target(self, target, lookback):
@@ -124,9 +181,9 @@ class StackedMLP(nn.Module):
     def predict(self, ctx, u):
         u = self._split(u)
         u_n = (u - self.mean[:, None, 4:5]) / self.std[:, None, 4:5]
-        z = ctx["h0"] + torch.bmm(u_n, self.W_u)
+        z = ctx["h0"] + torch.bmm(u_n, self._w(-1))
         for j in range(self.n_layers):
-            z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), getattr(self, f"W{j}"))
+            z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), self._w(j))
         if self.settings.output == "absolute":
             out = z * self.std[:, None, 0:1] + self.mean[:, None, 0:1]
         else:
@@ -143,11 +200,12 @@ class StackedMLP(nn.Module):
         with torch.no_grad():
             u3 = self._split(u)
             s_u = self.std[:, None, 4:5]
-            z = ctx["h0"] + torch.bmm((u3 - self.mean[:, None, 4:5]) / s_u, self.W_u)
+            W = [self._w(j) for j in range(-1, self.n_layers)]
+            z = ctx["h0"] + torch.bmm((u3 - self.mean[:, None, 4:5]) / s_u, W[0])
             masks = []
             for j in range(self.n_layers):
                 masks.append(z > 0)
-                z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), getattr(self, f"W{j}"))
+                z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), W[j + 1])
             s_T = self.std[:, None, 0:1]
             if self.settings.output == "absolute":
                 out = z * s_T + self.mean[:, None, 0:1]
@@ -159,8 +217,8 @@ class StackedMLP(nn.Module):
             with torch.no_grad():
                 g = self._split(g_T) * s_T
                 for j in reversed(range(self.n_layers)):
-                    g = torch.bmm(g, getattr(self, f"W{j}").transpose(1, 2)) * masks[j]
-                g = torch.bmm(g, self.W_u.transpose(1, 2)) / s_u
+                    g = torch.bmm(g, W[j + 1].transpose(1, 2)) * masks[j]
+                g = torch.bmm(g, W[0].transpose(1, 2)) / s_u
                 return g.reshape(-1, g.shape[-1])
 
         return out.reshape(-1, H), vjp
