@@ -12,6 +12,9 @@ parts:
       - file: notebooks/07_benchmarks
       - file: notebooks/08_appendix
       - file: notebooks/09_performance
+  - caption: Beyond the paper
+    chapters:
+      - file: notebooks/10_beyond_the_paper
   - caption: About this book
     chapters:
       - file: notebooks/99_reproducibility

@@ -37,7 +37,7 @@ from vexcite.io import atomic_write
 
 __all__ = ["DatasetSettings", "generate_source_data", "save_dataset", "load_dataset",
            "normalization_stats", "WindowDataset", "LOOKBACK_FEATURES", "FUTURE_FEATURES",
-           "DatasetError", "SERIES"]
+           "DatasetError", "SERIES", "mix_datasets", "StackedWindows"]
 
 SERIES = ("T", "u", "T_out", "Q_dir", "Q_dif")
 LOOKBACK_FEATURES = ("T", "T_out", "Q_dir", "Q_dif", "u")
@@ -164,6 +164,24 @@ def normalization_stats(df: pd.DataFrame, split: str = "A") -> dict[str, tuple[f
     if d.empty:
         raise DatasetError(f"dataset has no rows of winter {split!r}")
     return {c: (float(d[c].mean()), float(d[c].std(ddof=0)) or 1.0) for c in LOOKBACK_FEATURES}
+
+
+def mix_datasets(frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """One dataset from several schemes' datasets (beyond the paper: mixed excitation).
+
+    Series keep their rows; ids become ``"<scheme>:<id>"``; the normalisation is recomputed over
+    the mixed training split.
+    """
+    if not frames:
+        raise ValueError("frames must hold at least one scheme's dataset")
+    parts = []
+    for scheme, df in frames.items():
+        d = df.copy()
+        d["id"] = scheme + ":" + d["id"].astype(str)
+        parts.append(d)
+    out = pd.concat(parts, ignore_index=True)
+    out.attrs = {"scheme": "+".join(frames), "normalization": normalization_stats(out)}
+    return out
 
 
 def save_dataset(df: pd.DataFrame, path) -> Path:

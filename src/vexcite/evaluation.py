@@ -16,7 +16,7 @@ import pandas as pd
 
 from vexcite.mpc.objective import Weights
 
-__all__ = ["costs", "relative_improvement", "bootstrap_ci", "prediction_mae"]
+__all__ = ["costs", "relative_improvement", "bootstrap_ci", "prediction_mae", "prediction_bias", "prediction_errors"]
 
 
 def costs(T, u2, T_low, T_up, weights: Weights = Weights(), ids=None) -> pd.DataFrame:
@@ -64,6 +64,18 @@ def prediction_mae(predict_fn, history: dict, k_from: int, k_to: int, lookback: 
     ``predict_fn(lookback (B, lb, 5), future_weather (B, H, 3), u (B, H)) -> T_hat (B, H)`` [degC];
     ``history``: full-run arrays (N, K_total) ``T, u, T_out, Q_dir, Q_dif``.
     """
+    return np.abs(prediction_errors(predict_fn, history, k_from, k_to, lookback, horizon, step, chunk)).mean(axis=1)
+
+
+def prediction_bias(predict_fn, history: dict, k_from: int, k_to: int, step: int = 1, **kw) -> np.ndarray:
+    """Mean signed error (predicted minus actual) per building [K] of the ``step``-ahead prediction
+    (default 1 = 15 min); negative: the model expects the building colder than it gets."""
+    return prediction_errors(predict_fn, history, k_from, k_to, step=step, **kw).mean(axis=1)
+
+
+def prediction_errors(predict_fn, history: dict, k_from: int, k_to: int, lookback: int = 96,
+                      horizon: int = 48, step: int = 4, chunk: int = 256) -> np.ndarray:
+    """Signed errors (N, steps) of the ``step``-ahead prediction; see :func:`prediction_mae`."""
     T, u = history["T"], history["u"]
     N = T.shape[0]
     ks = np.arange(k_from, k_to - horizon + 1)
@@ -79,8 +91,8 @@ def prediction_mae(predict_fn, history: dict, k_from: int, k_to: int, lookback: 
         C = len(kk)
         pred = predict_fn(lb.reshape(N * C, lookback, 5), fw.reshape(N * C, horizon, 3),
                           uu.reshape(N * C, horizon)).reshape(N, C, horizon)
-        err[:, s:s + C] = np.abs(pred[:, :, step - 1] - T[:, kk + step - 1])
-    return err.mean(axis=1)
+        err[:, s:s + C] = pred[:, :, step - 1] - T[:, kk + step - 1]
+    return err
 
 
 def torch_predict_fn(model, batch: int = 4096):

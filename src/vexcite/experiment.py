@@ -39,7 +39,8 @@ __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "
            "populations", "source_weather", "target_weather", "repo_root", "source_datasets",
            "generalized_models", "TrainedModel", "ArchPlan", "TrainingPlan", "closed_loop",
            "NeuralMPCPlan", "MPCPlan", "CONTROLLERS", "neural_loops", "paper_table", "AppendixPlan",
-           "weight_sweep", "ten_weeks", "zero_shot_evaluation"]
+           "weight_sweep", "ten_weeks", "zero_shot_evaluation", "Lever", "BeyondPlan", "lever_models",
+           "lever_loops", "finetuned_models", "december_dataset", "beyond_evaluation"]
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,53 @@ class AppendixPlan:
 
 
 @dataclass(frozen=True)
+class Lever:
+    """One configuration of the "beyond the paper" chapter: a generalized MLP built and used with
+    some of the levers of issue 8 switched on (all off: the paper-faithful MLP-ramp)."""
+
+    name: str
+    #: source data: a scheme, or "mix" (all four schemes' datasets together)
+    data: str = "ramp"
+    causal: bool = False
+    input_noise: float = 0.0
+    horizon_tau: float = 0.0
+    #: training-window stride (None: the profile's MLP stride; a mix holds 4x the windows)
+    stride: int | None = None
+    #: MPC through the mean of the seeds' models instead of each seed's model
+    ensemble: bool = False
+    #: fine-tune the seed's model on each target's own December data (not zero-shot)
+    finetune: bool = False
+
+    @property
+    def paper_faithful(self) -> bool:
+        return (self.data == "ramp" and not self.causal and not self.input_noise and not self.horizon_tau
+                and self.stride is None)
+
+
+@dataclass(frozen=True)
+class BeyondPlan:
+    """Chapter 10: the levers, evaluated on the headline's targets and period."""
+
+    levers: tuple[Lever, ...] = (
+        Lever("MLP - Ramp (paper-faithful)"),
+        Lever("causal MLP", causal=True),
+        Lever("mixed schemes", data="mix"),
+        Lever("causal, mixed schemes", data="mix", causal=True),
+        Lever("input noise", input_noise=0.1),
+        Lever("horizon-weighted loss", horizon_tau=12.0),
+        Lever("ensemble of the seeds", ensemble=True),
+        Lever("causal ensemble", causal=True, ensemble=True),
+        Lever("fine-tuned on the target's December", finetune=True),
+    )
+    #: optimiser of every lever's MPC, the paper-faithful control row included (None: the MLP plan)
+    gradient: GradientSettings | None = None
+    #: fine-tuning: epochs and learning rate on a target's December (1-24 train, 25-31 validation)
+    finetune_epochs: int = 20
+    finetune_lr: float = 3e-4
+    finetune_split: str = "2024-12-25"
+
+
+@dataclass(frozen=True)
 class Profile:
     """Settings of one experiment profile (SPEC §1-§4 defaults)."""
 
@@ -148,6 +196,8 @@ class Profile:
     loop: LoopSettings = field(default_factory=LoopSettings)
     mpc: MPCPlan = field(default_factory=MPCPlan)
     appendix: AppendixPlan = field(default_factory=AppendixPlan)
+    #: chapter 10, beyond the paper
+    beyond: BeyondPlan = field(default_factory=BeyondPlan)
     #: chapter 1: generated years averaged when comparing the generator with the city figures
     weather_check_years: int = 20
     #: chapter 1: buildings shown in the January trajectories
@@ -171,25 +221,29 @@ PROFILES: dict[str, Profile] = {
                      loop=LoopSettings(warmup_start="2024-12-15", end="2025-01-03"),
                      mpc=MPCPlan(*(NeuralMPCPlan(GradientSettings(iterations=10)) for _ in range(3))),
                      appendix=AppendixPlan(tenweek_end="2025-01-08"),
+                     beyond=BeyondPlan(finetune_epochs=2),
                      reductions=("8 source buildings instead of 64",
                                  "weather check over 2 generated years instead of 20",
                                  "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed",
                                  "4 targets, closed loop 1-2 January after a 17-day warm-up, "
                                  "10 optimiser iterations", "'ten weeks' are one week")),
     "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
-                     mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=4, end="2025-01-02"),
-                                 transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=4,
+                     mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02"),
+                                 transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2,
                                                            end="2025-01-02")),
                      appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
+                     beyond=BeyondPlan(gradient=GradientSettings(iterations=50)),
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
                                  "LSTMs and Transformers: every 768th training window (every 1536th for "
                                  "validation), at most 2 epochs, 3 seeds instead of 5",
                                  "LSTM and Transformer MPC: 10 warm-started iterations instead of 200, "
-                                 "the first 4 targets, 1 January only",
+                                 "the first 2 targets, 1 January only",
                                  "weight sweep (Appendix B) over 1-14 January; weight sweep and ten-week run "
-                                 "(Appendix E): 50 warm-started MLP iterations instead of 200")),
+                                 "(Appendix E): 50 warm-started MLP iterations instead of 200",
+                                 "chapter 10 (beyond the paper): every lever's MPC, and its paper-faithful "
+                                 "control row, at 50 warm-started iterations")),
     "paper": Profile("paper"),
 }
 
@@ -631,3 +685,301 @@ def banner(profile: str | Profile) -> str:
     p = get_profile(profile)
     return (f"**Profile `{p.name}`** — reductions against the paper's protocol: "
             + ("; ".join(p.reductions) if p.reductions else "none"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Beyond the paper (chapter 10)
+# ---------------------------------------------------------------------------------------------
+def _training_config(lv: Lever) -> tuple:
+    return (lv.data, lv.causal, float(lv.input_noise), float(lv.horizon_tau), lv.stride)
+
+
+def lever_models(profile: str | Profile, progress: bool = True) -> dict[tuple, dict[int, TrainedModel]]:
+    """The MLPs of the levers, one per (training configuration, seed); keyed by
+    ``(data, causal, input_noise, horizon_tau, stride)``.
+
+    The paper-faithful configuration is the chapter-3 MLP-ramp (same files). The others train
+    with the profile's MLP plan plus their levers, all members of equal window counts together
+    (:func:`vexcite.training.train_stacked`); a mix of schemes holds 4x the windows, so it uses 4x
+    the stride unless the lever sets one.
+    """
+    from vexcite.datasets import WindowDataset, mix_datasets
+    from vexcite.training import train_stacked
+
+    p = get_profile(profile)
+    plan = p.training.mlp
+    seeds = [int(s) for s in plan.seeds]
+    data_key = p.key("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
+    d = artifact_dir(p) / "models"
+    out: dict[tuple, dict[int, TrainedModel]] = {}
+    todo = []
+    for tc in dict.fromkeys(_training_config(lv) for lv in p.beyond.levers):
+        data, causal, noise, tau, stride = tc
+        if tc == ("ramp", False, 0.0, 0.0, None):
+            gm = generalized_models(p, schemes=["ramp"], archs=["mlp"], progress=progress)
+            out[tc] = {s: gm[("ramp", "mlp", s)] for s in seeds}
+            continue
+        if data != "mix":
+            check_scheme(data)
+        ms = dataclasses.replace(plan.model, causal=causal)
+        st = stride or (plan.train.stride * len(SCHEMES) if data == "mix" else plan.train.stride)
+        out[tc] = {}
+        for seed in seeds:
+            ts = TrainSettings(**{**plan.train.to_dict(), "seed": seed, "stride": st, "input_noise": noise,
+                                  "horizon_tau": tau})
+            key = hashlib.sha256(json.dumps([data_key, data, ms.to_dict(), ts.to_dict()],
+                                            sort_keys=True).encode()).hexdigest()[:12]
+            name = f"beyond-{data}{'-causal' if causal else ''}{f'-noise{noise:g}' if noise else ''}" \
+                   f"{f'-tau{tau:g}' if tau else ''}-s{seed}-{key}.pt"
+            path = d / name
+            if not path.is_file():
+                todo.append((tc, seed, ms, ts, path))
+            out[tc][seed] = path
+    if todo:
+        datasets = source_datasets(p, progress=progress)
+        mixed = None
+        groups: dict[tuple, list] = {}
+        for tc, seed, ms, ts, path in todo:
+            if tc[0] == "mix":
+                mixed = mixed if mixed is not None else mix_datasets(datasets)
+                df = mixed
+            else:
+                df = datasets[tc[0]]
+            tr, va = WindowDataset(df, "A", stride=ts.stride), WindowDataset(df, "B", stride=ts.val_stride)
+            gk = (ms, len(tr), len(va), ts.input_noise, ts.horizon_tau)
+            groups.setdefault(gk, []).append((tc, seed, ts, path, tr, va))
+        for (ms, *_), items in groups.items():
+            gkey = hashlib.sha256(json.dumps(sorted(it[3].name for it in items)).encode()).hexdigest()[:12]
+            ck = d / f"beyond-group-{gkey}.ckpt"
+            rs = train_stacked(ms, [(it[4], it[5], it[2]) for it in items], checkpoint=ck, progress=progress,
+                               desc=f"{len(items)} lever MLPs (stacked)")
+            for (tc, seed, ts, path, tr, va), r in zip(items, rs):
+                save_model(r.model.cpu(), path, extra={"log": r.log, "best_epoch": r.best_epoch,
+                                                       "best_val": r.best_val, "seconds": r.seconds,
+                                                       "n_train_windows": len(tr), "train_settings": ts.to_dict(),
+                                                       "trained_with": len(items)})
+            ck.unlink(missing_ok=True)
+    for tc, per_seed in out.items():
+        for seed, v in list(per_seed.items()):
+            if isinstance(v, Path):
+                ms = dataclasses.replace(plan.model, causal=tc[1])
+                model, extra = load_model(v, ms)
+                per_seed[seed] = TrainedModel(tc[0], "mlp", seed, model, extra["log"], extra["best_epoch"],
+                                              extra["best_val"], extra["seconds"], v)
+    return out
+
+
+def _beyond_plan(p: Profile) -> NeuralMPCPlan:
+    plan = p.mpc.get("mlp")
+    g = p.beyond.gradient
+    return plan if g is None else dataclasses.replace(plan, gradient=g)
+
+
+def december_dataset(profile: str | Profile) -> pd.DataFrame:
+    """The targets' own December under standard operation (the linear MPC's fitting data), as a
+    dataset table: winter "A" before ``beyond.finetune_split``, "B" from it (validation)."""
+    p = get_profile(profile)
+    r = closed_loop(p, "pi", progress=False)
+    idx = pd.DatetimeIndex(r.history["index"])[: r.k0]
+    split = pd.Timestamp(p.beyond.finetune_split)
+    rows = []
+    for i, bid in enumerate(r.ids):
+        rows.append(pd.DataFrame({"id": bid, "winter": np.where(idx < split, "A", "B"), "time": idx,
+                                  **{c: r.history[c][i, : r.k0] for c in ("T", "u", "T_out", "Q_dir", "Q_dif")}}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def finetuned_models(profile: str | Profile, progress: bool = True) -> dict[int, list]:
+    """Per seed, one copy of the seed's MLP-ramp fine-tuned on each target's December (target order),
+    all trained together (tiny data, so cheap): ``{seed: [MLPPredictor per target]}``."""
+    from vexcite.datasets import WindowDataset
+    from vexcite.training import train_stacked
+
+    p = get_profile(profile)
+    plan = p.training.mlp
+    b = p.beyond
+    base = lever_models(p, progress=progress)[("ramp", False, 0.0, 0.0, None)]
+    dec = december_dataset(p)
+    ids = list(dict.fromkeys(dec["id"]))
+    ts0 = TrainSettings(**{**plan.train.to_dict(), "stride": 1, "val_stride": 1, "epochs": b.finetune_epochs,
+                           "lr": b.finetune_lr})
+    key = hashlib.sha256(json.dumps([sorted(m.path.name for m in base.values()), ts0.to_dict(), b.finetune_split,
+                                     p.key("n_targets", "target_seed", "weather_seed", "target_weather_year", "loop")],
+                                    sort_keys=True).encode()).hexdigest()[:12]
+    path = artifact_dir(p) / "models" / f"finetuned-{key}.pt"
+    seeds = sorted(base)
+    ms = plan.model
+    if path.is_file():
+        try:
+            blob = torch_load(path)
+            return {s: [_model_from_state(ms, st) for st in blob["models"][str(s)]] for s in seeds}
+        except Exception as e:
+            raise ValueError(f"{path} is a corrupt or foreign file ({e}); delete it to have it recomputed") from None
+    members, init = [], []
+    for s in seeds:
+        for bid in ids:
+            df = dec[dec["id"] == bid]
+            members.append((WindowDataset(df, "A"), WindowDataset(df, "B"),
+                            TrainSettings(**{**ts0.to_dict(), "seed": s})))
+            init.append(base[s].model)
+    rs = train_stacked(ms, members, init=init, checkpoint=path.with_suffix(".ckpt"), progress=progress,
+                       desc=f"fine-tuning {len(members)} target models")
+    out = {s: [r.model for r in rs[i * len(ids):(i + 1) * len(ids)]] for i, s in enumerate(seeds)}
+    blob = {"models": {str(s): [{"state_dict": m.state_dict(), "normalization": m.normalization} for m in ms_]
+                       for s, ms_ in out.items()},
+            "logs": [r.log for r in rs]}
+    import torch
+
+    atomic_write(path, lambda t: torch.save(blob, t))
+    path.with_suffix(".ckpt").unlink(missing_ok=True)
+    return out
+
+
+def torch_load(path):
+    import torch
+
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def _model_from_state(ms: ModelSettings, st: dict):
+    from vexcite.models import build_model
+
+    m = build_model(ms, st["normalization"])
+    m.load_state_dict(st["state_dict"])
+    return m.eval()
+
+
+def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict]:
+    """Closed loops of every lever configuration on the headline's targets and period.
+
+    ``{lever name: {seed or "ensemble": LoopResult}}``. All zero-shot configurations (each seed's
+    model, or the mean of the seeds' models) share one MPC batch (:class:`vexcite.models.EnsembleMLP`);
+    the fine-tuned models (one per target and seed) run as a second batch.
+    """
+    from vexcite.models import EnsembleMLP, stack_models
+    from vexcite.mpc.loop import NeuralMPC, run_closed_loop, save_loop, split_copies
+
+    p = get_profile(profile)
+    plan = _beyond_plan(p)
+    _, tgt = populations(p)
+    loop = p.loop
+    W = target_weather(p)
+    models = lever_models(p, progress=progress)
+    seeds = [int(s) for s in p.training.mlp.seeds]
+    out: dict[str, dict] = {lv.name: {} for lv in p.beyond.levers}
+    todo = []
+    for lv in p.beyond.levers:
+        if lv.finetune:
+            continue
+        per = models[_training_config(lv)]
+        for cfg in (["ensemble"] if lv.ensemble else seeds):
+            group = [per[s] for s in (seeds if cfg == "ensemble" else [cfg])]
+            path = _loop_path(p, f"beyond:{cfg}", [asdict_safe(lv), [g.path.name for g in group], asdict_safe(plan)])
+            hit = _load_or_none(path)
+            if hit is None:
+                todo.append((lv.name, cfg, [g.model for g in group], path))
+            else:
+                out[lv.name][cfg] = hit
+    if todo:
+        ctrl = NeuralMPC(EnsembleMLP([t[2] for t in todo]), loop.weights, plan.gradient,
+                         name=f"levers ({len(todo)} configurations)")
+        res = run_closed_loop(tgt, W, ctrl, loop, progress=progress, copies=len(todo))
+        for (name, cfg, _, path), part in zip(todo, split_copies(res, len(todo), names=[f"{t[0]} {t[1]}" for t in todo])):
+            save_loop(part, path)
+            out[name][cfg] = _load_or_none(path)
+    for lv in p.beyond.levers:
+        if not lv.finetune:
+            continue
+        fts = finetuned_models(p, progress=progress)
+        paths = {s: _loop_path(p, f"beyond:finetuned:{s}", [asdict_safe(lv), asdict_safe(p.beyond), asdict_safe(plan),
+                                                             p.training.mlp.train.to_dict()]) for s in seeds}
+        hits = {s: _load_or_none(paths[s]) for s in seeds}
+        missing = [s for s in seeds if hits[s] is None]
+        if missing:
+            ctrl = NeuralMPC(stack_models([m for s in missing for m in fts[s]]), loop.weights, plan.gradient,
+                             name="fine-tuned MLPs")
+            res = run_closed_loop(tgt, W, ctrl, loop, progress=progress, copies=len(missing))
+            for s, part in zip(missing, split_copies(res, len(missing), names=[f"finetuned s{s}" for s in missing])):
+                save_loop(part, paths[s])
+                hits[s] = _load_or_none(paths[s])
+        out[lv.name] = hits
+    return out
+
+
+def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Chapter 10's tables: per (configuration, seed, target) costs, and per configuration the
+    diagnostics (acausal sensitivity, 12-h response against the plant, 15-min bias on its own MPC
+    log). Baselines (oracle, linear, PI) and the chapter-4 MLP-ramp at the full protocol are rows
+    of the cost table too. Cached as CSV keyed by the loops they read."""
+    import torch
+
+    from vexcite.buildings import buildings_from_frame
+    from vexcite.diagnostics import causal_sensitivity, plant_step_response, response_test
+    from vexcite.evaluation import costs, prediction_bias, torch_predict_fn
+    from vexcite.models import EnsembleMLP, stack_models
+
+    p = get_profile(profile)
+    loops = lever_loops(p, progress=progress)
+    base = {c: closed_loop(p, c, progress=progress) for c in ("oracle", "linear", "pi")}
+    ramp200 = neural_loops(p, "mlp", schemes=["ramp"], progress=progress)
+    sig = sorted(f"{n}:{c}:{float(np.nansum(r.T)):.6f}" for n, runs in loops.items() for c, r in runs.items())
+    key = hashlib.sha256(json.dumps(sig).encode()).hexdigest()[:12]
+    f_cost = artifact_dir(p) / f"beyond_costs-{key}.csv"
+    f_diag = artifact_dir(p) / f"beyond_diagnostics-{key}.csv"
+    if f_cost.is_file() and f_diag.is_file():
+        return pd.read_csv(f_cost), pd.read_csv(f_diag)
+    w = p.loop.weights
+    rows = []
+
+    def add(config, kind, seed, r):
+        c = costs(r.T, r.u2, r.T_low, r.T_up, w)
+        rows.extend({"config": config, "kind": kind, "seed": seed, "target": r.ids[i], "total": c.total.iloc[i],
+                     "discomfort": c.discomfort.iloc[i], "heating": c.heating.iloc[i]} for i in range(len(r.ids)))
+
+    for name, label in (("oracle", "Oracle MPC (true plant)"), ("linear", "Linear MPC (online ARX)"),
+                        ("pi", "PI controller")):
+        add(label, "baseline", -1, base[name])
+    for (_, seed), r in ramp200.items():
+        add(f"MLP - Ramp, {p.mpc.mlp.gradient.iterations} iterations (chapter 4)", "paper", seed, r)
+    kinds = {lv.name: ("target data" if lv.finetune else "zero-shot") for lv in p.beyond.levers}
+    for name, runs in loops.items():
+        for cfg, r in runs.items():
+            add(name, kinds[name], -1 if cfg == "ensemble" else int(cfg), r)
+    cost = pd.DataFrame(rows)
+    # diagnostics on the targets' December windows (8 per target in the last week), against the plant
+    _, tgt = populations(p)
+    blds = buildings_from_frame(tgt)
+    true = plant_step_response(blds)
+    r0 = base["pi"]
+    feats = np.stack([r0.history[c] for c in ("T", "T_out", "Q_dir", "Q_dif", "u")], axis=2)
+    ks = np.linspace(r0.k0 - 7 * 96, r0.k0 - 48, 8).astype(int)
+    lb = torch.tensor(np.stack([feats[:, k - 96:k] for k in ks], axis=1), dtype=torch.float32)  # (N, 8, 96, 5)
+    fw = torch.tensor(np.stack([feats[:, k:k + 48, 1:4] for k in ks], axis=1), dtype=torch.float32)
+    N, C = lb.shape[:2]
+    lb, fw = lb.reshape(N * C, 96, 5), fw.reshape(N * C, 48, 3)
+    true_rows = np.repeat(true, C, axis=0)
+    u_test = torch.full((N * C, 48), 0.5)
+    models = lever_models(p, progress=progress)
+    fts = None
+    diag = []
+    for lv in p.beyond.levers:
+        for cfg, r in loops[lv.name].items():
+            if lv.finetune:
+                fts = fts or finetuned_models(p, progress=progress)
+                m = stack_models(fts[cfg])  # one model per target, C windows each (target-major rows)
+            else:
+                per = models[_training_config(lv)]
+                grp = [per[s].model for s in (sorted(per) if cfg == "ensemble" else [cfg])]
+                m = EnsembleMLP([grp])
+            rt = response_test(m, lb, fw, true_rows)
+            cs = causal_sensitivity(m, lb, fw, u_test)
+            f = torch_predict_fn(m, batch=10**9)
+            bias = prediction_bias(f, r.history, r.k0, r.k0 + len(r.index), step=1)
+            diag.append({"config": lv.name, "seed": -1 if cfg == "ensemble" else int(cfg),
+                         "acausal_sensitivity": cs["acausal_mean"], "gain_0": cs["gain_0"],
+                         "response_12h": rt["predicted_12h"], "true_12h": rt["true_12h"],
+                         "bias_15min": float(np.mean(bias)), "bias_15min_min": float(np.min(bias))})
+    diag = pd.DataFrame(diag)
+    atomic_write(f_cost, lambda t: cost.to_csv(t, index=False))
+    atomic_write(f_diag, lambda t: diag.to_csv(t, index=False))
+    return cost, diag

@@ -368,3 +368,24 @@ def weekly_costs(weekly: "pd.DataFrame"):
     ax.legend(fontsize=8, frameon=False)
     fig.tight_layout()
     return fig
+
+
+def lever_gaps(tab: pd.DataFrame):
+    """Gap to the oracle [%] per configuration with its 95 % bootstrap interval (horizontal bars),
+    coloured by kind (baseline, paper protocol, zero-shot lever, target data)."""
+    colors = {"baseline": "0.55", "paper": "C0", "zero-shot": "C2", "target data": "C1"}
+    t = tab.iloc[::-1]
+    fig, ax = plt.subplots(figsize=(9, 0.38 * len(t) + 1.2))
+    y = np.arange(len(t))
+    ax.barh(y, t["gap [%]"], color=[colors.get(k, "C7") for k in t["kind"]], alpha=0.85)
+    ax.errorbar(t["gap [%]"], y, xerr=[t["gap [%]"] - t["gap lo"], t["gap hi"] - t["gap [%]"]],
+                fmt="none", ecolor="k", lw=0.8, capsize=2)
+    ax.set_yticks(y, t["configuration"], fontsize=8)
+    ax.axvline(0, color="k", lw=0.8)
+    for v in (5, 10):
+        ax.axvline(v, color="C3", lw=0.6, ls=":")
+    ax.set_xlabel("January cost above the oracle MPC [%] (95 % bootstrap over targets)")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.85) for c in colors.values()]
+    ax.legend(handles, list(colors), fontsize=7, frameon=False, loc="lower right")
+    fig.tight_layout()
+    return fig

@@ -43,6 +43,12 @@ class TrainSettings:
     seed: int = 0
     #: "auto" (CUDA if available), "cpu" or "cuda"
     device: str = "auto"
+    #: beyond the paper: Gaussian noise on the lookback and weather inputs during training, in units
+    #: of each feature's standard deviation (0: none)
+    input_noise: float = 0.0
+    #: beyond the paper: weight horizon step k of the loss by exp(-k / tau), normalised to mean 1
+    #: (0: uniform, the paper's MSE)
+    horizon_tau: float = 0.0
 
     def __post_init__(self):
         for name in ("batch_size", "epochs", "stride", "val_stride"):
@@ -53,11 +59,20 @@ class TrainSettings:
             raise ValueError(f"patience must be an integer >= 0, got {self.patience!r}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr!r}")
+        if not (self.input_noise >= 0 and self.horizon_tau >= 0):
+            raise ValueError(f"input_noise and horizon_tau must be >= 0, got {self.input_noise!r}, "
+                             f"{self.horizon_tau!r}")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"device must be 'auto', 'cpu' or 'cuda', got {self.device!r}")
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The settings; the options beyond the paper appear only where set, so that the keys of
+        paper-faithful models do not change with them."""
+        d = asdict(self)
+        for k in ("input_noise", "horizon_tau"):
+            if not d[k]:
+                d.pop(k)
+        return d
 
 
 @dataclass
@@ -201,8 +216,16 @@ def _evaluate_stacked(net, val_sets, batch_size: int = 512) -> list[dict]:
              "mae_by_step": mae[m].tolist()} for m in range(M)]
 
 
+def _horizon_weights(tau: float, H: int, device) -> torch.Tensor | None:
+    if not tau:
+        return None
+    w = torch.exp(-torch.arange(H, dtype=torch.float32, device=device) / tau)
+    return w / w.mean()
+
+
 def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | None = None,
-                  progress: bool = True, desc: str = "", stop_after: int | None = None) -> list[TrainResult]:
+                  progress: bool = True, desc: str = "", stop_after: int | None = None,
+                  init: list | None = None) -> list[TrainResult]:
     """Train several MLPs of ``settings`` together; ``members``: a list of ``(train_ds, val_ds, ts)``.
 
     Each member is what :func:`train` would produce for its ``(train_ds, val_ds, ts)`` (same
@@ -211,7 +234,10 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
     validation) sets of equal length, so that their batches line up. A stopped member keeps being
     updated with the others but its result is fixed at its best epoch. ``TrainResult.seconds`` is
     the group's time divided by the number of members. Resumable from ``checkpoint`` like
-    :func:`train`.
+    :func:`train`. ``init``: one trained :class:`MLPPredictor` per member to start from (fine-tuning;
+    the member keeps that model's normalisation) instead of a fresh initialisation.
+    ``ts.input_noise`` and ``ts.horizon_tau`` (shared by all members) apply as in the docstrings of
+    :class:`TrainSettings`.
     """
     from vexcite.models.mlp import StackedMLP
 
@@ -220,7 +246,7 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
     if not members:
         raise ValueError("members must be a non-empty list of (train_ds, val_ds, TrainSettings)")
     tss = [m[2] for m in members]
-    for name in ("batch_size", "lr", "device"):
+    for name in ("batch_size", "lr", "device", "input_noise", "horizon_tau"):
         vals = {getattr(t, name) for t in tss}
         if len(vals) > 1:
             raise ValueError(f"stacked members must share {name}; got {sorted(map(str, vals))}")
@@ -231,9 +257,18 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
     M = len(members)
     device = resolve_device(tss[0].device)
     nets = []
-    for tr, _, ts in members:
+    if init is not None and len(init) != len(members):
+        raise ValueError(f"init must give one model per member ({len(members)}), got {len(init)}")
+    for i, (tr, _, ts) in enumerate(members):
         torch.manual_seed(ts.seed)
-        nets.append(build_model(settings, tr.normalization))
+        if init is None:
+            nets.append(build_model(settings, tr.normalization))
+        else:
+            if init[i].settings != settings:
+                raise ValueError(f"init model {i} has other settings than {settings}")
+            net_i = build_model(settings, init[i].normalization)
+            net_i.load_state_dict(init[i].state_dict())
+            nets.append(net_i)
     net = StackedMLP(nets, trainable=True).to(device)
     opt = torch.optim.Adam(net.parameters(), lr=tss[0].lr)
     logs: list[list[dict]] = [[] for _ in range(M)]
@@ -244,6 +279,16 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
     start_epoch, elapsed = 0, 0.0
     key = {"model": settings.to_dict(), "train": [t.to_dict() for t in tss],
            "n_train": [len(m[0]) for m in members], "n_val": [len(m[1]) for m in members], "stacked": M}
+    if init is not None:
+        import hashlib
+
+        h = hashlib.sha256()
+        for m in init:
+            for v in m.state_dict().values():
+                h.update(v.detach().cpu().numpy().tobytes())
+        key["init"] = h.hexdigest()
+    noise, hw = tss[0].input_noise, _horizon_weights(tss[0].horizon_tau, settings.horizon, device)
+    gen = torch.Generator(device="cpu")
     if checkpoint is not None and Path(checkpoint).is_file():
         ck = torch.load(checkpoint, map_location=device, weights_only=False)
         if ck.get("key") == key:
@@ -266,10 +311,20 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
         n = 0
         samplers = [tr.batch_sampler(ts.batch_size, shuffle=True, seed=ts.seed * 100_003 + epoch)
                     for tr, _, ts in members]
+        gen.manual_seed(tss[0].seed * 7919 + epoch)
         for idx in zip(*samplers):
             b = _to(fetch(idx), device)
-            out = net.forward_normalised(b["lookback"], b["future_weather"], b["future_u"])
-            per = ((out - net.normalised_target(b["target"], b["lookback"])) ** 2).reshape(M, -1).mean(1)
+            tgt = net.normalised_target(b["target"], b["lookback"])
+            lb, fw = b["lookback"], b["future_weather"]
+            if noise:
+                std = net.std.repeat_interleave(len(idx[0]), 0)[:, None, :]  # (M*b, 1, 5) per member
+                lb = lb + noise * std * torch.randn(lb.shape, generator=gen).to(device)
+                fw = fw + noise * std[..., 1:4] * torch.randn(fw.shape, generator=gen).to(device)
+            out = net.forward_normalised(lb, fw, b["future_u"])
+            se = (out - tgt) ** 2
+            if hw is not None:
+                se = se * hw
+            per = se.reshape(M, -1).mean(1)
             opt.zero_grad(set_to_none=True)
             per.sum().backward()
             opt.step()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,11 +10,12 @@ import torch
 
 from vexcite.models.base import CheckpointError, FEATURES, ModelSettings, Predictor
 from vexcite.models.lstm import LSTMPredictor
-from vexcite.models.mlp import MLPPredictor, StackedMLP, StackedPredictor
+from vexcite.models.mlp import EnsembleMLP, MLPPredictor, StackedMLP, StackedPredictor
 from vexcite.models.transformer import TransformerPredictor
 
 __all__ = ["ModelSettings", "Predictor", "build_model", "save_model", "load_model", "ARCHS",
-           "PAPER_SETTINGS", "CheckpointError", "FEATURES", "stack_models", "StackedMLP", "StackedPredictor"]
+           "PAPER_SETTINGS", "CheckpointError", "FEATURES", "stack_models", "StackedMLP", "StackedPredictor",
+           "EnsembleMLP"]
 
 ARCHS = ("mlp", "lstm", "transformer")
 _CLASSES = {"mlp": MLPPredictor, "lstm": LSTMPredictor, "transformer": TransformerPredictor}
@@ -64,6 +66,7 @@ def load_model(path, settings: ModelSettings | None = None, map_location="cpu") 
 
 def stack_models(models: list):
     """One predictor for several models (model-major rows): batched kernels for MLPs."""
-    if all(isinstance(m, MLPPredictor) for m in models) and len({m.settings for m in models}) == 1:
+    if all(isinstance(m, MLPPredictor) for m in models) and len({dataclasses.replace(m.settings, causal=False)
+                                                                 for m in models}) == 1:
         return StackedMLP(models)
     return StackedPredictor(models)

@@ -13,6 +13,8 @@ masks of MADE, Germain et al. 2015). The masks are fixed buffers derived from th
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -91,7 +93,9 @@ class StackedMLP(nn.Module):
         if not models or not all(isinstance(m, MLPPredictor) for m in models):
             raise TypeError("StackedMLP needs a non-empty list of MLPPredictor models")
         s0 = models[0].settings
-        if any(m.settings != s0 for m in models):
+        # a frozen stack holds masked weights, so causal and plain MLPs of one shape stack together
+        same = (lambda a: a) if trainable else (lambda a: dataclasses.replace(a, causal=False))  # noqa: E731
+        if any(same(m.settings) != same(s0) for m in models):
             raise ValueError("all stacked models must have the same settings")
         if trainable and s0.dropout:
             raise ValueError("stacked training needs dropout 0 (the stacked forward has no dropout)")
@@ -222,6 +226,64 @@ class StackedMLP(nn.Module):
                 return g.reshape(-1, g.shape[-1])
 
         return out.reshape(-1, H), vjp
+
+    def forward(self, lookback, future_weather, u):
+        return self.predict(self.encode(lookback, future_weather), u)
+
+
+class EnsembleMLP(nn.Module):
+    """Configurations of MLPs in one MPC batch, each the mean of one or several members.
+
+    ``groups``: a list of G configurations, each a list of :class:`MLPPredictor` members; rows
+    are configuration-major (``g * B + b``), like a stack. The prediction of a configuration is
+    the mean of its members' predictions (an ensemble; a single member is the model itself). All
+    members of all configurations run as one :class:`StackedMLP`; ``predict_vjp`` averages the
+    members' written-out gradients, so the gradient MPC treats an ensemble like any model.
+    """
+
+    def __init__(self, groups: list[list[MLPPredictor]]):
+        super().__init__()
+        if not groups or not all(groups):
+            raise ValueError("groups must be a non-empty list of non-empty lists of MLP models")
+        members = [m for g in groups for m in g]
+        self.stack = StackedMLP(members)
+        self.settings = self.stack.settings
+        self.G = len(groups)
+        self.sizes = [len(g) for g in groups]
+        self.register_buffer("_of", torch.tensor([gi for gi, g in enumerate(groups) for _ in g]), persistent=False)
+        self.register_buffer("_n", torch.tensor([float(len(g)) for g in groups for _ in g], dtype=torch.float64),
+                             persistent=False)
+
+    def _expand(self, x):
+        B = x.shape[0] // self.G
+        return x.reshape(self.G, B, *x.shape[1:])[self._of].reshape(-1, *x.shape[1:])
+
+    def _reduce(self, y):
+        M = len(self._of)
+        y = y.reshape(M, -1, *y.shape[1:]) / self._n.to(y.dtype).reshape(M, *([1] * (y.dim())))
+        out = torch.zeros(self.G, *y.shape[1:], dtype=y.dtype, device=y.device)
+        out.index_add_(0, self._of, y)
+        return out.reshape(-1, *y.shape[2:])
+
+    def encode(self, lookback, future_weather):
+        return self.stack.encode(self._expand(lookback), self._expand(future_weather))
+
+    def predict(self, ctx, u):
+        return self._reduce(self.stack.predict(ctx, self._expand(u)))
+
+    def predict_vjp(self, ctx, u):
+        T, vjp_m = self.stack.predict_vjp(ctx, self._expand(u))
+
+        def vjp(g_T):
+            # each member's share of d(mean)/dT_member is its weight; the members' u is the group's
+            g = self._expand(g_T) / self._n.repeat_interleave(g_T.shape[0] // self.G)[:, None].to(g_T.dtype)
+            gm = vjp_m(g)
+            M = len(self._of)
+            out = torch.zeros(self.G, g_T.shape[0] // self.G, gm.shape[-1], dtype=gm.dtype, device=gm.device)
+            out.index_add_(0, self._of, gm.reshape(M, -1, gm.shape[-1]))
+            return out.reshape(-1, gm.shape[-1])
+
+        return self._reduce(T), vjp
 
     def forward(self, lookback, future_weather, u):
         return self.predict(self.encode(lookback, future_weather), u)
