@@ -392,9 +392,6 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
     out = {}
     data = None
 
-    def extra_of(r, tr, va, ts, **more):
-        return {"log": r.log, "best_epoch": r.best_epoch, "best_val": r.best_val, "seconds": r.seconds,
-                "n_train_windows": len(tr), "n_val_windows": len(va), "train_settings": ts.to_dict(), **more}
 
     for arch in archs:
         plan = p.training.get(arch)
@@ -433,6 +430,12 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
         res[(scheme, arch, seed)] = TrainedModel(scheme, arch, seed, model, extra["log"], extra["best_epoch"],
                                                  extra["best_val"], extra["seconds"], path)
     return res
+
+
+def extra_of(r, tr, va, ts, **more) -> dict:
+    """What a model file records of its training (log, best epoch, windows, settings)."""
+    return {"log": r.log, "best_epoch": r.best_epoch, "best_val": r.best_val, "seconds": r.seconds,
+            "n_train_windows": len(tr), "n_val_windows": len(va), "train_settings": ts.to_dict(), **more}
 
 
 #: baseline controllers of the closed-loop stage; neural MPCs are named "mpc:<scheme>:<arch>:<seed>"
@@ -754,10 +757,7 @@ def lever_models(profile: str | Profile, progress: bool = True) -> dict[tuple, d
             rs = train_stacked(ms, [(it[4], it[5], it[2]) for it in items], checkpoint=ck, progress=progress,
                                desc=f"{len(items)} lever MLPs (stacked)")
             for (tc, seed, ts, path, tr, va), r in zip(items, rs):
-                save_model(r.model.cpu(), path, extra={"log": r.log, "best_epoch": r.best_epoch,
-                                                       "best_val": r.best_val, "seconds": r.seconds,
-                                                       "n_train_windows": len(tr), "train_settings": ts.to_dict(),
-                                                       "trained_with": len(items)})
+                save_model(r.model.cpu(), path, extra=extra_of(r, tr, va, ts, trained_with=len(items)))
             ck.unlink(missing_ok=True)
     for tc, per_seed in out.items():
         for seed, v in list(per_seed.items()):
@@ -811,7 +811,7 @@ def finetuned_models(profile: str | Profile, progress: bool = True) -> dict[int,
     ms = plan.model
     if path.is_file():
         try:
-            blob = torch_load(path)
+            blob = _torch_load(path)
             return {s: [_model_from_state(ms, st) for st in blob["models"][str(s)]] for s in seeds}
         except Exception as e:
             raise ValueError(f"{path} is a corrupt or foreign file ({e}); delete it to have it recomputed") from None
@@ -835,7 +835,7 @@ def finetuned_models(profile: str | Profile, progress: bool = True) -> dict[int,
     return out
 
 
-def torch_load(path):
+def _torch_load(path):
     import torch
 
     return torch.load(path, map_location="cpu", weights_only=True)

@@ -96,6 +96,19 @@ def _to(batch: dict, device) -> dict:
     return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
 
 
+def _load_checkpoint(checkpoint, key, device) -> dict | None:
+    """The checkpoint's contents if it exists and was written for ``key``, else None."""
+    if checkpoint is None or not Path(checkpoint).is_file():
+        return None
+    ck = torch.load(checkpoint, map_location=device, weights_only=False)
+    return ck if ck.get("key") == key else None
+
+
+def _save_checkpoint(checkpoint, blob: dict) -> None:
+    if checkpoint is not None:
+        atomic_write(checkpoint, lambda p: torch.save(blob, p))
+
+
 @torch.no_grad()
 def evaluate(model: Predictor, dataset, batch_size: int = 512) -> dict:
     """Validation metrics: MSE in the network's normalised units and MAE [K] per horizon step."""
@@ -134,14 +147,13 @@ def train(settings: ModelSettings, train_ds, val_ds, ts: TrainSettings = TrainSe
     log: list[dict] = []
     best_state, best_val, best_epoch, start_epoch, elapsed = None, float("inf"), -1, 0, 0.0
     key = {"model": settings.to_dict(), "train": ts.to_dict(), "n_train": len(train_ds), "n_val": len(val_ds)}
-    if checkpoint is not None and Path(checkpoint).is_file():
-        ck = torch.load(checkpoint, map_location=device, weights_only=False)
-        if ck.get("key") == key:
-            model.load_state_dict(ck["model"])
-            opt.load_state_dict(ck["opt"])
-            log, best_val, best_epoch = ck["log"], ck["best_val"], ck["best_epoch"]
-            best_state = ck["best_state"]
-            start_epoch, elapsed = ck["epoch"] + 1, ck["elapsed"]
+    ck = _load_checkpoint(checkpoint, key, device)
+    if ck is not None:
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        log, best_val, best_epoch = ck["log"], ck["best_val"], ck["best_epoch"]
+        best_state = ck["best_state"]
+        start_epoch, elapsed = ck["epoch"] + 1, ck["elapsed"]
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -170,11 +182,9 @@ def train(settings: ModelSettings, train_ds, val_ds, ts: TrainSettings = TrainSe
         if val["mse"] < best_val:
             best_val, best_epoch = val["mse"], epoch
             best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-        if checkpoint is not None:
-            blob = {"key": key, "model": model.state_dict(), "opt": opt.state_dict(), "log": log,
-                    "best_val": best_val, "best_epoch": best_epoch, "best_state": best_state,
-                    "epoch": epoch, "elapsed": elapsed}
-            atomic_write(checkpoint, lambda p: torch.save(blob, p))
+        _save_checkpoint(checkpoint, {"key": key, "model": model.state_dict(), "opt": opt.state_dict(),
+                                      "log": log, "best_val": best_val, "best_epoch": best_epoch,
+                                      "best_state": best_state, "epoch": epoch, "elapsed": elapsed})
         if bar is not None:
             bar.update(1)
             bar.set_postfix(train=f"{tot / n:.4f}", val=f"{val['mse']:.4f}", best=best_epoch)
@@ -289,13 +299,12 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
         key["init"] = h.hexdigest()
     noise, hw = tss[0].input_noise, _horizon_weights(tss[0].horizon_tau, settings.horizon, device)
     gen = torch.Generator(device="cpu")
-    if checkpoint is not None and Path(checkpoint).is_file():
-        ck = torch.load(checkpoint, map_location=device, weights_only=False)
-        if ck.get("key") == key:
-            net.load_state_dict(ck["model"])
-            opt.load_state_dict(ck["opt"])
-            logs, best_val, best_epoch, best_state = ck["logs"], ck["best_val"], ck["best_epoch"], ck["best_state"]
-            active, start_epoch, elapsed = ck["active"], ck["epoch"] + 1, ck["elapsed"]
+    ck = _load_checkpoint(checkpoint, key, device)
+    if ck is not None:
+        net.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        logs, best_val, best_epoch, best_state = ck["logs"], ck["best_val"], ck["best_epoch"], ck["best_state"]
+        active, start_epoch, elapsed = ck["active"], ck["epoch"] + 1, ck["elapsed"]
     n_epochs = max(t.epochs for t in tss)
     bar = None
     if progress:
@@ -345,11 +354,10 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
                 best_state[m] = {k: p.detach()[m].clone() for k, p in params.items()}
             if epoch + 1 >= tss[m].epochs or epoch - best_epoch[m] >= tss[m].patience:
                 active[m] = False
-        if checkpoint is not None:
-            blob = {"key": key, "model": net.state_dict(), "opt": opt.state_dict(), "logs": logs,
-                    "best_val": best_val, "best_epoch": best_epoch, "best_state": best_state,
-                    "active": active, "epoch": epoch, "elapsed": elapsed}
-            atomic_write(checkpoint, lambda p: torch.save(blob, p))
+        _save_checkpoint(checkpoint, {"key": key, "model": net.state_dict(), "opt": opt.state_dict(),
+                                      "logs": logs, "best_val": best_val, "best_epoch": best_epoch,
+                                      "best_state": best_state, "active": active, "epoch": epoch,
+                                      "elapsed": elapsed})
         if bar is not None:
             bar.update(1)
             bar.set_postfix(active=sum(active), val=f"{min(v['mse'] for v in vals):.4f}")
