@@ -13,21 +13,30 @@ the paper-faithful ramp MLP well above it, and traced it to two flaws of the mod
 move with future controls that cannot have acted yet (acausal sensitivity), and its 15-minute errors
 are optimistic on the cold side, so the optimiser trusts plans the model is wrong about.
 
-This chapter switches on one lever at a time, each a setting of the pipeline's existing stages, and
-reports every configuration on the headline's targets and period beside the paper-faithful one:
+This chapter switches on one lever at a time, each a setting of the pipeline's existing stages
+(`vexcite.experiment.Lever`), and reports every configuration on the headline's targets and period
+beside the paper-faithful one, which stays unchanged:
 
 - **causal structure**: an MLP whose weights are masked so that $\hat T_k$ depends on
-  $u_0 \dots u_k$ only (MADE-style autoregressive masks);
-- **data**: the four excitation schemes' source data mixed into one training set; Gaussian noise on
-  the inputs during training;
-- **training**: a horizon-weighted loss (weights $e^{-k/12}$, normalised);
-- **ensembles**: the MPC optimises through the mean of the seeds' models;
-- **the target's own data** (the paper's future work, so not zero-shot): each seed's model
+  $u_0 \dots u_k$ only (MADE-style autoregressive masks); a Transformer with a causal attention mask;
+  the LSTM as it is (its decoder reads the plan in order, so it is causal by construction);
+- **data**, each at the paper-faithful number of training windows (so a lever changes what the model
+  sees, not how long it trains): the four excitation schemes' source data mixed; the ramp scheme on
+  all 450 buildings of the source grid instead of 64; both winters for training (early stopping on a
+  third winter of the same sources under new signals); Gaussian noise on the inputs;
+- **training**: a horizon-weighted loss (weights $e^{-k/12}$, normalised); a penalty on acausal
+  sensitivity (per window a split $m$ is drawn, the plan after $m$ replaced by another window's plan,
+  and the squared change of $\hat T_0 \dots \hat T_m$, which a physical model leaves unchanged, is
+  added to the loss with weight 10);
+- **ensembles**: the MPC optimises through the mean of the seeds' models; or, *using the spread*, it
+  minimises the mean of the members' objectives (each member a scenario): by Jensen's inequality the
+  comfort term then charges the plans on which the members disagree;
+- **MPC side**: a trust region on the plan's horizon mean $\bar u$: the penalty
+  $100\,H\,(\max(0, \ell - \bar u)^2 + \max(0, \bar u - h)^2)$ with $[\ell, h]$ the 1st-99th percentile
+  of the horizon means of $u$ in the model's training windows, so the optimiser does not buy comfort
+  with an energy input the model has never seen;
+- **the target's own data** (the paper's future work, so not zero-shot): the paper-faithful model
   fine-tuned on the target's December of standard operation (1-24 December, validation 25-31).
-
-Not built yet (listed so that nobody mistakes their absence for a result): more source buildings
-(the whole 450-point grid), training on both winters, a penalty on acausal sensitivity, the
-ensemble's spread in the objective, and an MPC-side trust region.
 """),
 ("code", r"""
 import numpy as np
@@ -44,7 +53,8 @@ from vexcite.evaluation import bootstrap_ci
 
 Per configuration: the January cost per target averaged over the seeds (each seed's model runs its
 own closed loop; an ensemble is one loop), its mean over the targets and the spread of that mean
-over seeds, and the gap to the oracle with a 95 % bootstrap interval over targets. Diagnostics on
+over seeds, the discomfort split into its cold and warm sides, and the gap to the oracle with a
+95 % bootstrap interval over targets. Diagnostics on
 the targets' December windows: the mean summed acausal sensitivity $|\partial \hat T_k / \partial u_j|$,
 $j > k$ (zero for a physical model), the predicted 12-h response to full heating against the plant's,
 and the mean 15-min-ahead bias on the configuration's own MPC log (negative: the model expects the
@@ -56,13 +66,14 @@ ex.save_table(cost, "ch10_per_target", P)
 oracle = cost[cost.config == "Oracle MPC (true plant)"].set_index("target")["total"]
 rows = []
 for cfg, d in cost.groupby("config", sort=False):
-    per_t = d.groupby("target", sort=False)[["total", "discomfort", "heating"]].mean()
+    per_t = d.groupby("target", sort=False)[["total", "discomfort", "too_cold", "too_warm", "heating"]].mean()
     seed_means = d.groupby("seed").total.mean()
     gap, lo, hi = bootstrap_ci(oracle.loc[per_t.index].to_numpy(), per_t.total.to_numpy())
     g = diag[diag.config == cfg]
     rows.append({"configuration": cfg, "kind": d.kind.iloc[0], "runs": d.seed.nunique(),
                  "total": per_t.total.mean(), "total sd (seeds)": seed_means.std() if len(seed_means) > 1 else np.nan,
-                 "discomfort": per_t.discomfort.mean(), "heating": per_t.heating.mean(),
+                 "discomfort": per_t.discomfort.mean(), "too cold": per_t.too_cold.mean(),
+                 "too warm": per_t.too_warm.mean(), "heating": per_t.heating.mean(),
                  "gap [%]": -100 * gap, "gap lo": -100 * hi, "gap hi": -100 * lo,
                  "acausal sensitivity": g.acausal_sensitivity.mean() if len(g) else np.nan,
                  "12-h response / plant": (g.response_12h / g.true_12h).mean() if len(g) else np.nan,
@@ -72,38 +83,102 @@ ex.save_table(tab, "ch10_levers", P)
 fig = plots.lever_gaps(tab)
 ex.save_figure(fig, "ch10_gap_to_oracle", P)
 plt.show()
-tab.style.format({"total": "{:.0f}", "total sd (seeds)": "{:.0f}", "discomfort": "{:.0f}", "heating": "{:.0f}",
+tab.style.format({"total": "{:.0f}", "total sd (seeds)": "{:.0f}", "discomfort": "{:.0f}", "too cold": "{:.0f}",
+                  "too warm": "{:.0f}", "heating": "{:.0f}",
                   "gap [%]": "{:+.1f}", "gap lo": "{:+.1f}", "gap hi": "{:+.1f}", "acausal sensitivity": "{:.3f}",
                   "12-h response / plant": "{:.2f}", "15-min bias [K]": "{:+.3f}"}, na_rep="-").hide(axis="index")
 """),
 ("md", "## What this run shows"),
 ("hide", r"""
 zs = tab[tab.kind == "zero-shot"]
-faithful = zs.iloc[0]
+faithful = zs[zs.configuration == "MLP - Ramp (paper-faithful)"].iloc[0]
+paper_row = tab[tab.kind == "paper"].iloc[0]
 best = zs.loc[zs.total.idxmin()]
 lin = tab[tab.configuration.str.startswith("Linear")].iloc[0]
 pi = tab[tab.configuration.str.startswith("PI")].iloc[0]
 ft = tab[tab.kind == "target data"]
-sd = faithful["total sd (seeds)"]
-def verdict(r):
-    diff = r.total - faithful.total
-    spread = max([x for x in (sd, r["total sd (seeds)"]) if np.isfinite(x)], default=np.nan)
-    if not np.isfinite(spread):
-        return f"{diff:+.0f} per building (one run each: no spread to judge by)"
+seed_sd = paper_row["total sd (seeds)"]
+def verdict(r, ref=faithful):
+    diff = r.total - ref.total
     word = "lower" if diff < 0 else "higher"
-    sure = abs(diff) > 2 * spread
-    return f"{diff:+.0f} per building ({word}; {'beyond' if sure else 'within'} twice the seed spread of {spread:.0f})"
+    sure = abs(diff) > 2 * seed_sd
+    return (f"{diff:+.0f} per building ({word}; {'beyond' if sure else 'within'} twice the seed-to-seed "
+            f"spread {seed_sd:.0f} of the paper-faithful MLP)")
 lines = [f"- Best zero-shot configuration: **{best.configuration}**, {best.total:.0f} per building, "
          f"**{best['gap [%]']:+.1f} %** above the oracle (95 % interval {best['gap lo']:+.1f} to {best['gap hi']:+.1f} %); "
          f"in the same run the linear MPC is {lin['gap [%]']:+.1f} % and PI {pi['gap [%]']:+.1f} % above it. "
-         + ("That is within the aim of 10 %." if best["gap [%]"] <= 10 else "That misses the aim of 10 %.")]
-lines += [f"- {r.configuration}: {verdict(r)} against the paper-faithful MLP-ramp under the same optimiser settings; "
+         + ("That is within the aim of 10 %" if best["gap [%]"] <= 10 else "That misses the aim of 10 %")
+         + (" and within the linear MPC's 5 %." if best["gap [%]"] <= 5 else ".")
+         + (f" It beats the linear MPC, which uses the target's data." if best.total < lin.total else
+            f" The linear MPC, which uses the target's data, stays {lin.total - best.total:.0f} per building better.")]
+lines.append(f"- The paper-faithful MLP-ramp under this chapter's optimiser settings costs {faithful.total:.0f} "
+             f"({faithful['runs']} run(s)); with the full protocol of chapter 4 it costs {paper_row.total:.0f} over "
+             f"{paper_row['runs']} seeds (seed-to-seed sd {seed_sd:.0f}), so the reduced optimiser changes little.")
+lines += [f"- {r.configuration}: {verdict(r)} against the paper-faithful MLP-ramp; "
           f"acausal sensitivity {r['acausal sensitivity']:.3f} (paper-faithful {faithful['acausal sensitivity']:.3f}), "
-          f"15-min bias {r['15-min bias [K]']:+.3f} K." for _, r in zs.iloc[1:].iterrows()]
+          f"15-min bias {r['15-min bias [K]']:+.3f} K." for _, r in zs.iterrows() if r.configuration != faithful.configuration]
+pairs = [("ensemble of the seeds", "ensemble, spread in the objective"),
+         ("causal ensemble", "causal ensemble, spread in the objective"),
+         ("causal, mixed schemes", "causal, mixed schemes: ensemble, spread in the objective"),
+         ("MLP - Ramp (paper-faithful)", "trust region on the plan"),
+         ("causal MLP", "causal ensemble")]
+T = tab.set_index("configuration").total
+for a_, b_ in pairs:
+    if a_ in T and b_ in T:
+        lines.append(f"- MPC side, *{a_}* → *{b_}*: {T[b_] - T[a_]:+.0f} per building.")
 if len(ft):
     r = ft.iloc[0]
     lines.append(f"- With the target's own December (not zero-shot): {r.configuration} reaches {r['gap [%]']:+.1f} % "
                  f"above the oracle ({verdict(r)}).")
+causal_ = zs["acausal sensitivity"] == 0
+if causal_.any() and (~causal_).any():
+    lines.append(f"- Structure against outcome: the {int(causal_.sum())} zero-shot configurations whose models have "
+                 f"zero acausal sensitivity average {zs[causal_]['gap [%]'].mean():+.1f} % above the oracle (best "
+                 f"{zs[causal_]['gap [%]'].min():+.1f} %), the {int((~causal_).sum())} others {zs[~causal_]['gap [%]'].mean():+.1f} % "
+                 f"(best {zs[~causal_]['gap [%]'].min():+.1f} %). Rank correlation over the zero-shot rows of the gap with "
+                 f"the acausal sensitivity: {zs['gap [%]'].corr(zs['acausal sensitivity'], method='spearman'):+.2f}; with "
+                 f"the 15-min bias: {zs['gap [%]'].corr(zs['15-min bias [K]'], method='spearman'):+.2f}.")
+if causal_.any() and (~causal_).any():
+    share = lambda d: 100 * d["too cold"].sum() / max(d["too cold"].sum() + d["too warm"].sum(), 1e-9)  # noqa: E731
+    lines.append(f"- Which side the discomfort is on: {share(zs[~causal_]):.0f} % of the acausal configurations' "
+                 f"discomfort is on the cold side (the model promised warmth the building did not get), "
+                 f"{share(zs[causal_]):.0f} % of the causal ones'.")
+display(Markdown("\n".join(lines)))
+"""),
+("md", r"""
+## Causal structure in the other architectures
+
+The LSTM and the Transformer train and run with their (reduced, in `quick`) plans of chapters 3 and
+5; the causal Transformer is the paper-faithful one with a causal attention mask (token $i$ attends
+to tokens $\le i$, so the horizon token of interval $k$ sees $u_0 \dots u_k$ only). Costs are over the
+Transformer plan's targets and days; the MLP rows are this chapter's January loops cut to the same
+targets and days. Diagnostics on the first four targets' December windows.
+"""),
+("hide", r"""
+arch = ex.architecture_evaluation(P)
+ex.save_table(arch, "ch10_architectures", P)
+at = arch.groupby("config", sort=False).agg(runs=("seed", "nunique"), targets=("targets", "first"),
+                                            steps=("steps", "first"), total=("total", "mean"),
+                                            discomfort=("discomfort", "mean"), heating=("heating", "mean"),
+                                            acausal=("acausal_sensitivity", "mean"),
+                                            response=("response_12h", "mean"), true=("true_12h", "mean"),
+                                            bias=("bias_15min", "mean")).reset_index()
+at["12-h response / plant"] = at.response / at.true
+at = at.drop(columns=["response", "true"]).rename(columns={"config": "configuration", "acausal": "acausal sensitivity",
+                                                           "bias": "15-min bias [K]"})
+at.style.format({"total": "{:.1f}", "discomfort": "{:.1f}", "heating": "{:.1f}", "acausal sensitivity": "{:.3f}",
+                 "12-h response / plant": "{:.2f}", "15-min bias [K]": "{:+.3f}"}).hide(axis="index")
+"""),
+("hide", r"""
+A = at.set_index("configuration")
+tf, ctf = "Transformer - Ramp (paper-faithful)", "causal Transformer"
+lines = [f"- The LSTM's acausal sensitivity is {A.loc['LSTM - Ramp (as it is)', 'acausal sensitivity']:.3f}: causal by "
+         f"construction, as the causal MLP and the causal Transformer ({A.loc[ctf, 'acausal sensitivity']:.3f}); the "
+         f"paper-faithful Transformer's is {A.loc[tf, 'acausal sensitivity']:.3f}.",
+         f"- On these {int(A.loc[tf, 'targets'])} targets and {int(A.loc[tf, 'steps']) // 96} day(s), the causal mask moves the "
+         f"Transformer's MPC cost from {A.loc[tf, 'total']:.1f} to {A.loc[ctf, 'total']:.1f} per building "
+         f"(the LSTM: {A.loc['LSTM - Ramp (as it is)', 'total']:.1f}); a period this short decides little, it is the "
+         f"`paper` profile's full protocol that settles it."]
 display(Markdown("\n".join(lines)))
 """),
 ]

@@ -37,7 +37,7 @@ from vexcite.io import atomic_write
 
 __all__ = ["DatasetSettings", "generate_source_data", "save_dataset", "load_dataset",
            "normalization_stats", "WindowDataset", "LOOKBACK_FEATURES", "FUTURE_FEATURES",
-           "DatasetError", "SERIES", "mix_datasets", "StackedWindows"]
+           "DatasetError", "SERIES", "mix_datasets", "StackedWindows", "plan_mean_range"]
 
 SERIES = ("T", "u", "T_out", "Q_dir", "Q_dif")
 LOOKBACK_FEATURES = ("T", "T_out", "Q_dir", "Q_dif", "u")
@@ -184,6 +184,21 @@ def mix_datasets(frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
     return out
 
 
+def plan_mean_range(df: pd.DataFrame, split: str = "A", horizon: int = 48,
+                    quantiles: tuple[float, float] = (0.01, 0.99)) -> tuple[float, float]:
+    """Range of the horizon means of ``u`` in a dataset: the given quantiles of the mean of u over
+    every ``horizon``-step window of the split's series (the MPC trust region's band)."""
+    if not (0 <= quantiles[0] < quantiles[1] <= 1):
+        raise ValueError(f"quantiles must satisfy 0 <= lo < hi <= 1, got {quantiles!r}")
+    d = df[df["winter"].isin(list(split))].sort_values(["winter", "id", "time"], kind="stable")
+    n_series = d.groupby(["winter", "id"], observed=True).ngroups
+    u = d["u"].to_numpy(float).reshape(n_series, -1)
+    c = np.cumsum(np.pad(u, ((0, 0), (1, 0))), axis=1)
+    means = (c[:, horizon:] - c[:, :-horizon]) / horizon
+    lo, hi = np.quantile(means, quantiles)
+    return float(lo), float(hi)
+
+
 def save_dataset(df: pd.DataFrame, path) -> Path:
     """Write a source dataset (Parquet) atomically, with settings, row count and statistics."""
     import pyarrow as pa
@@ -242,11 +257,15 @@ class WindowDataset:
     Parameters
     ----------
     df : tidy dataset table (from :func:`generate_source_data` or :func:`load_dataset`)
-    split : "A" (training) or "B" (validation)
+    split : "A" (training) or "B" (validation), or several winters' letters (e.g. "AB": every
+        series of both winters; beyond the paper's protocol)
     lookback, horizon : int
         Window lengths in 15-min steps (96 and 48).
     stride : int
         Keep every ``stride``-th window start of each series (>= 1).
+    n_windows : int, optional
+        Keep exactly this many of those windows, evenly spaced over them (equal training budgets
+        for datasets of different sizes; at most the number the stride gives).
 
     ``ds[i]`` and ``ds.__getitems__(indices)`` return dicts of float32 tensors:
     ``lookback`` (B, lookback, 5) with columns :data:`LOOKBACK_FEATURES`, ``future_weather``
@@ -255,23 +274,28 @@ class WindowDataset:
     """
 
     def __init__(self, df: pd.DataFrame, split: str = "A", lookback: int = 96, horizon: int = 48,
-                 stride: int = 1):
+                 stride: int = 1, n_windows: int | None = None):
         import torch
 
-        if split not in ("A", "B"):
-            raise ValueError(f"split must be 'A' (training) or 'B' (validation), got {split!r}")
-        for name, v in (("lookback", lookback), ("horizon", horizon), ("stride", stride)):
-            if not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
         missing = [c for c in ("id", "winter", "time", *SERIES) if c not in df.columns]
         if missing:
             raise ValueError(f"dataset table lacks columns {missing}")
-        d = df[df["winter"] == split].sort_values(["id", "time"], kind="stable")
-        ids = d["id"].astype(str).unique()
+        have = sorted(map(str, pd.unique(df["winter"])))
+        if not isinstance(split, str) or not split or len(set(split)) != len(split) \
+                or any(w not in have for w in split):
+            raise ValueError(f"split must be 'A' (training), 'B' (validation) or several of the dataset's "
+                             f"winters {have} (e.g. 'AB'), got {split!r}")
+        for name, v in (("lookback", lookback), ("horizon", horizon), ("stride", stride)):
+            if not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        parts = [df[df["winter"] == w].sort_values(["id", "time"], kind="stable") for w in split]
+        d = pd.concat(parts) if len(parts) > 1 else parts[0]
+        ids = [(f"{w}:{i}" if len(split) > 1 else str(i)) for w, p_ in zip(split, parts)
+               for i in p_["id"].astype(str).unique()]
         n = len(d) // max(len(ids), 1)
         if len(ids) == 0 or n * len(ids) != len(d):
             raise DatasetError(f"split {split!r} has no rows or series of unequal length")
-        self.ids = list(ids)
+        self.ids = ids
         self.lookback, self.horizon, self.stride = int(lookback), int(horizon), int(stride)
         W = self.lookback + self.horizon
         if n < W:
@@ -287,13 +311,28 @@ class WindowDataset:
         self.windows_per_series = (n - W) // self.stride + 1
         self.normalization = df.attrs.get("normalization") or normalization_stats(df)
         self._arange = torch.arange(W)
+        total = len(self.ids) * self.windows_per_series
+        self._map = None
+        if n_windows is not None:
+            if not isinstance(n_windows, (int, np.integer)) or not 1 <= n_windows <= total:
+                raise ValueError(f"n_windows must be an integer in [1, {total}] (the windows of split {split!r} "
+                                 f"at stride {stride}), got {n_windows!r}")
+            if n_windows < total:
+                self._map = torch.from_numpy(np.round(np.linspace(0, total - 1, int(n_windows))).astype(np.int64))
+        self._len = total if self._map is None else len(self._map)
 
     def __len__(self) -> int:
-        return len(self.ids) * self.windows_per_series
+        return self._len
+
+    def _raw(self, idx):
+        """Window indices into the full strided set (through the ``n_windows`` selection)."""
+        return idx if self._map is None else self._map[idx]
 
     def window_origin(self, i: int) -> tuple[int, int]:
         """(series index, first row) of window ``i``."""
-        s, j = divmod(int(i), self.windows_per_series)
+        if not 0 <= int(i) < len(self):
+            raise IndexError(f"window index out of range [0, {len(self)})")
+        s, j = divmod(int(self._raw(int(i))), self.windows_per_series)
         return s, j * self.stride
 
     def __getitems__(self, indices):
@@ -302,6 +341,7 @@ class WindowDataset:
         idx = torch.as_tensor(indices, dtype=torch.long)
         if idx.numel() and (idx.min() < 0 or idx.max() >= len(self)):
             raise IndexError(f"window index out of range [0, {len(self)})")
+        idx = self._raw(idx)
         s = idx // self.windows_per_series
         o = (idx % self.windows_per_series) * self.stride
         rows = o[:, None] + self._arange[None, :]
@@ -343,24 +383,32 @@ class StackedWindows:
     """Fetches one batch of windows from each of several :class:`WindowDataset` objects in one
     gather, concatenated model-major (stacked training; see :func:`vexcite.training.train_stacked`).
 
-    The datasets must have the same window geometry; datasets sharing their table are stored once.
+    The datasets must have the same window lengths and series length; their strides, series
+    counts and ``n_windows`` selections may differ. Datasets sharing their table are stored once.
     """
 
     def __init__(self, datasets: list[WindowDataset]):
         import torch
 
         d0 = datasets[0]
-        geo = lambda d: (d._data.shape, d.stride, d.lookback, d.horizon, d.windows_per_series)  # noqa: E731
+        geo = lambda d: (d._data.shape[1:], d.lookback, d.horizon, d._lb_cols, d._fw_cols)  # noqa: E731
         if any(geo(d) != geo(d0) for d in datasets):
-            raise ValueError("stacked datasets must have the same shape, stride and window lengths")
-        slot: dict[int, int] = {}
+            raise ValueError("stacked datasets must have the same series length and window lengths")
+        offset: dict[int, int] = {}
         tables = []
+        n_series = 0
         for d in datasets:
-            if id(d._data) not in slot:
-                slot[id(d._data)] = len(tables)
+            if id(d._data) not in offset:
+                offset[id(d._data)] = n_series
                 tables.append(d._data)
-        self._data = torch.stack(tables)
-        self._which = torch.tensor([slot[id(d._data)] for d in datasets])
+                n_series += d._data.shape[0]
+        self._data = torch.cat(tables) if len(tables) > 1 else tables[0]
+        self._off = torch.tensor([offset[id(d._data)] for d in datasets])
+        self._wps = torch.tensor([d.windows_per_series for d in datasets])
+        self._stride = torch.tensor([d.stride for d in datasets])
+        maps = [d._map if d._map is not None else torch.arange(len(d)) for d in datasets]
+        self._map = torch.cat(maps)
+        self._map_off = torch.tensor(np.concatenate([[0], np.cumsum([len(m) for m in maps])[:-1]]), dtype=torch.long)
         self._d0 = d0
 
     def __call__(self, index_lists) -> dict:
@@ -368,10 +416,13 @@ class StackedWindows:
 
         d = self._d0
         idx = torch.as_tensor(np.concatenate([np.asarray(i, np.int64) for i in index_lists]))
-        which = torch.repeat_interleave(self._which, torch.tensor([len(i) for i in index_lists]))
-        s = idx // d.windows_per_series
-        rows = ((idx % d.windows_per_series) * d.stride)[:, None] + d._arange[None, :]
-        win = self._data[which[:, None], s[:, None], rows]
+        sizes = torch.tensor([len(i) for i in index_lists])
+        rep = lambda t: torch.repeat_interleave(t, sizes)  # noqa: E731
+        g = self._map[rep(self._map_off) + idx]
+        wps = rep(self._wps)
+        s = rep(self._off) + g // wps
+        rows = ((g % wps) * rep(self._stride))[:, None] + d._arange[None, :]
+        win = self._data[s[:, None], rows]
         lb = d.lookback
         return {"lookback": win[:, :lb][:, :, d._lb_cols], "future_weather": win[:, lb:][:, :, d._fw_cols],
                 "future_u": win[:, lb:, d._u_col], "target": win[:, lb:, d._T_col]}

@@ -73,7 +73,10 @@ def causal_sensitivity(model, lookback, future_weather, u) -> dict:
     def f(uu):
         return model.predict(ctx, uu).sum(0)  # (H,), sum over the batch: J of independent rows
 
-    J = torch.autograd.functional.jacobian(f, u)  # (H, B, H)
+    try:  # one vectorised backward for all H outputs where the model's ops allow it
+        J = torch.autograd.functional.jacobian(f, u, vectorize=True)  # (H, B, H)
+    except RuntimeError:
+        J = torch.autograd.functional.jacobian(f, u)
     J = J.permute(1, 0, 2).cpu().numpy()
     H = J.shape[1]
     acausal = np.triu(np.ones((H, H), bool), k=1)

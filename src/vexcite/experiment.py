@@ -28,7 +28,7 @@ import pandas as pd
 from vexcite.buildings import source_population, target_population
 from vexcite.datasets import DatasetError, DatasetSettings, generate_source_data, load_dataset, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
-from vexcite.io import atomic_write
+from vexcite.io import atomic_write, settings_dict
 from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings, load_model, save_model
 from vexcite.mpc.gradient import GradientSettings
 from vexcite.mpc.loop import LoopSettings
@@ -40,7 +40,9 @@ __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "
            "generalized_models", "TrainedModel", "ArchPlan", "TrainingPlan", "closed_loop",
            "NeuralMPCPlan", "MPCPlan", "CONTROLLERS", "neural_loops", "paper_table", "AppendixPlan",
            "weight_sweep", "ten_weeks", "zero_shot_evaluation", "Lever", "BeyondPlan", "lever_models",
-           "lever_loops", "finetuned_models", "december_dataset", "beyond_evaluation"]
+           "lever_loops", "finetuned_models", "december_dataset", "beyond_evaluation", "default_levers",
+           "grid_dataset", "extra_winters_dataset", "transformer_levers", "architecture_evaluation",
+           "trust_band"]
 
 
 @dataclass(frozen=True)
@@ -125,51 +127,122 @@ class AppendixPlan:
     gradient: GradientSettings | None = None
 
 
+#: the data a lever's MLP can be trained on besides one scheme's dataset
+LEVER_DATA = ("mix", "grid")
+
+
 @dataclass(frozen=True)
 class Lever:
     """One configuration of the "beyond the paper" chapter: a generalized MLP built and used with
-    some of the levers of issue 8 switched on (all off: the paper-faithful MLP-ramp)."""
+    some of the levers of issue 8 switched on (all off: the paper-faithful MLP-ramp).
+
+    Training levers change the model (and so its file); MPC levers only how it is used. Every
+    training configuration gets the paper-faithful one's number of training and validation
+    windows (taken evenly from its larger data), so a data lever changes what the model sees, not
+    how much it trains.
+    """
 
     name: str
-    #: source data: a scheme, or "mix" (all four schemes' datasets together)
+    #: source data: a scheme, "mix" (all four schemes' datasets together) or "grid" (the ramp
+    #: scheme on every building of the 450-point source grid instead of the 64 drawn)
     data: str = "ramp"
+    #: "A" (the paper: train on winter A, validate on B) or "AB" (train on both winters, validate
+    #: on a third winter of the same sources)
+    winters: str = "A"
     causal: bool = False
     input_noise: float = 0.0
     horizon_tau: float = 0.0
-    #: training-window stride (None: the profile's MLP stride; a mix holds 4x the windows)
-    stride: int | None = None
+    acausal_penalty: float = 0.0
     #: MPC through the mean of the seeds' models instead of each seed's model
     ensemble: bool = False
-    #: fine-tune the seed's model on each target's own December data (not zero-shot)
+    #: with ``ensemble``: the MPC objective is the mean of the members' objectives (the spread counts)
+    scenarios: bool = False
+    #: weight of the MPC trust region on the plan's horizon mean (0: none); its band is the
+    #: ``BeyondPlan.trust_quantiles`` of the horizon means of u in the model's training data
+    trust: float = 0.0
+    #: fine-tune the seed's paper-faithful model on each target's own December data (not zero-shot)
     finetune: bool = False
+    #: use the first ``seeds`` seeds of the profile's MLP plan (None: all)
+    seeds: int | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"lever name must be a non-empty string, got {self.name!r}")
+        if self.data not in SCHEMES + LEVER_DATA:
+            raise ValueError(f"lever {self.name!r}: data must be one of {list(SCHEMES + LEVER_DATA)}, got {self.data!r}")
+        if self.winters not in ("A", "AB"):
+            raise ValueError(f"lever {self.name!r}: winters must be 'A' or 'AB', got {self.winters!r}")
+        for k in ("input_noise", "horizon_tau", "acausal_penalty", "trust"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and v >= 0):
+                raise ValueError(f"lever {self.name!r}: {k} must be a number >= 0, got {v!r}")
+        if self.scenarios and not self.ensemble:
+            raise ValueError(f"lever {self.name!r}: scenarios needs ensemble=True")
+        if self.finetune and (self.training != PAPER_TRAINING or self.ensemble or self.trust):
+            raise ValueError(f"lever {self.name!r}: finetune starts from the paper-faithful models; "
+                             "it combines with no other lever")
+        if self.seeds is not None and (not isinstance(self.seeds, int) or self.seeds < (2 if self.ensemble else 1)):
+            raise ValueError(f"lever {self.name!r}: seeds must be None or an integer >= "
+                             f"{2 if self.ensemble else 1}, got {self.seeds!r}")
+
+    @property
+    def training(self) -> tuple:
+        """The training configuration: (data, winters, causal, input_noise, horizon_tau, acausal_penalty)."""
+        return (self.data, self.winters, bool(self.causal), float(self.input_noise), float(self.horizon_tau),
+                float(self.acausal_penalty))
 
     @property
     def paper_faithful(self) -> bool:
-        return (self.data == "ramp" and not self.causal and not self.input_noise and not self.horizon_tau
-                and self.stride is None)
+        return self.training == PAPER_TRAINING
+
+
+PAPER_TRAINING = ("ramp", "A", False, 0.0, 0.0, 0.0)
+
+
+def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None = None) -> tuple[Lever, ...]:
+    """Chapter 10's levers; ``screen_seeds`` seeds (None: all) for those without an ensemble,
+    ``ensemble_seeds`` members (None: all seeds) for the ensembles."""
+    n, e = screen_seeds, ensemble_seeds
+    return (
+        Lever("MLP - Ramp (paper-faithful)", seeds=n),
+        Lever("causal MLP", causal=True, seeds=n),
+        Lever("mixed schemes", data="mix", seeds=n),
+        Lever("causal, mixed schemes", data="mix", causal=True, seeds=n),
+        Lever("450 sources (the whole grid)", data="grid", seeds=n),
+        Lever("both winters", winters="AB", seeds=n),
+        Lever("input noise", input_noise=0.1, seeds=n),
+        Lever("horizon-weighted loss", horizon_tau=12.0, seeds=n),
+        Lever("acausal-sensitivity penalty", acausal_penalty=10.0, seeds=n),
+        Lever("trust region on the plan", trust=100.0, seeds=n),
+        Lever("ensemble of the seeds", ensemble=True, seeds=e),
+        Lever("ensemble, spread in the objective", ensemble=True, scenarios=True, seeds=e),
+        Lever("causal ensemble", causal=True, ensemble=True, seeds=e),
+        Lever("causal ensemble, spread in the objective", causal=True, ensemble=True, scenarios=True, seeds=e),
+        Lever("causal, mixed schemes: ensemble, spread in the objective", data="mix", causal=True, ensemble=True,
+              scenarios=True, seeds=e),
+        Lever("fine-tuned on the target's December", finetune=True, seeds=n),
+    )
 
 
 @dataclass(frozen=True)
 class BeyondPlan:
     """Chapter 10: the levers, evaluated on the headline's targets and period."""
 
-    levers: tuple[Lever, ...] = (
-        Lever("MLP - Ramp (paper-faithful)"),
-        Lever("causal MLP", causal=True),
-        Lever("mixed schemes", data="mix"),
-        Lever("causal, mixed schemes", data="mix", causal=True),
-        Lever("input noise", input_noise=0.1),
-        Lever("horizon-weighted loss", horizon_tau=12.0),
-        Lever("ensemble of the seeds", ensemble=True),
-        Lever("causal ensemble", causal=True, ensemble=True),
-        Lever("fine-tuned on the target's December", finetune=True),
-    )
+    levers: tuple[Lever, ...] = field(default_factory=default_levers)
     #: optimiser of every lever's MPC, the paper-faithful control row included (None: the MLP plan)
     gradient: GradientSettings | None = None
     #: fine-tuning: epochs and learning rate on a target's December (1-24 train, 25-31 validation)
     finetune_epochs: int = 20
     finetune_lr: float = 3e-4
     finetune_split: str = "2024-12-25"
+    #: trust region band: these quantiles of the horizon means of u in the training data
+    trust_quantiles: tuple[float, float] = (0.01, 0.99)
+    #: weather years of the sources' extra winters (the first validates the "both winters" lever)
+    extra_weather_years: tuple[int, int] = (3, 4)
+    #: the causal-Transformer comparison (trained and run with the profile's Transformer plans)
+    transformer: bool = True
+    #: seeds of the causal Transformer: the first n of the Transformer plan's (None: all)
+    transformer_seeds: int | None = None
 
 
 @dataclass(frozen=True)
@@ -232,7 +305,8 @@ PROFILES: dict[str, Profile] = {
                                  transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2,
                                                            end="2025-01-02")),
                      appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
-                     beyond=BeyondPlan(gradient=GradientSettings(iterations=50)),
+                     beyond=BeyondPlan(levers=default_levers(screen_seeds=1, ensemble_seeds=2),
+                                       gradient=GradientSettings(iterations=25), transformer_seeds=1),
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
@@ -243,7 +317,9 @@ PROFILES: dict[str, Profile] = {
                                  "weight sweep (Appendix B) over 1-14 January; weight sweep and ten-week run "
                                  "(Appendix E): 50 warm-started MLP iterations instead of 200",
                                  "chapter 10 (beyond the paper): every lever's MPC, and its paper-faithful "
-                                 "control row, at 50 warm-started iterations")),
+                                 "control row, at 25 warm-started iterations; levers without an ensemble, "
+                                 "the fine-tuning and the causal Transformer with seed 0 only, ensembles of "
+                                 "seeds 0 and 1")),
     "paper": Profile("paper"),
 }
 
@@ -546,7 +622,9 @@ def neural_loops(profile: str | Profile, arch: str, schemes=SCHEMES, seeds=None,
 
 
 def asdict_safe(obj) -> dict:
-    return json.loads(json.dumps(dataclasses.asdict(obj), default=str))
+    """The settings of ``obj`` as plain JSON (options at their default left out, see
+    :func:`vexcite.io.settings_dict`)."""
+    return json.loads(json.dumps(settings_dict(obj), default=str))
 
 
 def paper_table(name: str) -> pd.DataFrame:
@@ -693,76 +771,188 @@ def banner(profile: str | Profile) -> str:
 # ---------------------------------------------------------------------------------------------
 # Beyond the paper (chapter 10)
 # ---------------------------------------------------------------------------------------------
-def _training_config(lv: Lever) -> tuple:
-    return (lv.data, lv.causal, float(lv.input_noise), float(lv.horizon_tau), lv.stride)
+def _dataset_file(p: Profile, name: str, key: str, make, settings: DatasetSettings) -> pd.DataFrame:
+    path = artifact_dir(p) / "datasets" / f"{name}-{key}.parquet"
+    if path.is_file():
+        try:
+            return load_dataset(path, scheme="ramp", settings=settings)
+        except DatasetError as e:
+            raise DatasetError(f"{e}. The artifact store holds a corrupt or foreign file at {path}; "
+                               "delete it to have it recomputed") from None
+    save_dataset(make(), path)
+    return load_dataset(path, scheme="ramp", settings=settings)
+
+
+def grid_dataset(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """The ramp scheme on every building of the 450-point source grid, winters A and B (the
+    "more sources" lever); generated once, then loaded."""
+    from vexcite.buildings import SOURCE_GRID, grid_frame
+
+    p = get_profile(profile)
+    n = len(grid_frame(SOURCE_GRID))
+    key = p.key("source_seed", "weather_seed", "source_weather_years", "dataset")
+    return _dataset_file(p, f"grid{n}-ramp", key, lambda: generate_source_data(
+        source_population(n, seed=p.source_seed), source_weather(p, "A"), source_weather(p, "B"), schemes=["ramp"],
+        settings=p.dataset, progress=progress)["ramp"], p.dataset)
+
+
+def extra_winters_dataset(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """The sources under new ramp signals (dataset seed + 1) in two further weather years
+    (``beyond.extra_weather_years``), labelled winters "A" and "B" of this table; its "A" validates
+    the "both winters" lever."""
+    from vexcite.buildings import SOURCE_GRID
+
+    p = get_profile(profile)
+    settings = dataclasses.replace(p.dataset, seed=p.dataset.seed + 1)
+    years = p.beyond.extra_weather_years
+    key = hashlib.sha256(json.dumps([p.key("n_sources", "source_seed", "weather_seed", "dataset"), list(years)],
+                                    sort_keys=True).encode()).hexdigest()[:12]
+
+    def make():
+        src, _ = populations(p)
+        w = [{c: synthetic_weather(c, y, p.weather_seed) for c in SOURCE_GRID["city"]} for y in years]
+        return generate_source_data(src, w[0], w[1], schemes=["ramp"], settings=settings, progress=progress)["ramp"]
+
+    return _dataset_file(p, "extra-winters-ramp", key, make, settings)
+
+
+def _lever_seeds(p: Profile, lv: Lever) -> list[int]:
+    seeds = [int(s) for s in p.training.mlp.seeds]
+    if lv.seeds is not None and lv.seeds > len(seeds):
+        raise ValueError(f"lever {lv.name!r} asks for {lv.seeds} seeds; the profile's MLP plan has {len(seeds)}")
+    return seeds if lv.seeds is None else seeds[: lv.seeds]
+
+
+def _budget_stride(n_series: int, free: int, stride: int, n: int) -> int:
+    """The largest stride (searched from ``stride``) at which ``n_series`` series with ``free``
+    steps beyond one window give at least ``n`` windows."""
+    count = lambda st: n_series * (free // st + 1)  # noqa: E731
+    s_ = stride
+    while s_ > 1 and count(s_) < n:
+        s_ -= 1
+    while count(s_ + 1) >= n:
+        s_ += 1
+    if count(s_) < n:
+        raise ValueError(f"{n_series} series hold {count(s_)} windows, fewer than the {n} of the paper-faithful "
+                         "configuration")
+    return s_
+
+
+def _lever_geometry(p: Profile, tc: tuple) -> dict:
+    """Training and validation windows of training configuration ``tc``: the paper-faithful
+    configuration's counts, taken at the largest strides that give them (arithmetic only)."""
+    from vexcite.buildings import SOURCE_GRID, grid_frame
+
+    data, winters = tc[0], tc[1]
+    ts = p.training.mlp.train
+    steps = int((pd.Timestamp(p.dataset.end) - pd.Timestamp(p.dataset.start)) / pd.Timedelta(minutes=15))
+    free = steps - p.training.mlp.model.lookback - p.training.mlp.model.horizon
+    n_tr = p.n_sources * (free // ts.stride + 1)
+    n_va = p.n_sources * (free // ts.val_stride + 1)
+    series = {"mix": len(SCHEMES) * p.n_sources, "grid": len(grid_frame(SOURCE_GRID))}.get(data, p.n_sources)
+    n_train_series = series * len(winters)
+    n_val_series = p.n_sources if winters == "AB" else series
+    return {"data": data, "winters": winters, "train_stride": _budget_stride(n_train_series, free, ts.stride, n_tr),
+            "n_train": n_tr, "val_stride": _budget_stride(n_val_series, free, ts.val_stride, n_va), "n_val": n_va,
+            "validation": "third winter" if winters == "AB" else "winter B"}
+
+
+def _lever_frame(p: Profile, data: str, cache: dict) -> pd.DataFrame:
+    from vexcite.datasets import mix_datasets
+
+    if data not in cache:
+        if data == "mix":
+            cache["mix"] = mix_datasets(source_datasets(p, progress=False))
+        elif data == "grid":
+            cache["grid"] = grid_dataset(p)
+        elif data == "extra":
+            cache["extra"] = extra_winters_dataset(p)
+        else:
+            cache[data] = source_datasets(p, schemes=[check_scheme(data)], progress=False)[data]
+    return cache[data]
+
+
+def _lever_data(p: Profile, tc: tuple, cache: dict):
+    """(train set, validation set) of training configuration ``tc`` (see :func:`_lever_geometry`)."""
+    from vexcite.datasets import WindowDataset
+
+    g = _lever_geometry(p, tc)
+
+    def windows(data, split, stride, n):  # one object (one table in the stacked gather) per selection
+        k = ("windows", data, split, stride, n)
+        if k not in cache:
+            cache[k] = WindowDataset(_lever_frame(p, data, cache), split, stride=stride, n_windows=n)
+        return cache[k]
+
+    tr = windows(tc[0], tc[1], g["train_stride"], g["n_train"])
+    va = (windows("extra", "A", g["val_stride"], g["n_val"]) if tc[1] == "AB"
+          else windows(tc[0], "B", g["val_stride"], g["n_val"]))
+    if (len(tr), len(va)) != (g["n_train"], g["n_val"]):
+        raise RuntimeError(f"lever data of {tc}: {len(tr)}/{len(va)} windows, expected {g['n_train']}/{g['n_val']}")
+    return tr, va
 
 
 def lever_models(profile: str | Profile, progress: bool = True) -> dict[tuple, dict[int, TrainedModel]]:
     """The MLPs of the levers, one per (training configuration, seed); keyed by
-    ``(data, causal, input_noise, horizon_tau, stride)``.
+    :attr:`Lever.training`.
 
     The paper-faithful configuration is the chapter-3 MLP-ramp (same files). The others train
-    with the profile's MLP plan plus their levers, all members of equal window counts together
-    (:func:`vexcite.training.train_stacked`); a mix of schemes holds 4x the windows, so it uses 4x
-    the stride unless the lever sets one.
+    with the profile's MLP plan plus their levers, on the paper-faithful configuration's number of
+    training and validation windows; all of them together as one stacked network
+    (:func:`vexcite.training.train_stacked`, each member as if alone).
     """
-    from vexcite.datasets import WindowDataset, mix_datasets
     from vexcite.training import train_stacked
 
     p = get_profile(profile)
     plan = p.training.mlp
-    seeds = [int(s) for s in plan.seeds]
     data_key = p.key("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
     d = artifact_dir(p) / "models"
-    out: dict[tuple, dict[int, TrainedModel]] = {}
+    need: dict[tuple, list[int]] = {}
+    for lv in p.beyond.levers:
+        seeds = _lever_seeds(p, lv)
+        have = need.setdefault(lv.training, [])
+        need[lv.training] = sorted(set(have) | set(seeds))
+    out: dict[tuple, dict] = {}
     todo = []
-    for tc in dict.fromkeys(_training_config(lv) for lv in p.beyond.levers):
-        data, causal, noise, tau, stride = tc
-        if tc == ("ramp", False, 0.0, 0.0, None):
+    cache: dict = {}
+    for tc, seeds in need.items():
+        if tc == PAPER_TRAINING:
             gm = generalized_models(p, schemes=["ramp"], archs=["mlp"], progress=progress)
             out[tc] = {s: gm[("ramp", "mlp", s)] for s in seeds}
             continue
-        if data != "mix":
-            check_scheme(data)
+        data, winters, causal, noise, tau, pen = tc
         ms = dataclasses.replace(plan.model, causal=causal)
-        st = stride or (plan.train.stride * len(SCHEMES) if data == "mix" else plan.train.stride)
+        desc = _lever_geometry(p, tc)
+        extra_key = list(p.beyond.extra_weather_years) if winters == "AB" else []
         out[tc] = {}
         for seed in seeds:
-            ts = TrainSettings(**{**plan.train.to_dict(), "seed": seed, "stride": st, "input_noise": noise,
-                                  "horizon_tau": tau})
-            key = hashlib.sha256(json.dumps([data_key, data, ms.to_dict(), ts.to_dict()],
+            ts = TrainSettings(**{**plan.train.to_dict(), "seed": seed, "stride": desc["train_stride"],
+                                  "val_stride": desc["val_stride"], "input_noise": noise, "horizon_tau": tau,
+                                  "acausal_penalty": pen})
+            key = hashlib.sha256(json.dumps([data_key, desc, ms.to_dict(), ts.to_dict(), extra_key],
                                             sort_keys=True).encode()).hexdigest()[:12]
-            name = f"beyond-{data}{'-causal' if causal else ''}{f'-noise{noise:g}' if noise else ''}" \
-                   f"{f'-tau{tau:g}' if tau else ''}-s{seed}-{key}.pt"
+            name = (f"beyond-{data}{'-AB' if winters == 'AB' else ''}{'-causal' if causal else ''}"
+                    f"{f'-noise{noise:g}' if noise else ''}{f'-tau{tau:g}' if tau else ''}"
+                    f"{f'-pen{pen:g}' if pen else ''}-s{seed}-{key}.pt")
             path = d / name
             if not path.is_file():
-                todo.append((tc, seed, ms, ts, path))
+                todo.append((tc, seed, ms, ts, path, *_lever_data(p, tc, cache), desc))
             out[tc][seed] = path
-    if todo:
-        datasets = source_datasets(p, progress=progress)
-        mixed = None
-        groups: dict[tuple, list] = {}
-        for tc, seed, ms, ts, path in todo:
-            if tc[0] == "mix":
-                mixed = mixed if mixed is not None else mix_datasets(datasets)
-                df = mixed
-            else:
-                df = datasets[tc[0]]
-            tr, va = WindowDataset(df, "A", stride=ts.stride), WindowDataset(df, "B", stride=ts.val_stride)
-            gk = (ms, len(tr), len(va), ts.input_noise, ts.horizon_tau)
-            groups.setdefault(gk, []).append((tc, seed, ts, path, tr, va))
-        for (ms, *_), items in groups.items():
-            gkey = hashlib.sha256(json.dumps(sorted(it[3].name for it in items)).encode()).hexdigest()[:12]
-            ck = d / f"beyond-group-{gkey}.ckpt"
-            rs = train_stacked(ms, [(it[4], it[5], it[2]) for it in items], checkpoint=ck, progress=progress,
-                               desc=f"{len(items)} lever MLPs (stacked)")
-            for (tc, seed, ts, path, tr, va), r in zip(items, rs):
-                save_model(r.model.cpu(), path, extra=extra_of(r, tr, va, ts, trained_with=len(items)))
-            ck.unlink(missing_ok=True)
+    groups: dict[tuple, list] = {}
+    for item in todo:
+        groups.setdefault((len(item[5]), len(item[6])), []).append(item)
+    for items in groups.values():
+        gkey = hashlib.sha256(json.dumps(sorted(it[4].name for it in items)).encode()).hexdigest()[:12]
+        ck = d / f"beyond-group-{gkey}.ckpt"
+        rs = train_stacked([it[2] for it in items], [(it[5], it[6], it[3]) for it in items], checkpoint=ck,
+                           progress=progress, desc=f"{len(items)} lever MLPs (stacked)")
+        for (tc, seed, ms, ts, path, tr, va, desc), r in zip(items, rs):
+            save_model(r.model.cpu(), path, extra=extra_of(r, tr, va, ts, trained_with=len(items), data=desc))
+        ck.unlink(missing_ok=True)
     for tc, per_seed in out.items():
         for seed, v in list(per_seed.items()):
             if isinstance(v, Path):
-                ms = dataclasses.replace(plan.model, causal=tc[1])
+                ms = dataclasses.replace(plan.model, causal=tc[2])
                 model, extra = load_model(v, ms)
                 per_seed[seed] = TrainedModel(tc[0], "mlp", seed, model, extra["log"], extra["best_epoch"],
                                               extra["best_val"], extra["seconds"], v)
@@ -789,25 +979,33 @@ def december_dataset(profile: str | Profile) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True)
 
 
+def _finetune_seeds(p: Profile) -> list[int]:
+    seeds = [s for lv in p.beyond.levers if lv.finetune for s in _lever_seeds(p, lv)]
+    return sorted(set(seeds))
+
+
 def finetuned_models(profile: str | Profile, progress: bool = True) -> dict[int, list]:
-    """Per seed, one copy of the seed's MLP-ramp fine-tuned on each target's December (target order),
-    all trained together (tiny data, so cheap): ``{seed: [MLPPredictor per target]}``."""
+    """Per seed (of the fine-tuning levers), one copy of the seed's MLP-ramp fine-tuned on each
+    target's December (target order), all trained together (tiny data, so cheap):
+    ``{seed: [MLPPredictor per target]}``."""
     from vexcite.datasets import WindowDataset
     from vexcite.training import train_stacked
 
     p = get_profile(profile)
     plan = p.training.mlp
     b = p.beyond
-    base = lever_models(p, progress=progress)[("ramp", False, 0.0, 0.0, None)]
+    seeds = _finetune_seeds(p)
+    if not seeds:
+        return {}
+    base = lever_models(p, progress=progress)[PAPER_TRAINING]
     dec = december_dataset(p)
     ids = list(dict.fromkeys(dec["id"]))
     ts0 = TrainSettings(**{**plan.train.to_dict(), "stride": 1, "val_stride": 1, "epochs": b.finetune_epochs,
                            "lr": b.finetune_lr})
-    key = hashlib.sha256(json.dumps([sorted(m.path.name for m in base.values()), ts0.to_dict(), b.finetune_split,
+    key = hashlib.sha256(json.dumps([sorted(base[s].path.name for s in seeds), ts0.to_dict(), b.finetune_split,
                                      p.key("n_targets", "target_seed", "weather_seed", "target_weather_year", "loop")],
                                     sort_keys=True).encode()).hexdigest()[:12]
     path = artifact_dir(p) / "models" / f"finetuned-{key}.pt"
-    seeds = sorted(base)
     ms = plan.model
     if path.is_file():
         try:
@@ -849,12 +1047,29 @@ def _model_from_state(ms: ModelSettings, st: dict):
     return m.eval()
 
 
+def _lever_key(lv: Lever) -> dict:
+    d = settings_dict(lv)
+    d.pop("name")
+    d.pop("seeds", None)
+    return d
+
+
+def trust_band(profile: str | Profile, lv: Lever) -> tuple[float, float]:
+    """The trust region's band of lever ``lv``: quantiles of the horizon means of u in its
+    training data."""
+    from vexcite.datasets import plan_mean_range
+
+    p = get_profile(profile)
+    return plan_mean_range(_lever_frame(p, lv.data, {}), lv.winters, quantiles=p.beyond.trust_quantiles)
+
+
 def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict]:
     """Closed loops of every lever configuration on the headline's targets and period.
 
     ``{lever name: {seed or "ensemble": LoopResult}}``. All zero-shot configurations (each seed's
-    model, or the mean of the seeds' models) share one MPC batch (:class:`vexcite.models.EnsembleMLP`);
-    the fine-tuned models (one per target and seed) run as a second batch.
+    model, or the mean of the seeds' models; objectives with or without the ensemble's scenarios
+    and the trust region) share one MPC batch (:class:`vexcite.models.EnsembleMLP`); the
+    fine-tuned models (one per target and seed) run as a second batch.
     """
     from vexcite.models import EnsembleMLP, stack_models
     from vexcite.mpc.loop import NeuralMPC, run_closed_loop, save_loop, split_copies
@@ -865,37 +1080,45 @@ def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict
     loop = p.loop
     W = target_weather(p)
     models = lever_models(p, progress=progress)
-    seeds = [int(s) for s in p.training.mlp.seeds]
     out: dict[str, dict] = {lv.name: {} for lv in p.beyond.levers}
     todo = []
     for lv in p.beyond.levers:
         if lv.finetune:
             continue
-        per = models[_training_config(lv)]
+        per = models[lv.training]
+        seeds = _lever_seeds(p, lv)
+        band = trust_band(p, lv) if lv.trust else (0.0, 1.0)
         for cfg in (["ensemble"] if lv.ensemble else seeds):
             group = [per[s] for s in (seeds if cfg == "ensemble" else [cfg])]
-            path = _loop_path(p, f"beyond:{cfg}", [asdict_safe(lv), [g.path.name for g in group], asdict_safe(plan)])
+            path = _loop_path(p, f"beyond:{cfg}", [_lever_key(lv), [g.path.name for g in group], asdict_safe(plan),
+                                                   list(band) if lv.trust else None])
             hit = _load_or_none(path)
             if hit is None:
-                todo.append((lv.name, cfg, [g.model for g in group], path))
+                todo.append((lv, cfg, [g.model for g in group], path, (float(lv.trust), *band)))
             else:
                 out[lv.name][cfg] = hit
     if todo:
-        ctrl = NeuralMPC(EnsembleMLP([t[2] for t in todo]), loop.weights, plan.gradient,
-                         name=f"levers ({len(todo)} configurations)")
+        ens = EnsembleMLP([t[2] for t in todo], scenarios=[t[0].scenarios for t in todo])
+        ctrl = NeuralMPC(ens, loop.weights, plan.gradient, name=f"levers ({len(todo)} configurations)")
+        if any(t[0].trust for t in todo):
+            ctrl.mpc.trust_rows = np.repeat(np.array([t[4] for t in todo]), len(tgt), axis=0)
         res = run_closed_loop(tgt, W, ctrl, loop, progress=progress, copies=len(todo))
-        for (name, cfg, _, path), part in zip(todo, split_copies(res, len(todo), names=[f"{t[0]} {t[1]}" for t in todo])):
+        names = [f"{t[0].name} {t[1]}" for t in todo]
+        for (lv, cfg, _, path, _), part in zip(todo, split_copies(res, len(todo), names=names)):
             save_loop(part, path)
-            out[name][cfg] = _load_or_none(path)
+            out[lv.name][cfg] = _load_or_none(path)
+    fts = None
     for lv in p.beyond.levers:
         if not lv.finetune:
             continue
-        fts = finetuned_models(p, progress=progress)
-        paths = {s: _loop_path(p, f"beyond:finetuned:{s}", [asdict_safe(lv), asdict_safe(p.beyond), asdict_safe(plan),
+        seeds = _lever_seeds(p, lv)
+        paths = {s: _loop_path(p, f"beyond:finetuned:{s}", [_lever_key(lv), asdict_safe(plan), p.beyond.finetune_epochs,
+                                                             p.beyond.finetune_lr, p.beyond.finetune_split,
                                                              p.training.mlp.train.to_dict()]) for s in seeds}
         hits = {s: _load_or_none(paths[s]) for s in seeds}
         missing = [s for s in seeds if hits[s] is None]
         if missing:
+            fts = fts or finetuned_models(p, progress=progress)
             ctrl = NeuralMPC(stack_models([m for s in missing for m in fts[s]]), loop.weights, plan.gradient,
                              name="fine-tuned MLPs")
             res = run_closed_loop(tgt, W, ctrl, loop, progress=progress, copies=len(missing))
@@ -906,16 +1129,103 @@ def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict
     return out
 
 
+def transformer_levers(profile: str | Profile, progress: bool = True) -> dict:
+    """The causal Transformer (causal attention mask) beside the paper-faithful LSTM and
+    Transformer, all ramp-trained, with the profile's Transformer training and MPC plans:
+    ``{"models": {name: {seed: model}}, "loops": {name: {seed: LoopResult}}}``. The MLP rows of
+    chapter 10 are compared on the same targets and days by the caller."""
+    from vexcite.models import stack_models
+    from vexcite.mpc.loop import NeuralMPC, run_closed_loop, save_loop, split_copies
+    from vexcite.training import train
+
+    p = get_profile(profile)
+    if not p.beyond.transformer:
+        return {"models": {}, "loops": {}}
+    plan_t = p.training.transformer
+    seeds = [int(s) for s in plan_t.seeds][: p.beyond.transformer_seeds]
+    gm = generalized_models(p, schemes=["ramp"], archs=["lstm", "transformer"], progress=progress)
+    models = {"LSTM - Ramp (as it is)": {s: gm[("ramp", "lstm", s)].model for s in p.training.lstm.seeds},
+              "Transformer - Ramp (paper-faithful)": {s: gm[("ramp", "transformer", s)].model for s in plan_t.seeds}}
+    loops = {"LSTM - Ramp (as it is)": {s: r for (_, s), r in neural_loops(p, "lstm", schemes=["ramp"],
+                                                                          progress=progress).items()},
+             "Transformer - Ramp (paper-faithful)": {s: r for (_, s), r in neural_loops(
+                 p, "transformer", schemes=["ramp"], progress=progress).items()}}
+    data_key = p.key("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
+    ms = dataclasses.replace(plan_t.model, causal=True)
+    d = artifact_dir(p) / "models"
+    causal = {}
+    data = None
+    for seed in seeds:
+        ts = TrainSettings(**{**plan_t.train.to_dict(), "seed": seed})
+        key = hashlib.sha256(json.dumps([data_key, ms.to_dict(), ts.to_dict()], sort_keys=True).encode()).hexdigest()[:12]
+        path = d / f"beyond-ramp-causal-transformer-s{seed}-{key}.pt"
+        if not path.is_file():
+            from vexcite.datasets import WindowDataset
+
+            data = data or source_datasets(p, schemes=["ramp"], progress=progress)
+            tr = WindowDataset(data["ramp"], "A", stride=ts.stride)
+            va = WindowDataset(data["ramp"], "B", stride=ts.val_stride)
+            r = train(ms, tr, va, ts, checkpoint=path.with_suffix(".ckpt"), progress=progress,
+                      desc=f"causal transformer s{seed}")
+            save_model(r.model.cpu(), path, extra=extra_of(r, tr, va, ts))
+            path.with_suffix(".ckpt").unlink(missing_ok=True)
+        causal[seed] = (load_model(path, ms)[0], path)
+    name = "causal Transformer"
+    models[name] = {s: m for s, (m, _) in causal.items()}
+    mplan, tgt, loop = _neural_setup(p, "transformer")
+    paths = {s: _loop_path(p, f"beyond:transformer:{s}", [causal[s][1].name, asdict_safe(mplan)]) for s in seeds}
+    hits = {s: _load_or_none(paths[s]) for s in seeds}
+    missing = [s for s in seeds if hits[s] is None]
+    if missing:
+        ctrl = NeuralMPC(stack_models([causal[s][0] for s in missing]), loop.weights, mplan.gradient,
+                         name=f"causal transformer ({len(missing)} models)")
+        res = run_closed_loop(tgt, target_weather(p), ctrl, loop, progress=progress, copies=len(missing))
+        for s, part in zip(missing, split_copies(res, len(missing), names=[f"causal-transformer-s{s}" for s in missing])):
+            save_loop(part, paths[s])
+            hits[s] = _load_or_none(paths[s])
+    loops[name] = hits
+    return {"models": models, "loops": loops}
+
+
+def _diag_windows(p: Profile):
+    """Chapter 10's diagnostic windows: 8 per target in the last week of December (PI run), with
+    the plant's true 12-h response of each window's building."""
+    import torch
+
+    from vexcite.buildings import buildings_from_frame
+    from vexcite.diagnostics import plant_step_response
+
+    _, tgt = populations(p)
+    true = plant_step_response(buildings_from_frame(tgt))
+    r0 = closed_loop(p, "pi", progress=False)
+    feats = np.stack([r0.history[c] for c in ("T", "T_out", "Q_dir", "Q_dif", "u")], axis=2)
+    ks = np.linspace(r0.k0 - 7 * 96, r0.k0 - 48, 8).astype(int)
+    lb = torch.tensor(np.stack([feats[:, k - 96:k] for k in ks], axis=1), dtype=torch.float32)  # (N, 8, 96, 5)
+    fw = torch.tensor(np.stack([feats[:, k:k + 48, 1:4] for k in ks], axis=1), dtype=torch.float32)
+    N, C = lb.shape[:2]
+    return lb.reshape(N * C, 96, 5), fw.reshape(N * C, 48, 3), np.repeat(true, C, axis=0), N, C
+
+
+def _diagnose(m, lb, fw, true_rows, r) -> dict:
+    import torch
+
+    from vexcite.diagnostics import causal_sensitivity, response_test
+    from vexcite.evaluation import prediction_bias, torch_predict_fn
+
+    rt = response_test(m, lb, fw, true_rows)
+    cs = causal_sensitivity(m, lb, fw, torch.full((lb.shape[0], fw.shape[1]), 0.5))
+    f = torch_predict_fn(m, batch=10**9)
+    bias = prediction_bias(f, r.history, r.k0, r.k0 + len(r.index), step=1)
+    return {"acausal_sensitivity": cs["acausal_mean"], "gain_0": cs["gain_0"], "response_12h": rt["predicted_12h"],
+            "true_12h": rt["true_12h"], "bias_15min": float(np.mean(bias)), "bias_15min_min": float(np.min(bias))}
+
+
 def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Chapter 10's tables: per (configuration, seed, target) costs, and per configuration the
     diagnostics (acausal sensitivity, 12-h response against the plant, 15-min bias on its own MPC
     log). Baselines (oracle, linear, PI) and the chapter-4 MLP-ramp at the full protocol are rows
     of the cost table too. Cached as CSV keyed by the loops they read."""
-    import torch
-
-    from vexcite.buildings import buildings_from_frame
-    from vexcite.diagnostics import causal_sensitivity, plant_step_response, response_test
-    from vexcite.evaluation import costs, prediction_bias, torch_predict_fn
+    from vexcite.evaluation import costs
     from vexcite.models import EnsembleMLP, stack_models
 
     p = get_profile(profile)
@@ -923,7 +1233,7 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd
     base = {c: closed_loop(p, c, progress=progress) for c in ("oracle", "linear", "pi")}
     ramp200 = neural_loops(p, "mlp", schemes=["ramp"], progress=progress)
     sig = sorted(f"{n}:{c}:{float(np.nansum(r.T)):.6f}" for n, runs in loops.items() for c, r in runs.items())
-    key = hashlib.sha256(json.dumps(sig).encode()).hexdigest()[:12]
+    key = hashlib.sha256(json.dumps(["v2", *sig]).encode()).hexdigest()[:12]
     f_cost = artifact_dir(p) / f"beyond_costs-{key}.csv"
     f_diag = artifact_dir(p) / f"beyond_diagnostics-{key}.csv"
     if f_cost.is_file() and f_diag.is_file():
@@ -933,8 +1243,11 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd
 
     def add(config, kind, seed, r):
         c = costs(r.T, r.u2, r.T_low, r.T_up, w)
+        cold = (np.maximum(0.0, np.asarray(r.T_low) - r.T) ** 2).sum(1)  # the two sides of the discomfort
+        warm = (np.maximum(0.0, r.T - np.asarray(r.T_up)) ** 2).sum(1)
         rows.extend({"config": config, "kind": kind, "seed": seed, "target": r.ids[i], "total": c.total.iloc[i],
-                     "discomfort": c.discomfort.iloc[i], "heating": c.heating.iloc[i]} for i in range(len(r.ids)))
+                     "discomfort": c.discomfort.iloc[i], "heating": c.heating.iloc[i], "too_cold": cold[i],
+                     "too_warm": warm[i]} for i in range(len(r.ids)))
 
     for name, label in (("oracle", "Oracle MPC (true plant)"), ("linear", "Linear MPC (online ARX)"),
                         ("pi", "PI controller")):
@@ -946,19 +1259,7 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd
         for cfg, r in runs.items():
             add(name, kinds[name], -1 if cfg == "ensemble" else int(cfg), r)
     cost = pd.DataFrame(rows)
-    # diagnostics on the targets' December windows (8 per target in the last week), against the plant
-    _, tgt = populations(p)
-    blds = buildings_from_frame(tgt)
-    true = plant_step_response(blds)
-    r0 = base["pi"]
-    feats = np.stack([r0.history[c] for c in ("T", "T_out", "Q_dir", "Q_dif", "u")], axis=2)
-    ks = np.linspace(r0.k0 - 7 * 96, r0.k0 - 48, 8).astype(int)
-    lb = torch.tensor(np.stack([feats[:, k - 96:k] for k in ks], axis=1), dtype=torch.float32)  # (N, 8, 96, 5)
-    fw = torch.tensor(np.stack([feats[:, k:k + 48, 1:4] for k in ks], axis=1), dtype=torch.float32)
-    N, C = lb.shape[:2]
-    lb, fw = lb.reshape(N * C, 96, 5), fw.reshape(N * C, 48, 3)
-    true_rows = np.repeat(true, C, axis=0)
-    u_test = torch.full((N * C, 48), 0.5)
+    lb, fw, true_rows, N, C = _diag_windows(p)
     models = lever_models(p, progress=progress)
     fts = None
     diag = []
@@ -968,18 +1269,57 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd
                 fts = fts or finetuned_models(p, progress=progress)
                 m = stack_models(fts[cfg])  # one model per target, C windows each (target-major rows)
             else:
-                per = models[_training_config(lv)]
-                grp = [per[s].model for s in (sorted(per) if cfg == "ensemble" else [cfg])]
+                per = models[lv.training]
+                grp = [per[s].model for s in (_lever_seeds(p, lv) if cfg == "ensemble" else [cfg])]
                 m = EnsembleMLP([grp])
-            rt = response_test(m, lb, fw, true_rows)
-            cs = causal_sensitivity(m, lb, fw, u_test)
-            f = torch_predict_fn(m, batch=10**9)
-            bias = prediction_bias(f, r.history, r.k0, r.k0 + len(r.index), step=1)
             diag.append({"config": lv.name, "seed": -1 if cfg == "ensemble" else int(cfg),
-                         "acausal_sensitivity": cs["acausal_mean"], "gain_0": cs["gain_0"],
-                         "response_12h": rt["predicted_12h"], "true_12h": rt["true_12h"],
-                         "bias_15min": float(np.mean(bias)), "bias_15min_min": float(np.min(bias))})
+                         **_diagnose(m, lb, fw, true_rows, r)})
     diag = pd.DataFrame(diag)
     atomic_write(f_cost, lambda t: cost.to_csv(t, index=False))
     atomic_write(f_diag, lambda t: diag.to_csv(t, index=False))
     return cost, diag
+
+
+def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """Chapter 10's architecture table: the LSTM as it is, the paper-faithful and the causal
+    Transformer, and for reference the paper-faithful and causal MLP (their January loops cut to
+    the same targets and days), per seed: MPC cost on the Transformer plan's targets and period
+    and the diagnostics. Cached as CSV keyed by the loops."""
+    from vexcite.evaluation import costs
+
+    p = get_profile(profile)
+    tl = transformer_levers(p, progress=progress)
+    if not tl["loops"]:
+        return pd.DataFrame()
+    ref = next(iter(next(iter(tl["loops"].values())).values()))
+    n_t, n_k = len(ref.ids), len(ref.index)
+    loops = lever_loops(p, progress=progress)
+    lm = lever_models(p, progress=progress)
+    mlp = {"MLP - Ramp (paper-faithful)": PAPER_TRAINING, "causal MLP": next(
+        (lv.training for lv in p.beyond.levers if lv.name == "causal MLP"), None)}
+    runs = {k: dict(v) for k, v in tl["loops"].items()}
+    for name, tc in mlp.items():
+        if tc is not None and name in loops:
+            runs[name + " (January loop, same targets and days)"] = loops[name]
+    sig = sorted(f"{n}:{c}:{float(np.nansum(r.T[:n_t, :n_k])):.6f}" for n, rr in runs.items() for c, r in rr.items())
+    f = artifact_dir(p) / f"beyond_architectures-{hashlib.sha256(json.dumps(sig).encode()).hexdigest()[:12]}.csv"
+    if f.is_file():
+        return pd.read_csv(f)
+    lb, fw, true_rows, N, C = _diag_windows(p)
+    sub = slice(0, C * min(N, 4))  # the first 4 targets' windows: the Jacobian of a Transformer is costly
+    rows = []
+    for name, rr in runs.items():
+        for seed, r in rr.items():
+            cut = lambda a: np.asarray(a)[:n_t, :n_k] if np.ndim(a) == 2 else np.asarray(a)[:n_k]  # noqa: E731
+            c = costs(cut(r.T), cut(r.u2), cut(r.T_low), cut(r.T_up), p.loop.weights)
+            if name in tl["models"]:
+                m = tl["models"][name][seed]
+            else:
+                tc = mlp[name.split(" (January")[0]]
+                m = lm[tc][int(seed)].model
+            dg = _diagnose(m, lb[sub], fw[sub], true_rows[sub], r)
+            rows.append({"config": name, "seed": int(seed), "targets": n_t, "steps": n_k, "total": float(c.total.mean()),
+                         "discomfort": float(c.discomfort.mean()), "heating": float(c.heating.mean()), **dg})
+    out = pd.DataFrame(rows)
+    atomic_write(f, lambda t: out.to_csv(t, index=False))
+    return out

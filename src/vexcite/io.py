@@ -1,17 +1,46 @@
-"""Atomic file writes: write to a temporary file in the target folder, then rename.
+"""Atomic file writes, and the settings dictionaries that key artifacts.
 
-An interrupted run therefore never leaves a half-written artifact under its final name. The file
-gets the usual permissions (0666 less the umask), not the private 0600 of a temporary file.
+:func:`atomic_write` writes to a temporary file in the target folder, then renames: an
+interrupted run never leaves a half-written artifact under its final name. The file gets the
+usual permissions (0666 less the umask), not the private 0600 of a temporary file.
+
+:func:`settings_dict` turns a settings dataclass into the plain dictionary that artifact keys hash;
+fields declared with :func:`optional_field` (options added after artifacts existed, e.g. the
+"beyond the paper" levers) are left out while they hold their default, so adding an option does
+not change the keys of what was computed without it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
-__all__ = ["atomic_write", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_text", "settings_dict", "optional_field"]
+
+
+def optional_field(default: Any):
+    """A dataclass field left out of :func:`settings_dict` while it holds ``default``."""
+    return dataclasses.field(default=default, metadata={"omit_default": True})
+
+
+def settings_dict(obj) -> Any:
+    """``dataclasses.asdict`` without the :func:`optional_field` fields that hold their default."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out = {}
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if f.metadata.get("omit_default") and v == f.default:
+                continue
+            out[f.name] = settings_dict(v)
+        return out
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(settings_dict(x) for x in obj)
+    if isinstance(obj, dict):
+        return {k: settings_dict(v) for k, v in obj.items()}
+    return obj
 
 
 def atomic_write(path, write: Callable[[Path], None]) -> Path:

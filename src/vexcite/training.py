@@ -16,13 +16,13 @@ half the cost per model on a CPU where small matrix products are overhead-bound.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 from vexcite.datasets import StackedWindows
-from vexcite.io import atomic_write
+from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ModelSettings, Predictor, build_model
 
 __all__ = ["TrainSettings", "TrainResult", "train", "train_stacked", "evaluate", "resolve_device"]
@@ -45,10 +45,14 @@ class TrainSettings:
     device: str = "auto"
     #: beyond the paper: Gaussian noise on the lookback and weather inputs during training, in units
     #: of each feature's standard deviation (0: none)
-    input_noise: float = 0.0
+    input_noise: float = optional_field(0.0)
     #: beyond the paper: weight horizon step k of the loss by exp(-k / tau), normalised to mean 1
     #: (0: uniform, the paper's MSE)
-    horizon_tau: float = 0.0
+    horizon_tau: float = optional_field(0.0)
+    #: beyond the paper: weight of the acausal-sensitivity penalty (0: none). Per window a split m
+    #: is drawn and the plan after m replaced by another window's; the squared change of the
+    #: predictions up to m (which a physical model leaves unchanged) is added to the loss
+    acausal_penalty: float = optional_field(0.0)
 
     def __post_init__(self):
         for name in ("batch_size", "epochs", "stride", "val_stride"):
@@ -59,20 +63,17 @@ class TrainSettings:
             raise ValueError(f"patience must be an integer >= 0, got {self.patience!r}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr!r}")
-        if not (self.input_noise >= 0 and self.horizon_tau >= 0):
-            raise ValueError(f"input_noise and horizon_tau must be >= 0, got {self.input_noise!r}, "
-                             f"{self.horizon_tau!r}")
+        for name in ("input_noise", "horizon_tau", "acausal_penalty"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"device must be 'auto', 'cpu' or 'cuda', got {self.device!r}")
 
     def to_dict(self) -> dict:
         """The settings; the options beyond the paper appear only where set, so that the keys of
         paper-faithful models do not change with them."""
-        d = asdict(self)
-        for k in ("input_noise", "horizon_tau"):
-            if not d[k]:
-                d.pop(k)
-        return d
+        return settings_dict(self)
 
 
 @dataclass
@@ -233,30 +234,42 @@ def _horizon_weights(tau: float, H: int, device) -> torch.Tensor | None:
     return w / w.mean()
 
 
-def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | None = None,
+def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, *, checkpoint: Path | None = None,
                   progress: bool = True, desc: str = "", stop_after: int | None = None,
                   init: list | None = None) -> list[TrainResult]:
-    """Train several MLPs of ``settings`` together; ``members``: a list of ``(train_ds, val_ds, ts)``.
+    """Train several MLPs together; ``members``: a list of ``(train_ds, val_ds, ts)``.
 
-    Each member is what :func:`train` would produce for its ``(train_ds, val_ds, ts)`` (same
-    initialisation from ``ts.seed``, same shuffles, same Adam steps, its own early stopping and best
-    epoch). Members must share ``batch_size``, ``lr`` and ``device`` and have training (and
-    validation) sets of equal length, so that their batches line up. A stopped member keeps being
-    updated with the others but its result is fixed at its best epoch. ``TrainResult.seconds`` is
-    the group's time divided by the number of members. Resumable from ``checkpoint`` like
-    :func:`train`. ``init``: one trained :class:`MLPPredictor` per member to start from (fine-tuning;
-    the member keeps that model's normalisation) instead of a fresh initialisation.
-    ``ts.input_noise`` and ``ts.horizon_tau`` (shared by all members) apply as in the docstrings of
-    :class:`TrainSettings`.
+    ``settings``: the model settings of every member, or one per member (they may differ in
+    ``causal`` only). Each member is what training it alone would produce (same initialisation
+    from ``ts.seed``, same shuffles, same Adam steps, its own early stopping and best epoch; for a
+    member without the options beyond the paper, exactly :func:`train`'s result to float rounding).
+    Members must share ``batch_size``, ``lr`` and ``device`` and have training (and validation)
+    sets of equal length, so that their batches line up; ``input_noise``, ``horizon_tau`` and
+    ``acausal_penalty`` are per member (see :class:`TrainSettings`; the random draws of a member
+    come from its own generator, seeded by its seed and the epoch, so they do not depend on the
+    group). A stopped member keeps being updated with the others but its result is fixed at its
+    best epoch. ``TrainResult.seconds`` is the group's time divided by the number of members.
+    Resumable from ``checkpoint`` like :func:`train`. ``init``: one trained
+    :class:`MLPPredictor` per member to start from (fine-tuning; the member keeps that model's
+    normalisation) instead of a fresh initialisation.
     """
+    import dataclasses
+
     from vexcite.models.mlp import StackedMLP
 
-    if settings.arch != "mlp":
-        raise ValueError(f"train_stacked trains MLPs only, got arch {settings.arch!r}; use train()")
     if not members:
         raise ValueError("members must be a non-empty list of (train_ds, val_ds, TrainSettings)")
+    M = len(members)
+    sets = list(settings) if isinstance(settings, (list, tuple)) else [settings] * M
+    if len(sets) != M:
+        raise ValueError(f"settings must be one ModelSettings or one per member ({M}), got {len(sets)}")
+    for s_ in sets:
+        if s_.arch != "mlp":
+            raise ValueError(f"train_stacked trains MLPs only, got arch {s_.arch!r}; use train()")
+        if dataclasses.replace(s_, causal=False) != dataclasses.replace(sets[0], causal=False):
+            raise ValueError("stacked members' model settings may differ in 'causal' only")
     tss = [m[2] for m in members]
-    for name in ("batch_size", "lr", "device", "input_noise", "horizon_tau"):
+    for name in ("batch_size", "lr", "device"):
         vals = {getattr(t, name) for t in tss}
         if len(vals) > 1:
             raise ValueError(f"stacked members must share {name}; got {sorted(map(str, vals))}")
@@ -264,7 +277,6 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
         lens = {len(m[j]) for m in members}
         if len(lens) > 1:
             raise ValueError(f"stacked members need {what} sets of equal length; got {sorted(lens)}")
-    M = len(members)
     device = resolve_device(tss[0].device)
     nets = []
     if init is not None and len(init) != len(members):
@@ -272,11 +284,11 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
     for i, (tr, _, ts) in enumerate(members):
         torch.manual_seed(ts.seed)
         if init is None:
-            nets.append(build_model(settings, tr.normalization))
+            nets.append(build_model(sets[i], tr.normalization))
         else:
-            if init[i].settings != settings:
-                raise ValueError(f"init model {i} has other settings than {settings}")
-            net_i = build_model(settings, init[i].normalization)
+            if init[i].settings != sets[i]:
+                raise ValueError(f"init model {i} has other settings than {sets[i]}")
+            net_i = build_model(sets[i], init[i].normalization)
             net_i.load_state_dict(init[i].state_dict())
             nets.append(net_i)
     net = StackedMLP(nets, trainable=True).to(device)
@@ -287,7 +299,8 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
     best_state: list[dict | None] = [None] * M
     active = [True] * M
     start_epoch, elapsed = 0, 0.0
-    key = {"model": settings.to_dict(), "train": [t.to_dict() for t in tss],
+    same = all(s_ == sets[0] for s_ in sets)
+    key = {"model": sets[0].to_dict() if same else [s_.to_dict() for s_ in sets], "train": [t.to_dict() for t in tss],
            "n_train": [len(m[0]) for m in members], "n_val": [len(m[1]) for m in members], "stacked": M}
     if init is not None:
         import hashlib
@@ -297,8 +310,15 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
             for v in m.state_dict().values():
                 h.update(v.detach().cpu().numpy().tobytes())
         key["init"] = h.hexdigest()
-    noise, hw = tss[0].input_noise, _horizon_weights(tss[0].horizon_tau, settings.horizon, device)
-    gen = torch.Generator(device="cpu")
+    H = sets[0].horizon
+    noise = [float(t.input_noise) for t in tss]
+    hw = None
+    if any(t.horizon_tau for t in tss):
+        hw = torch.stack([_horizon_weights(t.horizon_tau, H, device) if t.horizon_tau else torch.ones(H, device=device)
+                          for t in tss])[:, None, :]  # (M, 1, H)
+    lam = torch.tensor([float(t.acausal_penalty) for t in tss], device=device)
+    penalised = [i for i, t in enumerate(tss) if t.acausal_penalty]
+    gens = {i: torch.Generator(device="cpu") for i in range(M) if noise[i] or i in penalised}
     ck = _load_checkpoint(checkpoint, key, device)
     if ck is not None:
         net.load_state_dict(ck["model"])
@@ -314,30 +334,53 @@ def train_stacked(settings: ModelSettings, members: list, *, checkpoint: Path | 
     epoch, done_here = start_epoch, 0
     params = dict(net.named_parameters())
     fetch = StackedWindows([m[0] for m in members])
+    jH = torch.arange(H, device=device)
     while any(active) and epoch < n_epochs:
         t0 = time.perf_counter()
         tot = torch.zeros(M, dtype=torch.float64)
         n = 0
         samplers = [tr.batch_sampler(ts.batch_size, shuffle=True, seed=ts.seed * 100_003 + epoch)
                     for tr, _, ts in members]
-        gen.manual_seed(tss[0].seed * 7919 + epoch)
+        for i, g in gens.items():
+            g.manual_seed(tss[i].seed * 7919 + epoch)
         for idx in zip(*samplers):
             b = _to(fetch(idx), device)
+            k = len(idx[0])
             tgt = net.normalised_target(b["target"], b["lookback"])
-            lb, fw = b["lookback"], b["future_weather"]
-            if noise:
-                std = net.std.repeat_interleave(len(idx[0]), 0)[:, None, :]  # (M*b, 1, 5) per member
-                lb = lb + noise * std * torch.randn(lb.shape, generator=gen).to(device)
-                fw = fw + noise * std[..., 1:4] * torch.randn(fw.shape, generator=gen).to(device)
-            out = net.forward_normalised(lb, fw, b["future_u"])
-            se = (out - tgt) ** 2
+            lb, fw, u = b["lookback"], b["future_weather"], b["future_u"]
+            if any(noise):  # the batch is a fresh gather: noise goes in place into the member's rows
+                lb3, fw3 = lb.view(M, k, *lb.shape[1:]), fw.view(M, k, *fw.shape[1:])
+                for i in range(M):
+                    if noise[i]:
+                        std = net.std[i]
+                        lb3[i] += noise[i] * std * torch.randn(lb3[i].shape, generator=gens[i]).to(device)
+                        fw3[i] += noise[i] * std[1:4] * torch.randn(fw3[i].shape, generator=gens[i]).to(device)
+            h0 = net.context_normalised(lb, fw)
+            out = net.head_normalised(h0, u)
+            se = ((out - tgt) ** 2).reshape(M, k, H)
             if hw is not None:
                 se = se * hw
-            per = se.reshape(M, -1).mean(1)
+            per = se.mean((1, 2))
+            loss = per
+            if penalised:
+                # replace each window's plan after a random split m by another window's plan;
+                # the predictions up to m must not move (a physical model's do not). Only the
+                # penalised members run the u-dependent layers a second time (same context part).
+                P_ = len(penalised)
+                sel = torch.tensor(penalised, device=device)
+                u3 = u.reshape(M, k, H)[sel]
+                split = torch.stack([torch.randint(0, H - 1, (k,), generator=gens[i]) for i in penalised]).to(device)
+                perm = torch.stack([torch.randperm(k, generator=gens[i]) for i in penalised]).to(device)
+                alt = torch.gather(u3, 1, perm[:, :, None].expand(P_, k, H))
+                u2 = torch.where(jH > split[:, :, None], alt, u3).reshape(P_ * k, H)
+                out2 = net.head_normalised(h0[sel], u2, members=sel)
+                d2 = ((out2.reshape(P_, k, H) - out.reshape(M, k, H)[sel]) ** 2) * (jH <= split[:, :, None])
+                pen_m = torch.zeros(M, device=device, dtype=per.dtype).index_add(0, sel, d2.mean((1, 2)))
+                loss = per + lam * pen_m
             opt.zero_grad(set_to_none=True)
-            per.sum().backward()
+            loss.sum().backward()
             opt.step()
-            k = len(idx[0])
+            net.apply_masks_()
             tot += per.detach().double().cpu() * k
             n += k
         vals = _evaluate_stacked(net, [m[1] for m in members])

@@ -48,8 +48,9 @@ EXPECTED = {
                                   "appendixE_weekly.csv", "appendixD_mae.png", "appendixE_weekly.png"]},
     "09_performance": {"figures": 0, "tables": 3,
                        "artifacts": ["ch09_simulation.csv", "ch09_training.csv", "ch09_mpc_time.csv"]},
-    "10_beyond_the_paper": {"figures": 1, "tables": 1,
-                            "artifacts": ["ch10_levers.csv", "ch10_gap_to_oracle.png", "ch10_per_target.csv"]},
+    "10_beyond_the_paper": {"figures": 1, "tables": 2,
+                            "artifacts": ["ch10_levers.csv", "ch10_gap_to_oracle.png", "ch10_per_target.csv",
+                                          "ch10_architectures.csv"]},
     "99_reproducibility": {"figures": 0, "tables": 1, "artifacts": ["reproducibility_reductions.csv"]},
 }
 #: chapters with equations: their math must be rendered by the vendored MathJax

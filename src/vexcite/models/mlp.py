@@ -93,13 +93,15 @@ class StackedMLP(nn.Module):
         if not models or not all(isinstance(m, MLPPredictor) for m in models):
             raise TypeError("StackedMLP needs a non-empty list of MLPPredictor models")
         s0 = models[0].settings
-        # a frozen stack holds masked weights, so causal and plain MLPs of one shape stack together
-        same = (lambda a: a) if trainable else (lambda a: dataclasses.replace(a, causal=False))  # noqa: E731
+        # causal and plain MLPs of one shape stack together: a frozen stack holds the masked
+        # weights, a trainable one applies each member's mask (ones for a plain member)
+        same = lambda a: dataclasses.replace(a, causal=False)  # noqa: E731
         if any(same(m.settings) != same(s0) for m in models):
-            raise ValueError("all stacked models must have the same settings")
+            raise ValueError("all stacked models must have the same settings (causal or not)")
         if trainable and s0.dropout:
             raise ValueError("stacked training needs dropout 0 (the stacked forward has no dropout)")
         self.settings = s0
+        self.member_settings = [m.settings for m in models]
         self.M = len(models)
         st = lambda f: torch.stack([f(m).detach() for m in models]).contiguous()  # noqa: E731
 
@@ -111,9 +113,10 @@ class StackedMLP(nn.Module):
 
         self.register_buffer("mean", st(lambda m: m.mean))
         self.register_buffer("std", st(lambda m: m.std))
-        # frozen stacks hold the masked weights of causal models; trainable ones apply the masks
-        # in every forward, so that the zeros stay zeros under training
-        self._masked = bool(s0.causal) and trainable
+        # frozen stacks hold the masked weights of causal models; trainable ones hold them too and
+        # re-apply the masks after every update (:meth:`apply_masks_`), which gives exactly the
+        # updates of a masked forward (the masked entries' gradients only touch those entries)
+        self._masked = trainable and any(m.settings.causal for m in models)
         maps = (lambda m: [(l.weight, l.bias) for l in [m.first_u] + [x for x in m.rest if isinstance(x, nn.Linear)]]
                 if trainable else m.linear_maps())
         reg("W_ctx", st(lambda m: m.first_ctx.weight.T))
@@ -126,20 +129,30 @@ class StackedMLP(nn.Module):
             reg(f"W{j}", st(lambda m: maps(m)[j + 1][0].T))
             reg(f"b{j}", st(lambda m: m.rest[i].bias[None, :]))
         if self._masked:
-            for j, mk in enumerate(causal_masks(s0.hidden, s0.horizon, s0.layers)):
-                self.register_buffer(f"M{j}", mk.T.contiguous(), persistent=False)
+            cm = causal_masks(s0.hidden, s0.horizon, s0.layers)
+            for j, mk in enumerate(cm):
+                per = [mk.T if m.settings.causal else torch.ones_like(mk.T) for m in models]
+                self.register_buffer(f"M{j}", torch.stack(per).contiguous(), persistent=False)
+            self.apply_masks_()
 
-    def _w(self, j: int):
-        """Weight (in, out) of linear map j (-1: the u layer), masked in a trainable causal stack."""
+    @torch.no_grad()
+    def apply_masks_(self) -> None:
+        """Zero the masked weights of the causal members (a trainable stack; call after each update)."""
+        if self._masked:
+            for j in range(-1, self.n_layers):
+                (self.W_u if j < 0 else getattr(self, f"W{j}")).mul_(getattr(self, f"M{j + 1}"))
+
+    def _w(self, j: int, members=None):
+        """Weight (in, out) of linear map j (-1: the u layer); ``members``: only these members'."""
         w = self.W_u if j < 0 else getattr(self, f"W{j}")
-        return w * getattr(self, f"M{j + 1}") if self._masked else w
+        return w if members is None else w[members]
 
     def unstack(self) -> list[MLPPredictor]:
         """The member models as separate :class:`MLPPredictor` objects with the current weights."""
         out = []
         for m in range(self.M):
             norm = {f: (float(a), float(b)) for f, a, b in zip(FEATURES, self.mean[m], self.std[m])}
-            net = MLPPredictor(self.settings, norm)
+            net = MLPPredictor(self.member_settings[m], norm)
             with torch.no_grad():
                 net.first_ctx.weight.copy_(self.W_ctx[m].T)
                 net.first_ctx.bias.copy_(self.b_ctx[m, 0])
@@ -150,16 +163,26 @@ class StackedMLP(nn.Module):
             out.append(net.to(self.W_u.device).eval())
         return out
 
-    def forward_normalised(self, lookback, future_weather, u):
-        """Network outputs in each model's own normalised units, (M * B, H) model-major (training)."""
-        lb, fw, uu = self._split(lookback), self._split(future_weather), self._split(u)
+    def context_normalised(self, lookback, future_weather):
+        """The u-independent first-layer part, (M, B, hidden), of :meth:`forward_normalised`."""
+        lb, fw = self._split(lookback), self._split(future_weather)
         mean, std = self.mean[:, None, None, :], self.std[:, None, None, :]
         x = torch.cat([((lb - mean) / std).flatten(2), ((fw - mean[..., 1:4]) / std[..., 1:4]).flatten(2)], dim=2)
-        z = torch.baddbmm(self.b_ctx, x, self.W_ctx)
-        z = z + torch.bmm((uu - self.mean[:, None, 4:5]) / self.std[:, None, 4:5], self._w(-1))
+        return torch.baddbmm(self.b_ctx, x, self.W_ctx)
+
+    def head_normalised(self, h0, u, members=None):
+        """Network outputs (n * B, H) from the context part ``h0`` (n, B, hidden) and ``u``
+        (n * B, H); ``members``: the n member indices of ``h0``'s rows (default: all members)."""
+        sel = (lambda t: t) if members is None else (lambda t: t[members])  # noqa: E731
+        uu = u.reshape(h0.shape[0], -1, u.shape[-1])
+        z = h0 + torch.bmm((uu - sel(self.mean)[:, None, 4:5]) / sel(self.std)[:, None, 4:5], self._w(-1, members))
         for j in range(self.n_layers):
-            z = torch.baddbmm(getattr(self, f"b{j}"), torch.relu(z), self._w(j))
+            z = torch.baddbmm(sel(getattr(self, f"b{j}")), torch.relu(z), self._w(j, members))
         return z.reshape(-1, z.shape[-1])
+
+    def forward_normalised(self, lookback, future_weather, u):
+        """Network outputs in each model's own normalised units, (M * B, H) model-major (training)."""
+        return self.head_normalised(self.context_normalised(lookback, future_weather), u)
 
     def normalised_target(self, target, lookback):
         """Training targets in each model's output units, (M * B, H) model-major."""
@@ -239,12 +262,20 @@ class EnsembleMLP(nn.Module):
     the mean of its members' predictions (an ensemble; a single member is the model itself). All
     members of all configurations run as one :class:`StackedMLP`; ``predict_vjp`` averages the
     members' written-out gradients, so the gradient MPC treats an ensemble like any model.
+
+    ``scenarios``: one flag per configuration (or one for all); a flagged configuration's MPC
+    objective is the mean of its members' objectives (:meth:`scenario_cost_and_grad`, used by
+    :class:`vexcite.mpc.GradientMPC`) instead of the objective of the mean prediction.
     """
 
-    def __init__(self, groups: list[list[MLPPredictor]]):
+    def __init__(self, groups: list[list[MLPPredictor]], scenarios: bool | list[bool] = False):
         super().__init__()
         if not groups or not all(groups):
             raise ValueError("groups must be a non-empty list of non-empty lists of MLP models")
+        flags = [bool(scenarios)] * len(groups) if isinstance(scenarios, bool) else [bool(f) for f in scenarios]
+        if len(flags) != len(groups):
+            raise ValueError(f"scenarios must be one bool or one per configuration ({len(groups)}), got {len(flags)}")
+        self.has_scenarios = any(flags)
         members = [m for g in groups for m in g]
         self.stack = StackedMLP(members)
         self.settings = self.stack.settings
@@ -252,6 +283,8 @@ class EnsembleMLP(nn.Module):
         self.sizes = [len(g) for g in groups]
         self.register_buffer("_of", torch.tensor([gi for gi, g in enumerate(groups) for _ in g]), persistent=False)
         self.register_buffer("_n", torch.tensor([float(len(g)) for g in groups for _ in g], dtype=torch.float64),
+                             persistent=False)
+        self.register_buffer("_scen", torch.tensor([flags[gi] for gi, g in enumerate(groups) for _ in g]),
                              persistent=False)
 
     def _expand(self, x):
@@ -284,6 +317,27 @@ class EnsembleMLP(nn.Module):
             return out.reshape(-1, gm.shape[-1])
 
         return self._reduce(T), vjp
+
+    def scenario_cost_and_grad(self, ctx, u, cost_fn, need_grad: bool = True):
+        """Objective per row and its gradient in u, with the members as scenarios where flagged.
+
+        ``cost_fn(T_rows, E)`` returns ``(J, dJ/dT, dJ/du direct)`` for member rows, ``E``
+        expanding a per-row tensor to member rows. A scenario configuration's objective is the
+        mean over its members of the objective of each member's prediction; the others' is the
+        objective of the mean prediction (every member row then holds the same value).
+        """
+        E = self._expand
+        T_m, vjp_m = self.stack.predict_vjp(ctx, E(u))
+        B = u.shape[0] // self.G
+        scen = self._scen.repeat_interleave(B)[:, None]
+        T_eval = torch.where(scen, T_m, E(self._reduce(T_m)))
+        c_m, g_T, g_u = cost_fn(T_eval, E)
+        c = self._reduce(c_m)
+        if not need_grad:
+            return c, None
+        # d/du of the mean over members of J_m: the mean of (direct part + member's vjp); for a
+        # mean configuration g_T is the same on every member row, which gives d J(mean)/du
+        return c, self._reduce(g_u + vjp_m(g_T))
 
     def forward(self, lookback, future_weather, u):
         return self.predict(self.encode(lookback, future_weather), u)

@@ -11,6 +11,18 @@ protocol: Adam, lr 0.05, 200 iterations, float32.
 The gradient comes from autograd for any predictor; MLPs (single or stacked) provide
 ``predict_vjp``, a written-out forward/backward of the input gradient, which the optimiser uses
 when ``gradient="auto"`` (the same numbers to float rounding, up to 2x faster for small batches).
+
+Two options beyond the paper, per row (so that one batch can mix them):
+
+- an ensemble predictor (:class:`vexcite.models.EnsembleMLP`) built with ``scenarios`` makes the
+  objective of those rows the *mean of the members' objectives* (each member's prediction a
+  scenario) instead of the objective of the mean prediction; by Jensen's inequality this charges
+  the comfort term for the members' disagreement, i.e. it uses the ensemble's spread;
+- ``trust_rows`` (B, 3) = (weight, lo, hi): a trust region on the plan's horizon mean
+  ``ubar = mean_k u_k``, the penalty ``weight * H * (max(0, lo - ubar)^2 + max(0, ubar - hi)^2)``
+  added to the objective, with [lo, hi] the range of horizon means the model was trained on
+  (see :func:`vexcite.datasets.plan_mean_range`): plans whose energy input the model never saw
+  are penalised.
 """
 
 from __future__ import annotations
@@ -78,6 +90,8 @@ class GradientMPC:
         if hasattr(predictor, "to"):
             predictor.to(device=self.device, dtype=self.dtype)
         self._vjp_model = None
+        if getattr(predictor, "has_scenarios", False) and settings.gradient != "auto":
+            raise ValueError("an ensemble with scenarios needs gradient='auto' (its written-out objective)")
         if settings.gradient == "auto":
             from vexcite.models.mlp import MLPPredictor, StackedMLP
 
@@ -90,6 +104,8 @@ class GradientMPC:
         self.history: list | None = None
         #: optional (B, 3) per-row objective weights (see ``plan``)
         self.row_weights = None
+        #: optional (B, 3) per-row trust region (weight, lo, hi) on the plan's horizon mean
+        self.trust_rows = None
 
     def reset(self) -> None:
         self._prev = None
@@ -141,23 +157,41 @@ class GradientMPC:
         m1 = torch.zeros_like(u)
         m2 = torch.zeros_like(u)
         vm = self._vjp_model
+        tr = None
+        if self.trust_rows is not None:
+            tr = torch.as_tensor(np.asarray(self.trust_rows, float).reshape(B, 3), dtype=dt, device=dev)
+        scen = vm is not None and getattr(vm, "has_scenarios", False)
         with torch.no_grad():
             ctx = (vm or self.model).encode(lb, fw)
         for it in range(n_it + 1):
             last = it == n_it
-            if vm is not None:
+            if scen:
+                c, g = vm.scenario_cost_and_grad(
+                    ctx, u, lambda T, E: cost_and_grads_torch(T, E(u), E(up), E(lo), E(hi), _expand_weights(wts, E)),
+                    need_grad=not last)
+            elif vm is not None:
                 T_hat, vjp = vm.predict_vjp(ctx, u)
                 c, g_T, g_u = cost_and_grads_torch(T_hat, u, up, lo, hi, wts)
-                finite = torch.isfinite(c)
                 if not last:
-                    g = torch.where(finite[:, None], g_u + vjp(g_T), 0.0)
+                    g = g_u + vjp(g_T)
             else:
                 u.requires_grad_(True)
                 T_hat = self.model.predict(ctx, u)
                 c = cost_torch(T_hat, u, up, lo, hi, wts)
+                if tr is not None:
+                    c = c + _trust_penalty(u, tr)[0]
                 finite = torch.isfinite(c)
                 if not last:
                     (g,) = torch.autograd.grad(torch.where(finite, c, torch.zeros_like(c)).sum(), u)
+            if vm is not None:
+                if tr is not None:
+                    pen, g_pen = _trust_penalty(u, tr)
+                    c = c + pen
+                    if not last:
+                        g = g + g_pen
+                finite = torch.isfinite(c)
+                if not last:
+                    g = torch.where(finite[:, None], g, 0.0)
             with torch.no_grad():
                 u = u.detach()
                 better = finite & (c.detach() < best_c)
@@ -193,3 +227,21 @@ class GradientMPC:
         if record:
             info["curve"] = np.array(curve)
         return plan, info
+
+
+def _expand_weights(wts, E):
+    """Objective weights for the member rows of an ensemble (per-row tensors expanded)."""
+    if isinstance(wts, SimpleNamespace):
+        return SimpleNamespace(**{k: E(v) if torch.is_tensor(v) else v for k, v in vars(wts).items()})
+    return wts
+
+
+def _trust_penalty(u, tr):
+    """Trust-region penalty on the plan's horizon mean and its gradient (see the module docstring)."""
+    H = u.shape[1]
+    ubar = u.mean(1)
+    below = torch.clamp(tr[:, 1] - ubar, min=0.0)
+    above = torch.clamp(ubar - tr[:, 2], min=0.0)
+    pen = tr[:, 0] * H * (below**2 + above**2)
+    g = (2 * tr[:, 0] * (above - below))[:, None].expand_as(u)
+    return pen, g
