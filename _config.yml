@@ -5,7 +5,7 @@ author: vexcite developers
 copyright: "2026"
 logo: ""
 only_build_toc_files: true
-exclude_patterns: [".venv/*", "_build/*", "src/*", "tests/*", "data/*", "README.md", "benchmarks/*", "tools/*", "**.ipynb_checkpoints", "node_modules/*"]
+exclude_patterns: [".venv/*", "_build/*", "src/*", "tests/*", "data/*", "README.md", "benchmarks/*", "tools/*", "**.ipynb_checkpoints", "node_modules/*", "**/.*"]
 
 execute:
   # notebooks are executed by papermill before the build (see src/vexcite/cli.py)

@@ -111,9 +111,12 @@ lines = [f"- Best zero-shot configuration: **{best.configuration}**, {best.total
          + (" and within the linear MPC's 5 %." if best["gap [%]"] <= 5 else ".")
          + (f" It beats the linear MPC, which uses the target's data." if best.total < lin.total else
             f" The linear MPC, which uses the target's data, stays {lin.total - best.total:.0f} per building better.")]
+same = cost[cost.config == faithful.configuration].seed.unique()
+full = cost[(cost.kind == "paper") & cost.seed.isin(same)].total.mean()
 lines.append(f"- The paper-faithful MLP-ramp under this chapter's optimiser settings costs {faithful.total:.0f} "
-             f"({faithful['runs']} run(s)); with the full protocol of chapter 4 it costs {paper_row.total:.0f} over "
-             f"{paper_row['runs']} seeds (seed-to-seed sd {seed_sd:.0f}), so the reduced optimiser changes little.")
+             f"(seed(s) {', '.join(map(str, same))}); the same seed(s) with chapter 4's full optimiser cost {full:.0f} "
+             f"({100 * (faithful.total / full - 1):+.1f} %), and chapter 4's {paper_row['runs']} seeds average "
+             f"{paper_row.total:.0f} (seed-to-seed sd {seed_sd:.0f}).")
 lines += [f"- {r.configuration}: {verdict(r)} against the paper-faithful MLP-ramp; "
           f"acausal sensitivity {r['acausal sensitivity']:.3f} (paper-faithful {faithful['acausal sensitivity']:.3f}), "
           f"15-min bias {r['15-min bias [K]']:+.3f} K." for _, r in zs.iterrows() if r.configuration != faithful.configuration]
@@ -144,6 +147,42 @@ if causal_.any() and (~causal_).any():
                  f"discomfort is on the cold side (the model promised warmth the building did not get), "
                  f"{share(zs[causal_]):.0f} % of the causal ones'.")
 display(Markdown("\n".join(lines)))
+"""),
+("md", r"""
+### Reading the diagnostics
+
+This reading was written against the `quick` run; the bullets above are recomputed on every build and
+are the ones to trust where the two disagree.
+
+- **Causality matters most.** A model whose prediction for the next 15 minutes moves with heating
+  planned for hours later offers the optimiser a shortcut: the gradient says that heating *later*
+  warms the room *now*, so the plan defers heating, is re-optimised 15 minutes on, defers again, and
+  the room runs cold. That is why the acausal configurations' discomfort sits almost entirely on the
+  cold side. The masked MLP cannot represent that dependence at all; the penalty only shrinks it
+  (it roughly halves the acausal sensitivity) and recovers part of the cost.
+- **Mixed excitation fixes the gain.** The ramp data alternate between the extremes, so their
+  12-hour horizon means stay in a narrow band around 0.5 and a long steady heating plan, which is
+  what a cold January day needs, is outside them; ramp models underestimate the 12-h response to
+  heating. The mixed data (standard operation, PRBS, random walks with long holds) cover such plans,
+  and the mixed models' 12-h response is closest to the plant's. Mixing helps the acausal and the
+  causal MLP alike, and the two levers add up. The horizon-weighted loss, which spends the model's
+  capacity on the first hours (the part of the plan that is applied), also helps the acausal MLP
+  markedly and lowers its acausal sensitivity.
+- **The spread is information.** The members of an ensemble agree where the training data were dense
+  and disagree where the optimiser extrapolates; minimising the mean of the members' objectives
+  charges the plans they disagree on. Both steps help in both pairs where they can be compared:
+  averaging the members' predictions, then charging their disagreement.
+- **A trust region on the wrong statistic hurts.** Keeping the plan's horizon mean inside the ramp
+  data's band forbids exactly the sustained full heating that cold spells need: the heating falls and
+  the cold-side discomfort rises. Keeping plans near the training data is only as good as the data's
+  coverage of what control needs; mixed excitation widens that coverage instead of constraining the
+  plan.
+- **More of the same data, noise, and the target's December do not fix a structural flaw.** The
+  whole 450-building grid and both winters feed the model more ramp windows of the same kind (at the
+  same number of windows) and move the cost by less than twice the seed-to-seed spread; input noise
+  makes it worse. Fine-tuning on the target's December of standard operation (a schedule tracked by a P
+  controller, so u follows the temperature) teaches closed-loop correlations instead of the response
+  to a plan, and the acausal sensitivity grows.
 """),
 ("md", r"""
 ## Causal structure in the other architectures

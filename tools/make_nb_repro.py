@@ -9,7 +9,7 @@ cells = [
 
 Every number in this book comes from running the notebooks with one *profile*, a frozen set of
 settings (`vexcite.experiment.Profile`). `paper` follows the paper's protocol everywhere; `quick`
-(the default book on 2 CPU cores: about 50 minutes for the paper's chapters and 30 more for
+(the default book on 2 CPU cores: about 50 minutes for the paper's chapters and 19 more for
 chapter 10) and `smoke` (CI, minutes) reduce it. This page lists
 every reduction of every profile, and the full settings of the profile that built this copy of the
 book.

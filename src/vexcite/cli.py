@@ -72,6 +72,8 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
         t0 = time.perf_counter()
         print(f"[vexcite] {nb.name} (profile {p.name}) ...", flush=True)
         target = out_dir / nb.name
+        for stale in out_dir.glob(f".{nb.stem}.*.ipynb"):  # left by a run that was killed outright
+            stale.unlink()
         fd, tmp = tempfile.mkstemp(prefix=f".{nb.stem}.", suffix=".ipynb", dir=out_dir)
         os.close(fd)
         try:
