@@ -101,6 +101,8 @@ seed_sd = paper_row["total sd (seeds)"]
 def verdict(r, ref=faithful):
     diff = r.total - ref.total
     word = "lower" if diff < 0 else "higher"
+    if not np.isfinite(seed_sd):
+        return f"{diff:+.0f} per building ({word}; one seed in this profile: no spread to judge by)"
     sure = abs(diff) > 2 * seed_sd
     return (f"{diff:+.0f} per building ({word}; {'beyond' if sure else 'within'} twice the seed-to-seed "
             f"spread {seed_sd:.0f} of the paper-faithful MLP)")
@@ -110,13 +112,13 @@ lines = [f"- Best zero-shot configuration: **{best.configuration}**, {best.total
          + ("That is within the aim of 10 %" if best["gap [%]"] <= 10 else "That misses the aim of 10 %")
          + (" and within the linear MPC's 5 %." if best["gap [%]"] <= 5 else ".")
          + (f" It beats the linear MPC, which uses the target's data." if best.total < lin.total else
-            f" The linear MPC, which uses the target's data, stays {lin.total - best.total:.0f} per building better.")]
+            f" The linear MPC, which uses the target's data, stays {best.total - lin.total:.0f} per building better.")]
 same = cost[cost.config == faithful.configuration].seed.unique()
 full = cost[(cost.kind == "paper") & cost.seed.isin(same)].total.mean()
 lines.append(f"- The paper-faithful MLP-ramp under this chapter's optimiser settings costs {faithful.total:.0f} "
              f"(seed(s) {', '.join(map(str, same))}); the same seed(s) with chapter 4's full optimiser cost {full:.0f} "
              f"({100 * (faithful.total / full - 1):+.1f} %), and chapter 4's {paper_row['runs']} seeds average "
-             f"{paper_row.total:.0f} (seed-to-seed sd {seed_sd:.0f}).")
+             f"{paper_row.total:.0f}" + (f" (seed-to-seed sd {seed_sd:.0f})." if np.isfinite(seed_sd) else "."))
 lines += [f"- {r.configuration}: {verdict(r)} against the paper-faithful MLP-ramp; "
           f"acausal sensitivity {r['acausal sensitivity']:.3f} (paper-faithful {faithful['acausal sensitivity']:.3f}), "
           f"15-min bias {r['15-min bias [K]']:+.3f} K." for _, r in zs.iterrows() if r.configuration != faithful.configuration]
