@@ -20,26 +20,19 @@ import time
 import torch
 
 from vexcite import experiment as ex
-from vexcite.datasets import WindowDataset
 from vexcite.training import TrainSettings, train_stacked
 
 
 def _members(p, batches: int):
     plan = p.training.mlp
     cache: dict = {}
-    need: dict = {}
-    for lv in p.beyond.levers:
-        if lv.training != ex.PAPER_TRAINING and not lv.finetune:
-            need.setdefault(lv.training, set()).update(ex._lever_seeds(p, lv))
     n_tr = batches * plan.train.batch_size
     settings, members = [], []
-    for tc, seeds in need.items():
-        g = ex._lever_geometry(p, tc)
-        df = ex._lever_frame(p, tc[0], cache)
-        tr = WindowDataset(df, tc[1], stride=g["train_stride"], n_windows=min(n_tr, g["n_train"]))
-        va_df = ex._lever_frame(p, "extra", cache) if tc[1] == "AB" else df
-        va = WindowDataset(va_df, "A" if tc[1] == "AB" else "B", stride=g["val_stride"], n_windows=512)
-        for s in sorted(seeds):
+    for tc, seeds in ex.lever_training_seeds(p).items():
+        if tc == ex.PAPER_TRAINING:
+            continue
+        tr, va = ex._lever_data(p, tc, cache, n_train=n_tr, n_val=512)
+        for s in seeds:
             ts = TrainSettings(**{**plan.train.to_dict(), "seed": s, "epochs": 1, "input_noise": tc[3],
                                   "horizon_tau": tc[4], "acausal_penalty": tc[5], "device": "cpu"})
             settings.append(dataclasses.replace(plan.model, causal=tc[2]))

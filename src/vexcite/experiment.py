@@ -42,7 +42,7 @@ __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "
            "weight_sweep", "ten_weeks", "zero_shot_evaluation", "Lever", "BeyondPlan", "lever_models",
            "lever_loops", "finetuned_models", "december_dataset", "beyond_evaluation", "default_levers",
            "grid_dataset", "extra_winters_dataset", "transformer_levers", "architecture_evaluation",
-           "trust_band"]
+           "trust_band", "lever_training_seeds"]
 
 
 @dataclass(frozen=True)
@@ -400,6 +400,15 @@ def target_weather(profile: str | Profile) -> dict[str, pd.DataFrame]:
     return {c: synthetic_weather(c, p.target_weather_year, p.weather_seed) for c in TARGET_GRID["city"]}
 
 
+def _load_stored_dataset(path: Path, scheme: str, settings: DatasetSettings) -> pd.DataFrame:
+    """A stored dataset; a corrupt or foreign file is never silently overwritten."""
+    try:
+        return load_dataset(path, scheme=scheme, settings=settings)
+    except DatasetError as e:
+        raise DatasetError(f"{e}. The artifact store holds a corrupt or foreign file at {path}; "
+                           "delete it to have it recomputed") from None
+
+
 def source_datasets(profile: str | Profile, schemes=SCHEMES, progress: bool = True) -> dict[str, pd.DataFrame]:
     """The source dataset of each scheme, generated once per profile and settings, then loaded.
 
@@ -417,11 +426,7 @@ def source_datasets(profile: str | Profile, schemes=SCHEMES, progress: bool = Tr
         if not path.is_file():
             todo.append(s)
             continue
-        try:
-            out[s] = load_dataset(path, scheme=s, settings=p.dataset)
-        except DatasetError as e:  # corrupt or foreign: never silently overwritten
-            raise DatasetError(f"{e}. The artifact store holds a corrupt or foreign file at {path}; "
-                               "delete it to have it recomputed") from None
+        out[s] = _load_stored_dataset(path, s, p.dataset)
     if todo:
         src, _ = populations(p)
         fresh = generate_source_data(src, source_weather(p, "A"), source_weather(p, "B"), schemes=todo,
@@ -774,11 +779,7 @@ def banner(profile: str | Profile) -> str:
 def _dataset_file(p: Profile, name: str, key: str, make, settings: DatasetSettings) -> pd.DataFrame:
     path = artifact_dir(p) / "datasets" / f"{name}-{key}.parquet"
     if path.is_file():
-        try:
-            return load_dataset(path, scheme="ramp", settings=settings)
-        except DatasetError as e:
-            raise DatasetError(f"{e}. The artifact store holds a corrupt or foreign file at {path}; "
-                               "delete it to have it recomputed") from None
+        return _load_stored_dataset(path, "ramp", settings)
     save_dataset(make(), path)
     return load_dataset(path, scheme="ramp", settings=settings)
 
@@ -872,11 +873,23 @@ def _lever_frame(p: Profile, data: str, cache: dict) -> pd.DataFrame:
     return cache[data]
 
 
-def _lever_data(p: Profile, tc: tuple, cache: dict):
-    """(train set, validation set) of training configuration ``tc`` (see :func:`_lever_geometry`)."""
+def lever_training_seeds(profile: str | Profile) -> dict[tuple, list[int]]:
+    """The seeds every training configuration (:attr:`Lever.training`) of the levers needs."""
+    p = get_profile(profile)
+    need: dict[tuple, set] = {}
+    for lv in p.beyond.levers:
+        need.setdefault(lv.training, set()).update(_lever_seeds(p, lv))
+    return {tc: sorted(seeds) for tc, seeds in need.items()}
+
+
+def _lever_data(p: Profile, tc: tuple, cache: dict, n_train: int | None = None, n_val: int | None = None):
+    """(train set, validation set) of training configuration ``tc`` (see :func:`_lever_geometry`);
+    ``n_train``/``n_val``: fewer windows than the geometry's (benchmarks)."""
     from vexcite.datasets import WindowDataset
 
-    g = _lever_geometry(p, tc)
+    g = dict(_lever_geometry(p, tc))
+    g["n_train"] = min(g["n_train"], n_train or g["n_train"])
+    g["n_val"] = min(g["n_val"], n_val or g["n_val"])
 
     def windows(data, split, stride, n):  # one object (one table in the stacked gather) per selection
         k = ("windows", data, split, stride, n)
@@ -907,15 +920,10 @@ def lever_models(profile: str | Profile, progress: bool = True) -> dict[tuple, d
     plan = p.training.mlp
     data_key = p.key("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
     d = artifact_dir(p) / "models"
-    need: dict[tuple, list[int]] = {}
-    for lv in p.beyond.levers:
-        seeds = _lever_seeds(p, lv)
-        have = need.setdefault(lv.training, [])
-        need[lv.training] = sorted(set(have) | set(seeds))
     out: dict[tuple, dict] = {}
     todo = []
     cache: dict = {}
-    for tc, seeds in need.items():
+    for tc, seeds in lever_training_seeds(p).items():
         if tc == PAPER_TRAINING:
             gm = generalized_models(p, schemes=["ramp"], archs=["mlp"], progress=progress)
             out[tc] = {s: gm[("ramp", "mlp", s)] for s in seeds}

@@ -312,6 +312,7 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
         key["init"] = h.hexdigest()
     H = sets[0].horizon
     noise = [float(t.input_noise) for t in tss]
+    noisy = [i for i in range(M) if noise[i]]
     hw = None
     if any(t.horizon_tau for t in tss):
         hw = torch.stack([_horizon_weights(t.horizon_tau, H, device) if t.horizon_tau else torch.ones(H, device=device)
@@ -348,13 +349,12 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
             k = len(idx[0])
             tgt = net.normalised_target(b["target"], b["lookback"])
             lb, fw, u = b["lookback"], b["future_weather"], b["future_u"]
-            if any(noise):  # the batch is a fresh gather: noise goes in place into the member's rows
+            if noisy:  # the batch is a fresh gather: noise goes in place into the member's rows
                 lb3, fw3 = lb.view(M, k, *lb.shape[1:]), fw.view(M, k, *fw.shape[1:])
-                for i in range(M):
-                    if noise[i]:
-                        std = net.std[i]
-                        lb3[i] += noise[i] * std * torch.randn(lb3[i].shape, generator=gens[i]).to(device)
-                        fw3[i] += noise[i] * std[1:4] * torch.randn(fw3[i].shape, generator=gens[i]).to(device)
+                for i in noisy:
+                    std = net.std[i]
+                    lb3[i] += noise[i] * std * torch.randn(lb3[i].shape, generator=gens[i]).to(device)
+                    fw3[i] += noise[i] * std[1:4] * torch.randn(fw3[i].shape, generator=gens[i]).to(device)
             h0 = net.context_normalised(lb, fw)
             out = net.head_normalised(h0, u)
             se = ((out - tgt) ** 2).reshape(M, k, H)
