@@ -3,12 +3,14 @@
 - :class:`FMUBuilding` runs one instance of an FMU per building behind the interface of
   :class:`vexcite.sim.Simulator` (``step``, ``step_controller``, ``run``, ``get_state``/``set_state``,
   ``T``, ``time``), so the project's controllers and logs work on any building FMU. What the FMU's
-  variables mean is a :class:`FMUMapping`: the control input, the indoor air temperature and the
-  weather outputs (with units: K is converted to degC), inputs and parameters held fixed, the
-  parameters derived from a :class:`~vexcite.buildings.Building` and the weather-file parameter.
+  variables mean is a :class:`~vexcite.sim.fmu_mapping.FMUMapping` (:mod:`vexcite.sim.fmu_mapping`):
+  the control input, the indoor air temperature, the weather and the mass temperatures (outputs or
+  local variables; K is converted to degC), inputs and parameters held fixed, the parameters derived
+  from a :class:`~vexcite.buildings.Building`, the weather file and the profile tables it reads.
 - :data:`BUILDA` is the mapping of the paper's reference FMU (BuilDa): input ``ctrSignalHeating``,
-  outputs ``thermalZone.TAir`` [K] and ``weaBus.*``, parameters set from a Building with the same
-  SPEC §2b formulas the built-in model uses (:func:`builda_parameters`).
+  the locals ``thermalZone.TAir`` [K], the capacities' temperatures and ``weaBus.*``, parameters set
+  from a Building with the formulas the built-in model uses, and zero internal-gain and
+  window-opening tables (the paper's setting) unless real profiles are given.
 - :func:`export_fmu` packs the built-in model of one Building and a weather year into an FMI 2.0
   co-simulation FMU with pythonfmu (input ``u``, outputs ``T_air``, the ten mass temperatures and the
   weather; every Building field a parameter), and :data:`VEXCITE` is its mapping. The exported FMU
@@ -17,159 +19,72 @@
 
 FMU time is seconds since 1 January 00:00 of a non-leap year (BuilDa: 1 December = 28857600) and the
 weather year repeats; the controller gets epoch seconds as with the built-in simulator.
+
+FMUs are quiet: the solver chatter some FMUs print (OpenModelica writes it to the process's standard
+output, past the FMI logger) is captured while instances start, and shown only with ``log=True``
+or in the message of an :class:`FMUError` when an FMU fails to start.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import contextlib
+import ctypes
 import json
 import os
 import shutil
+import sys
 import tempfile
 import zipfile
-from dataclasses import dataclass, field
+from collections import deque
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
 
 from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
+from vexcite.sim.fmu_mapping import (BUILDA, READABLE, VEXCITE, FMUMapping, builda_parameters, building_spec,
+                                     check_profile_file, vexcite_parameters, write_zero_profile)
 from vexcite.sim.simulator import SimulationResult, _as_buildings, _check_u, _check_u_array
 from vexcite.weather import STEP_S, year_positions
 
 __all__ = ["FMUError", "FMUMapping", "BUILDA", "VEXCITE", "builda_parameters", "vexcite_parameters",
            "FMUBuilding", "export_fmu", "fmu_variables"]
 
-FACADES = ("S", "W", "N", "E")
-
 
 class FMUError(ValueError):
     """An FMU file that cannot be used as asked (not FMI 2.0 co-simulation, missing variables...)."""
 
 
-def builda_parameters(b: Building) -> dict[str, float]:
-    """BuilDa (reference FMU) parameter values of a Building, from the SPEC §2b formulas.
-
-    Facade index 1..4 = S, W, N, E (the order of the built-in model). RC chains inside to outside.
-    """
-    rc = b.rc_parameters()
-    tz = "thermalZone."
-    p: dict[str, float] = {"heatingPower": b.P_nom}
-    for j in range(4):
-        p[f"{tz}AExt[{j + 1}]"] = float(b.A_wall_facade[j])
-        p[f"{tz}AWin[{j + 1}]"] = float(b.A_win_facade[j])
-        p[f"{tz}ATransparent[{j + 1}]"] = float(b.A_transparent[j])
-        p[f"eqAirTemp.wfWall[{j + 1}]"] = float(b.A_wall_facade[j] / b.A_wall)
-        p[f"eqAirTemp.wfWin[{j + 1}]"] = float(b.A_win_facade[j] / b.A_win)
-    p[tz + "AFloor"] = b.A_floor
-    p[tz + "ARoof"] = b.A_roof
-    p[tz + "AInt"] = b.A_int
-    p[tz + "VAir"] = b.V_air
-    for name, key in (("Ext", "ext"), ("Roof", "roof"), ("Floor", "floor")):
-        R, C = rc[f"R_{key}"], rc[f"C_{key}"]
-        for i in range(3):
-            p[f"{tz}R{name}[{i + 1}]"] = float(R[i])
-            p[f"{tz}C{name}[{i + 1}]"] = float(C[i])
-        p[f"{tz}R{name}Rem"] = float(R[3])
-    for i in range(3):
-        p[f"{tz}RInt[{i + 1}]"] = float(rc["R_int"][i])
-        p[f"{tz}CInt[{i + 1}]"] = float(rc["C_int"][i])
-    p[tz + "RWin"] = float(rc["R_win"])
-    p[tz + "gWin"] = b.g_win
-    p["corGDouPan.UWin"] = b.U_window
-    p["airChangeRate"] = b.air_change_rate
-    return p
+@contextlib.contextmanager
+def _captured_c_output(sink: Path, echo: bool):
+    """Send what C code writes to file descriptors 1 and 2 to ``sink`` while the block runs
+    (echoed to ``sys.stdout`` afterwards if ``echo``)."""
+    libc = ctypes.CDLL(None)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with open(sink, "ab") as f:
+        try:
+            os.dup2(f.fileno(), 1)
+            os.dup2(f.fileno(), 2)
+            yield
+        finally:
+            libc.fflush(None)
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+    if echo:
+        sys.stdout.write(Path(sink).read_text(errors="replace"))
 
 
-def vexcite_parameters(b: Building) -> dict:
-    """Parameters of an FMU made by :func:`export_fmu`: every Building field (optional ones resolved)."""
-    return {k: v for k, (_, v) in _building_spec(b).items()}
-
-
-def _building_spec(b: Building) -> dict:
-    out = {}
-    for f in dataclasses.fields(b):
-        if f.name == "id":
-            continue
-        v = {"U_win": b.U_window, "design_temperature": b.theta_e}.get(f.name, getattr(b, f.name))
-        if isinstance(v, str):
-            out[f.name] = ("string", v)
-        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool):
-            out[f.name] = ("integer", int(v))
-        else:
-            out[f.name] = ("real", float(v))
-    return out
-
-
-@dataclass(frozen=True)
-class FMUMapping:
-    """What an FMU's variables mean to vexcite.
-
-    control : input variable of the heating signal u in [0, 1]
-    T_air : output variable of the indoor air temperature; ``T_air_unit`` "K" or "degC"
-    weather : output variables of the weather ``{"T_out", "Q_dir", "Q_dif", "Q_glo"}`` (any subset;
-        ``T_out`` in ``weather_T_unit``), logged like the simulator's weather
-    states : further outputs logged as the state (e.g. mass temperatures), in ``T_air_unit``
-    fixed_inputs / fixed_parameters : values set once (e.g. cooling and window signals held at 0)
-    parameters : Building -> {parameter: value} for FMUs whose parameter names are known
-    weather_file : string parameter naming the weather file; ``weather_format`` the file type
-        written from weather frames ("parquet"), or None where only files can be given ("mos")
-    initial_temperature : parameter of the initial temperature [degC], if the FMU has one
-    """
-
-    name: str
-    control: str
-    T_air: str
-    T_air_unit: str = "degC"
-    weather: dict = field(default_factory=dict)
-    weather_T_unit: str = "degC"
-    states: tuple = ()
-    fixed_inputs: dict = field(default_factory=dict)
-    fixed_parameters: dict = field(default_factory=dict)
-    parameters: Callable[[Building], dict] | None = None
-    weather_file: str | None = None
-    weather_format: str | None = None
-    initial_temperature: str | None = None
-
-    def __post_init__(self):
-        for u in (self.T_air_unit, self.weather_T_unit):
-            if u not in ("K", "degC"):
-                raise ValueError(f"temperature units must be 'K' or 'degC', got {u!r}")
-        bad = set(self.weather) - {"T_out", "Q_dir", "Q_dif", "Q_glo"}
-        if bad:
-            raise ValueError(f"weather keys must be T_out, Q_dir, Q_dif, Q_glo; got {sorted(bad)}")
-
-    def names(self, building: Building | None = None) -> list[str]:
-        """Every FMU variable the mapping uses (with the Building parameters if a building is given)."""
-        out = [self.control, self.T_air, *self.weather.values(), *self.states, *self.fixed_inputs,
-               *self.fixed_parameters]
-        out += [n for n in (self.weather_file, self.initial_temperature) if n]
-        if building is not None and self.parameters is not None:
-            out += list(self.parameters(building))
-        return list(dict.fromkeys(out))
-
-
-#: the paper's reference FMU (BuilDa, Modelica/AixLib FourElements)
-BUILDA = FMUMapping(
-    name="BuilDa",
-    control="ctrSignalHeating", T_air="thermalZone.TAir", T_air_unit="K",
-    weather={"T_out": "weaBus.TDryBul", "Q_dir": "weaBus.HDirNor", "Q_dif": "weaBus.HDifHor",
-             "Q_glo": "weaBus.HGloHor"}, weather_T_unit="K",
-    fixed_inputs={"ctrSignalCooling": 0.0, "ctrSignalWindowOpening": 0.0},
-    fixed_parameters={"UseInternalController.k": 0},
-    parameters=builda_parameters, weather_file="weaDat.filNam", weather_format=None)
-
-_STATE_NAMES = ("wall1", "wall2", "wall3", "roof1", "roof2", "floor1", "floor2", "int1", "int2", "int3")
-#: FMUs exported by :func:`export_fmu`
-VEXCITE = FMUMapping(
-    name="vexcite",
-    control="u", T_air="T_air",
-    weather={"T_out": "T_out", "Q_dir": "Q_dir", "Q_dif": "Q_dif", "Q_glo": "Q_glo"},
-    states=tuple(f"T_{s}" for s in _STATE_NAMES),
-    parameters=vexcite_parameters, weather_file="weather_file", weather_format="parquet",
-    initial_temperature="T0")
+def _last_lines(path: Path, n: int = 6) -> str:
+    if not path.is_file():
+        return ""
+    lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    return "\n".join(lines[-n:])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -223,28 +138,46 @@ class FMUBuilding:
 
     Parameters
     ----------
-    fmu : path of an FMI 2.0 co-simulation FMU
-    buildings : Building, list or population frame, or None (then ``n`` instances with the FMU's
-        own parameters). With a mapping that knows the parameter names, each instance gets its
-        building's parameters.
-    weather : None (the FMU's own weather), a weather frame, ``{city: frame}``, a list of frames,
-        or a file path / ``{city: path}`` given to the mapping's weather-file parameter. Frames are
-        written to files of the mapping's ``weather_format``.
-    start, end : period (15-min steps, ``end`` exclusive), like the simulator
-    mapping : :class:`FMUMapping` (default :data:`VEXCITE`)
-    substeps : controller sub-steps per 15 min (10: 90 s)
-    T0 : initial temperature of every state [degC], set where the mapping has a parameter for it
-    parameters : further ``{name: value}`` set on every instance
+    fmu : path
+        An FMI 2.0 co-simulation FMU.
+    buildings : Building, list or population frame, or None
+        With a mapping that knows the parameter names, each instance gets its building's
+        parameters; None: ``n`` instances with the FMU's own parameters.
+    weather : None, frame, ``{city: frame}``, list of frames, path or ``{city: path}``
+        None: the FMU's own weather. Frames are written to files of the mapping's
+        ``weather_format``; paths are given to the mapping's weather-file parameter as they are
+        (the reference FMU reads Modelica ``.mos`` files).
+    start, end : timestamp-like
+        Period (15-min steps, ``end`` exclusive), like the simulator.
+    mapping : FMUMapping
+        What the FMU's variables mean (default :data:`VEXCITE`; :data:`BUILDA` for the reference FMU).
+    substeps : int
+        Controller sub-steps per 15 min (10: 90 s).
+    T0 : float or None
+        Initial temperature of every state [degC]. Set where the mapping has a parameter for it;
+        otherwise the FMU's own initial air temperature must equal it (checked), so that a run
+        never starts from another state than asked. None: whatever the FMU starts with.
+    parameters : dict or None
+        Further ``{name: value}`` set on every instance.
+    profiles : dict or None
+        ``{file parameter: path}`` of profile tables (e.g. a household's internal gains
+        ``"internalGain.fileName"``); every file parameter of the mapping not given here gets the
+        zero table (no occupants, windows closed). Each file is checked before the FMU reads it.
+    log : bool
+        Show the FMU's log (FMI logging on, and what the FMU prints while it starts). Off by default.
     """
 
     def __init__(self, fmu, buildings=None, weather=None, start="2025-01-01", end="2025-01-08", *,
                  mapping: FMUMapping = None, substeps: int = 10, n: int | None = None, T0: float | None = 20.0,
-                 parameters: dict | None = None):
+                 parameters: dict | None = None, profiles: dict | None = None, log: bool = False):
         from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
 
         self.mapping = mapping = mapping or VEXCITE
+        if not isinstance(mapping, FMUMapping):
+            raise TypeError(f"mapping must be an FMUMapping, got {type(mapping).__name__}")
         self.path = Path(fmu)
+        self.log = bool(log)
         md = self._md = _read(self.path)
         if buildings is None:
             if not isinstance(n, (int, np.integer)) or n < 1:
@@ -262,42 +195,77 @@ class FMUBuilding:
             raise ValueError(f"the period [start, end) is empty: start={start}, end={end}")
         self.start = self.index[0]
         self._vars = {v.name: v for v in md.modelVariables}
+        profiles = dict(profiles or {})
+        unknown = sorted(set(profiles) - set(mapping.profiles))
+        if unknown:
+            raise ValueError(f"profiles names {unknown}, which are not profile parameters of the {mapping.name!r} "
+                             f"mapping; it has {sorted(mapping.profiles) or 'none'}")
         b0 = self.buildings[0] if self.buildings else None
         wanted = mapping.names(b0) + list(parameters or {})
         missing = [x for x in wanted if x not in self._vars]
         if missing:
             raise FMUError(f"{self.path.name} lacks the variables {missing} of the {mapping.name!r} mapping; "
                            f"it has: {_available(md)}")
-        for name, want in ((mapping.control, "input"), (mapping.T_air, "output")):
-            if self._vars[name].causality != want:
-                raise FMUError(f"{self.path.name}: {name!r} is a {self._vars[name].causality} variable, "
-                               f"the mapping needs an {want}")
+        if self._vars[mapping.control].causality != "input":
+            raise FMUError(f"{self.path.name}: the control {mapping.control!r} is a "
+                           f"{self._vars[mapping.control].causality} variable; the mapping needs an input")
+        for name in mapping.readable():
+            if self._vars[name].causality not in READABLE:
+                raise FMUError(f"{self.path.name}: {name!r} is a {self._vars[name].causality} variable; the "
+                               f"mapping reads it every step, so it must be one of {list(READABLE)}")
         files = self._weather_files(weather)
         self._tmp = Path(tempfile.mkdtemp(prefix="vexcite-fmu-"))
-        self._unzip = extract(str(self.path), unzipdir=str(self._tmp / "fmu"))
+        try:
+            profile_files = {}
+            for param, table in mapping.profiles.items():
+                if param in profiles:
+                    profile_files[param] = check_profile_file(profiles[param], table, param)
+                else:
+                    profile_files[param] = write_zero_profile(self._tmp / f"zero-{table}.txt", table)
+            self.profiles = {k: str(v) for k, v in profile_files.items()}
+            self._unzip = extract(str(self.path), unzipdir=str(self._tmp / "fmu"))
+        except BaseException:
+            self.close()
+            raise
         self._t_fmu0 = float(year_positions([self.start])[0] * STEP_S)
         self._t_epoch0 = epoch_seconds(self.start)
         self._inst = []
+        self._messages: deque = deque(maxlen=50)
+        self._callbacks = self._make_callbacks()
+        chatter = self._tmp / "fmu-output.txt"
+        stage = "instantiate"
         try:
-            for i in range(self._n):
-                fmu_i = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip,
-                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"vexcite{i}")
-                fmu_i.instantiate()
-                self._inst.append(fmu_i)
-                vals = dict(mapping.fixed_parameters)
-                if self.buildings is not None and mapping.parameters is not None:
-                    vals.update(mapping.parameters(self.buildings[i]))
-                if files is not None:
-                    vals[mapping.weather_file] = str(files[i])
-                if T0 is not None and mapping.initial_temperature:
-                    vals[mapping.initial_temperature] = float(T0)
-                vals.update(parameters or {})
-                vals.update(mapping.fixed_inputs)
-                vals[mapping.control] = 0.0
-                fmu_i.setupExperiment(startTime=self._t_fmu0)
-                self._set(fmu_i, vals)
-                fmu_i.enterInitializationMode()
-                fmu_i.exitInitializationMode()
+            with _captured_c_output(chatter, echo=self.log):
+                for i in range(self._n):
+                    stage = f"instance {i}: fmi2Instantiate"
+                    fmu_i = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip,
+                                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"vexcite{i}")
+                    fmu_i.instantiate(callbacks=self._callbacks, loggingOn=self.log)
+                    self._inst.append(fmu_i)
+                    vals = dict(mapping.fixed_parameters)
+                    if self.buildings is not None and mapping.parameters is not None:
+                        vals.update(mapping.parameters(self.buildings[i]))
+                    if files is not None:
+                        vals[mapping.weather_file] = str(files[i])
+                    if T0 is not None and mapping.initial_temperature:
+                        vals[mapping.initial_temperature] = float(T0)
+                    vals.update(profile_files)
+                    vals.update(parameters or {})
+                    vals.update(mapping.fixed_inputs)
+                    vals[mapping.control] = 0.0
+                    fmu_i.setupExperiment(startTime=self._t_fmu0)
+                    self._set(fmu_i, vals)
+                    stage = f"instance {i}: fmi2EnterInitializationMode/fmi2ExitInitializationMode"
+                    fmu_i.enterInitializationMode()
+                    fmu_i.exitInitializationMode()
+        except FMUError:
+            self.close()
+            raise
+        except Exception as e:
+            said = "\n".join(m for m in [*self._messages, _last_lines(chatter)] if m)
+            self.close()
+            raise FMUError(f"{self.path.name} could not start ({stage}): {e}"
+                           + (f"\nthe FMU said:\n{said}" if said else "")) from None
         except BaseException:
             self.close()
             raise
@@ -308,6 +276,33 @@ class FMUBuilding:
         self._vr_x = [self._vars[s].valueReference for s in mapping.states]
         self.k = 0
         self._T = self._read_T()
+        if T0 is not None and not mapping.initial_temperature and np.abs(self._T - T0).max() > 1e-6:
+            found = float(self._T[np.argmax(np.abs(self._T - T0))])
+            self.close()
+            raise FMUError(f"{self.path.name} starts at {found:.4g} degC and the {mapping.name!r} mapping has no "
+                           f"initial-temperature parameter, so T0={T0} cannot be set; pass T0=None to accept "
+                           "the FMU's own initial state")
+
+    def _make_callbacks(self):
+        """FMI callbacks whose logger keeps the last messages (and prints them with ``log=True``)."""
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+
+        labels = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+        def logger(env, instance, status, category, message):
+            text = (f"[{labels[status] if 0 <= status < len(labels) else status}] "
+                    f"{(message or b'').decode('utf-8', 'replace')}")
+            self._messages.append(text)
+            if self.log:
+                print(text, flush=True)
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        return cb
 
     # ----- helpers ------------------------------------------------------------------------
     def _weather_files(self, weather):
@@ -418,7 +413,12 @@ class FMUBuilding:
 
     def _do(self, t: float, h: float) -> None:
         for i, inst in enumerate(self._inst):
-            status = inst.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            try:
+                status = inst.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            except Exception as e:
+                said = "\n".join(list(self._messages)[-6:])
+                raise RuntimeError(f"{self.path.name} instance {i}: doStep at t={t} s failed ({e})"
+                                   + (f"; the FMU said:\n{said}" if said else "")) from None
             if status not in (None, 0):
                 raise RuntimeError(f"{self.path.name} instance {i}: doStep at t={t} s returned status {status}")
 
@@ -536,7 +536,7 @@ def export_fmu(building: Building, weather: pd.DataFrame, path, *, validate: boo
         src.mkdir()
         script = src / "vexcite_building.py"
         shutil.copy2(Path(__file__).with_name("_fmu_slave.py"), script)
-        spec = {"fields": _building_spec(building), "weather_file": "weather.parquet", "id": building.id}
+        spec = {"fields": building_spec(building), "weather_file": "weather.parquet", "id": building.id}
         (src / "building.json").write_text(json.dumps(spec, indent=1))
         weather.to_parquet(src / "weather.parquet")
         out = FmuBuilder.build_FMU(script, dest=tmp / "VexciteBuilding.fmu",
