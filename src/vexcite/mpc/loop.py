@@ -31,6 +31,7 @@ from vexcite.mpc.objective import Weights, horizon_band
 from vexcite.mpc.plant import PlantModel
 from vexcite.mpc.qp import QPMPC
 from vexcite.sim import Simulator
+from vexcite.sim.plant import BuiltInPlant, FMUPlant
 
 __all__ = ["LoopSettings", "LoopResult", "run_closed_loop", "PIControl", "OracleMPC", "LinearMPC",
            "NeuralMPC", "StandardOperation", "StandardControl", "save_loop", "load_loop", "split_copies"]
@@ -227,13 +228,34 @@ class LoopResult:
 
 
 def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopSettings(),
-                    progress: bool = False, copies: int = 1) -> LoopResult:
+                    progress: bool = False, copies: int = 1,
+                    plant: BuiltInPlant | FMUPlant | None = None) -> LoopResult:
     """Run ``controller`` in closed loop on all ``targets`` (population frame or Buildings).
 
-    ``copies``: simulate ``copies`` independent copies of the targets in one batch (row
-    ``c * n + i`` is copy c of target i, with target i's schedule and weather), e.g. one copy per
-    model of a stacked predictor; :func:`split_copies` separates the result.
+    Parameters
+    ----------
+    targets : population frame or list of Building
+    weather : weather frame, ``{city: frame}`` or list of frames
+        What the plant and the controllers see (measurements and the perfect forecast).
+    controller : PIControl, OracleMPC, LinearMPC, NeuralMPC, StandardControl or StandardOperation
+    settings : LoopSettings
+        Period, horizon, lookback, sub-steps, December schedules, weights.
+    progress : bool
+        Show a progress bar over the steps.
+    copies : int
+        Simulate ``copies`` independent copies of the targets in one batch (row ``c * n + i`` is
+        copy c of target i, with target i's schedule and weather), e.g. one copy per model of a
+        stacked predictor; :func:`split_copies` separates the result.
+    plant : BuiltInPlant, FMUPlant or None
+        The plant: the built-in simulator (None, the default) or a building FMU, e.g. the paper's
+        reference FMU (:class:`vexcite.sim.plant.FMUPlant`). Every controller runs on either; on an
+        FMU plant the oracle MPC predicts with the built-in model of the same buildings, from the
+        FMU's state (see :class:`vexcite.sim.plant.CoupledFMU`). ``extra["plant"]`` of the result
+        names it.
     """
+    plant = BuiltInPlant() if plant is None else plant
+    if not isinstance(plant, (BuiltInPlant, FMUPlant)):
+        raise TypeError(f"plant must be a BuiltInPlant or an FMUPlant, got {type(plant).__name__}")
     blds = buildings_from_frame(targets) if isinstance(targets, pd.DataFrame) else list(targets)
     n_base = len(blds)
     if not isinstance(copies, (int, np.integer)) or copies < 1:
@@ -245,7 +267,12 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
     if not (w0 <= start < end):
         raise ValueError(f"need warmup_start <= start < end, got {w0}, {start}, {end}")
     sim_end = end + pd.Timedelta(minutes=15 * s.horizon)
-    sim = Simulator(blds, weather, w0, sim_end, substeps=s.substeps)
+    with plant.open(blds, weather, w0, sim_end, substeps=s.substeps) as sim:
+        return _run(sim, blds, n_base, int(copies), controller, s, start, end, progress, plant.name)
+
+
+def _run(sim, blds, n_base, copies, controller, s, start, end, progress, plant_name) -> LoopResult:
+    """The loop itself, on an opened plant (see :func:`run_closed_loop`)."""
     hist = _History(sim)
     k0 = sim.step_index(start)
     k1 = sim.step_index(end)
@@ -303,7 +330,8 @@ def run_closed_loop(targets, weather, controller, settings: LoopSettings = LoopS
                       history={"T": hist.T, "u": hist.u, "T_out": hist.T_out, "Q_dir": hist.Q_dir,
                                "Q_dif": hist.Q_dif, "index": sim.index,
                                "schedule": std.schedule},
-                      k0=k0, extra={"thetas": getattr(controller, "thetas", None), "fallback_rows": fb_rows})
+                      k0=k0, extra={"thetas": getattr(controller, "thetas", None), "fallback_rows": fb_rows,
+                                    "plant": plant_name})
 
 
 def save_loop(result: LoopResult, path) -> "Path":
@@ -402,5 +430,6 @@ def split_copies(result: LoopResult, copies: int, names: list[str] | None = None
             predictions=None if result.predictions is None else result.predictions[sl],
             seconds=result.seconds, fallbacks=int(np.asarray(result.extra.get("fallback_rows", np.zeros(N)))[sl].sum())
             if "fallback_rows" in result.extra else result.fallbacks,
-            history=h, k0=result.k0, extra={"batch_rows": N, "copies": copies}))
+            history=h, k0=result.k0,
+            extra={"batch_rows": N, "copies": copies, "plant": result.extra.get("plant", "built-in simulator")}))
     return out

@@ -1,0 +1,266 @@
+"""The plant of a closed loop: the built-in simulator, or a building FMU (the paper's own simulator).
+
+A closed loop (:func:`vexcite.mpc.loop.run_closed_loop`) asks its plant for one thing: "open the
+plant for these buildings, this weather and this period", as a context manager that yields an
+object with the interface of :class:`vexcite.sim.Simulator`:
+
+- ``n``, ``n_steps``, ``index``, ``time``, ``step_index(time)``;
+- ``weather``: the 15-min interval means ``T_out`` [degC], ``Q_dir``, ``Q_dif`` [W/m2] (N, K) that the
+  controllers see as measurements and as their perfect forecast;
+- ``step(u)`` (u held for 15 min) and ``step_controller(controller)`` (the controller acts every
+  sub-step, 90 s), both returning what the simulator returns;
+- for model-based controllers that use the plant's own model (the oracle MPC): ``disc`` (the
+  discrete model of the built-in simulator), ``w`` (its exogenous inputs (N, K, 8)) and ``x``
+  (the current state (N, 11) in the model's order).
+
+:class:`BuiltInPlant` opens a :class:`~vexcite.sim.Simulator`. :class:`FMUPlant` opens a
+:class:`CoupledFMU`: one FMU instance per building (:class:`~vexcite.sim.fmu.FMUBuilding`) with the
+built-in model of the same buildings and weather beside it. The FMU is the plant; the built-in
+model supplies what an FMU does not have: the controllers' weather series (computed from the same
+weather file the FMU reads, with the reader the FMU uses), and the model an oracle MPC predicts with.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vexcite.sim.fmu_mapping import BUILDA, FMUMapping
+from vexcite.sim.simulator import Simulator, resolve_weather
+
+__all__ = ["BuiltInPlant", "FMUPlant", "CoupledFMU"]
+
+
+@dataclass(frozen=True)
+class BuiltInPlant:
+    """The built-in simulator as the plant (the default of every closed loop).
+
+    Attributes
+    ----------
+    solar_model : {"pvlib", "reference"}
+        Solar position of the simulator (see :class:`vexcite.sim.Simulator`).
+    """
+
+    solar_model: str = "pvlib"
+
+    @property
+    def name(self) -> str:
+        return "built-in simulator"
+
+    @contextlib.contextmanager
+    def open(self, buildings, weather, start, end, *, substeps: int = 10):
+        """A :class:`~vexcite.sim.Simulator` of ``buildings`` over [start, end)."""
+        yield Simulator(buildings, weather, start, end, substeps=substeps, solar_model=self.solar_model)
+
+
+@dataclass(frozen=True)
+class FMUPlant:
+    """A building FMU as the plant: by default the paper's reference FMU (BuilDa).
+
+    Attributes
+    ----------
+    fmu : str or Path
+        Path of an FMI 2.0 co-simulation FMU.
+    mapping : FMUMapping
+        What its variables mean (default :data:`vexcite.sim.fmu.BUILDA`).
+    weather_files : dict or None
+        ``{city: path}`` of the weather files the FMU reads. None: each weather frame's own file
+        (``frame.attrs["source"]``, set by :func:`vexcite.weather.read_mos`), so the FMU and the
+        controllers read the same file; generated weather then needs files written first
+        (:func:`vexcite.weather.write_mos`). Mappings that read weather frames need none.
+    profiles : dict or None
+        ``{file parameter: path}`` of occupant profiles (see :class:`~vexcite.sim.fmu.FMUBuilding`);
+        None: the zero tables (no occupants, windows closed: the paper's setting).
+    log : bool
+        Show the FMU's log.
+    """
+
+    fmu: str | Path
+    mapping: FMUMapping = BUILDA
+    weather_files: dict | None = None
+    profiles: dict | None = field(default=None)
+    log: bool = False
+
+    def __post_init__(self):
+        if not isinstance(self.fmu, (str, os.PathLike)):
+            raise TypeError(f"fmu must be the path of an FMU, got {type(self.fmu).__name__}")
+        if not Path(self.fmu).is_file():
+            raise FileNotFoundError(f"FMU file not found: {str(self.fmu)!r}")
+        if not isinstance(self.mapping, FMUMapping):
+            raise TypeError(f"mapping must be an FMUMapping, got {type(self.mapping).__name__}")
+
+    @property
+    def name(self) -> str:
+        return f"FMU {Path(self.fmu).name} ({self.mapping.name} mapping)"
+
+    def files_for(self, buildings, frames: list[pd.DataFrame]) -> list:
+        """The weather the FMU gets for each building: frames for mappings that read frames,
+        else the file of each building's city (``weather_files``, or the frame's source file)."""
+        from vexcite.sim.fmu import FMUError
+
+        if self.mapping.weather_format is not None:
+            return list(frames)
+        out = []
+        for b, f in zip(buildings, frames):
+            if self.weather_files is not None:
+                if b.city not in self.weather_files:
+                    raise ValueError(f"weather_files has no file for the city {b.city!r}; it has "
+                                     f"{sorted(self.weather_files)}")
+                out.append(Path(self.weather_files[b.city]))
+                continue
+            src = str(f.attrs.get("source", ""))
+            if not src or not Path(src).is_file():
+                raise FMUError(f"the {self.mapping.name!r} FMU reads its weather from files, and the weather "
+                               f"frame of {b.city} names no file it came from (source: {src or 'none'!r}); "
+                               "read the weather with vexcite.weather.read_mos, or give "
+                               "FMUPlant(weather_files={city: path})")
+            out.append(Path(src))
+        return out
+
+    @contextlib.contextmanager
+    def open(self, buildings, weather, start, end, *, substeps: int = 10):
+        """A :class:`CoupledFMU` of ``buildings`` over [start, end), closed afterwards."""
+        plant = CoupledFMU(self, buildings, weather, start, end, substeps=substeps)
+        try:
+            yield plant
+        finally:
+            plant.close()
+
+
+class _Replay:
+    """A controller that replays recorded sub-step signals (to step the companion model)."""
+
+    def __init__(self, U: np.ndarray):
+        self.U, self.s = U, 0
+
+    def __call__(self, T, t):
+        u = self.U[self.s]
+        self.s += 1
+        return u
+
+
+class _Recorder:
+    """Wraps a controller and records the signal of each sub-step."""
+
+    def __init__(self, controller):
+        self.controller, self.U = controller, []
+
+    def __call__(self, T, t):
+        u = np.asarray(self.controller(T, t), float)
+        self.U.append(np.broadcast_to(u, T.shape).copy())
+        return u
+
+
+class CoupledFMU:
+    """An FMU plant with the built-in model of the same buildings beside it.
+
+    The FMU (:class:`~vexcite.sim.fmu.FMUBuilding`, one instance per building) is stepped with the
+    controllers' signals and gives the measured air temperature. The built-in model
+    (:class:`~vexcite.sim.Simulator`) of the same buildings and weather is stepped with the same
+    signals (every sub-step) and supplies the weather series the controllers see, the discrete
+    model and its exogenous inputs.
+
+    The state ``x`` (N, 11): where the mapping exposes the FMU's mass temperatures (the reference
+    FMU's do), it is the FMU's own state, the air temperature and the ten capacities in the model's
+    order. Otherwise it is the built-in model's state, run alongside with the same inputs, with its
+    air temperature set to the FMU's measured one after every step (an open-loop observer of the
+    masses).
+    """
+
+    def __init__(self, spec: FMUPlant, buildings, weather, start, end, *, substeps: int = 10):
+        from vexcite.sim.fmu import FMUBuilding
+
+        self.model = Simulator(buildings, weather, start, end, substeps=substeps)
+        frames = resolve_weather(self.model.buildings, weather)
+        self.fmu = FMUBuilding(spec.fmu, self.model.buildings, spec.files_for(self.model.buildings, frames),
+                               start, end, mapping=spec.mapping, substeps=substeps, T0=20.0,
+                               profiles=spec.profiles, log=spec.log)
+        if not np.array_equal(self.fmu.index, self.model.index):  # pragma: no cover - same constructor arguments
+            raise RuntimeError("FMU and built-in model disagree on the period")
+        self.has_states = bool(spec.mapping.states)
+        self.name = spec.name
+
+    # ----- the simulator interface ------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.model.n
+
+    @property
+    def n_steps(self) -> int:
+        return self.model.n_steps
+
+    @property
+    def index(self) -> pd.DatetimeIndex:
+        return self.model.index
+
+    @property
+    def buildings(self):
+        return self.model.buildings
+
+    @property
+    def k(self) -> int:
+        return self.fmu.k
+
+    @property
+    def time(self) -> pd.Timestamp:
+        return self.fmu.time
+
+    @property
+    def T(self) -> np.ndarray:
+        """Measured indoor air temperature (N,) [degC] (the FMU's)."""
+        return self.fmu.T
+
+    @property
+    def weather(self) -> dict:
+        return self.model.weather
+
+    @property
+    def disc(self):
+        return self.model.disc
+
+    @property
+    def w(self) -> np.ndarray:
+        return self.model.w
+
+    @property
+    def x(self) -> np.ndarray:
+        """Plant state (N, 11) [degC] in the built-in model's order (see the class docstring)."""
+        if self.has_states:
+            return np.concatenate([self.fmu.T[:, None], self.fmu.states()], axis=1)
+        return self.model.x.copy()
+
+    def step_index(self, time) -> int:
+        return self.model.step_index(time)
+
+    def step(self, u) -> np.ndarray:
+        """One 15-min step of the FMU (and of the model) with u held; returns the FMU's T (N,)."""
+        T = self.fmu.step(u)
+        self.model.step(u)
+        self._observe(T)
+        return T
+
+    def step_controller(self, controller):
+        """One 15-min step with ``controller`` acting every sub-step on the FMU's temperature."""
+        rec = _Recorder(controller)
+        T, um, u2 = self.fmu.step_controller(rec)
+        self.model.step_controller(_Replay(np.asarray(rec.U)))
+        self._observe(T)
+        return T, um, u2
+
+    def _observe(self, T: np.ndarray) -> None:
+        if not self.has_states:
+            self.model.x[:, 0] = T
+
+    def close(self) -> None:
+        self.fmu.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
