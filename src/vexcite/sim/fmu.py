@@ -81,9 +81,10 @@ def _captured_c_output(sink: Path, echo: bool):
 
 
 def _last_lines(path: Path, n: int = 6) -> str:
+    """The last ``n`` lines the FMU printed, its informational solver lines left out."""
     if not path.is_file():
         return ""
-    lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip() and "| info" not in ln]
     return "\n".join(lines[-n:])
 
 
