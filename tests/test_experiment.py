@@ -90,3 +90,33 @@ def test_interrupted_training_resumes_and_corrupt_models_are_refused(store, monk
     with pytest.raises(CheckpointError, match="delete it"):
         ex.generalized_models("smoke", archs=["mlp"], progress=False)
     assert victim.read_bytes() == b"\x00garbage"
+
+
+def test_typical_year_weather_as_a_profile_setting(tmp_path, monkeypatch):
+    """A folder of <City>.mos files replaces the generator for sources (both winters) and targets;
+    the keys of results on generated weather stay as they were."""
+    import dataclasses
+
+    from vexcite import experiment as ex
+    from vexcite.weather import CITIES, synthetic_hourly, write_mos
+
+    for c in CITIES:
+        write_mos(synthetic_hourly(c, 7, 3), tmp_path / f"{c}.mos", city=c)
+    base = ex.get_profile("smoke")
+    assert "weather_dir" not in ex.settings_dict(base) or base.weather_dir is None
+    monkeypatch.setenv(ex.WEATHER_DIR_ENV, str(tmp_path))
+    p = ex.get_profile("smoke")
+    assert p.weather_dir == str(tmp_path.resolve()) and p.name == "smoke"
+    a, b, t = ex.source_weather(p, "A"), ex.source_weather(p, "B"), ex.target_weather(p)
+    assert a["Berlin"].equals(b["Berlin"])  # one typical year for both winters
+    assert a["Berlin"].attrs["source"] == str(tmp_path / "Berlin.mos")
+    assert t["Munich"].equals(ex.typical_year_weather(str(tmp_path), ["Munich"])["Munich"])
+    assert not t["Munich"].equals(ex.target_weather(base)["Munich"])
+    assert p.key("n_targets", "loop") != base.key("n_targets", "loop")  # never mixed with generated weather
+    assert "typical-year weather" in ex.banner(p) and "generated weather" in ex.banner(base)
+    before = p.key("loop")
+    write_mos(synthetic_hourly("Munich", 8, 3), tmp_path / "Munich.mos", city="Munich")
+    assert p.key("loop") != before  # other files, other results
+    (tmp_path / "Munich.mos").unlink()
+    with pytest.raises(FileNotFoundError, match="no weather file for Munich"):
+        ex.target_weather(dataclasses.replace(base, weather_dir=str(tmp_path)))

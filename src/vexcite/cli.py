@@ -167,16 +167,24 @@ def main(argv: list[str] | None = None) -> int:
         s = sub.add_parser(name, help=hlp)
         s.add_argument("--profile", default="quick", help="smoke, quick (default) or paper")
         s.add_argument("--build-dir", type=Path, default=None, help="default: <repo>/_build")
+        s.add_argument("--weather-dir", type=Path, default=None,
+                       help="a folder of typical-year weather files <City>.mos or <City>.epw (e.g. a BuilDa "
+                            "clone's resources/weatherFiles) used instead of generated weather, for sources "
+                            "and targets")
         if name == "run":
             s.add_argument("--only", nargs="*", help="run only notebooks whose name contains one of these")
         else:
             s.add_argument("--no-execute", action="store_true", help="reuse executed notebooks")
     a = ap.parse_args(argv)
-    from vexcite.experiment import get_profile
+    from vexcite.experiment import WEATHER_DIR_ENV, get_profile, weather_fingerprint
 
+    if a.weather_dir is not None:  # the notebooks' kernels inherit it
+        os.environ[WEATHER_DIR_ENV] = str(a.weather_dir.expanduser().resolve())
     try:
-        get_profile(a.profile)
-    except (ValueError, TypeError) as e:
+        p = get_profile(a.profile)
+        if p.weather_dir is not None:
+            weather_fingerprint(p.weather_dir)  # every city's file is there
+    except (ValueError, TypeError, FileNotFoundError) as e:
         ap.error(str(e))
     if a.cmd == "run":
         run_notebooks(a.profile, a.build_dir, a.only)

@@ -28,12 +28,12 @@ import pandas as pd
 from vexcite.buildings import source_population, target_population
 from vexcite.datasets import DatasetError, DatasetSettings, generate_source_data, load_dataset, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
-from vexcite.io import atomic_write, settings_dict
+from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings, load_model, save_model
 from vexcite.mpc.gradient import GradientSettings
 from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
-from vexcite.weather import synthetic_weather
+from vexcite.weather import read_epw, read_mos, synthetic_weather
 
 __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "save_figure",
            "populations", "source_weather", "target_weather", "repo_root", "source_datasets",
@@ -42,7 +42,8 @@ __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "
            "weight_sweep", "ten_weeks", "zero_shot_evaluation", "Lever", "BeyondPlan", "lever_models",
            "lever_loops", "finetuned_models", "december_dataset", "beyond_evaluation", "default_levers",
            "grid_dataset", "extra_winters_dataset", "transformer_levers", "architecture_evaluation",
-           "trust_band", "lever_training_seeds"]
+           "trust_band", "lever_training_seeds", "typical_year_weather", "weather_fingerprint",
+           "WEATHER_DIR_ENV"]
 
 
 @dataclass(frozen=True)
@@ -277,14 +278,26 @@ class Profile:
     demo_buildings: int = 4
     #: reductions against the paper's protocol, listed on the reproducibility page
     reductions: tuple[str, ...] = field(default=())
+    #: a folder of typical-year weather files (``<City>.mos`` or ``<City>.epw``, e.g. a BuilDa
+    #: clone's ``resources/weatherFiles``) used instead of the generator for sources (both winters:
+    #: the same typical year, as in the paper) and targets; None: generated weather. The run option
+    #: ``vexcite run --weather-dir DIR`` (environment variable ``VEXCITE_WEATHER_DIR``) sets it.
+    weather_dir: str | None = optional_field(None)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
     def key(self, *fields: str) -> str:
-        """Short hash of the named settings (all if none): keys artifacts to what they depend on."""
+        """Short hash of the named settings (all if none): keys artifacts to what they depend on.
+
+        With ``weather_dir`` set, every key also holds the content hashes of its weather files (so
+        results on real weather never mix with those on generated weather, nor with other files).
+        """
         d = self.to_dict()
+        folder = d.pop("weather_dir", None)
         d = {k: d[k] for k in (fields or sorted(d)) if k != "name"}
+        if folder is not None:
+            d["weather_files"] = weather_fingerprint(folder)
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
@@ -324,8 +337,16 @@ PROFILES: dict[str, Profile] = {
 }
 
 
+#: environment variable of the run option ``--weather-dir`` (see ``Profile.weather_dir``)
+WEATHER_DIR_ENV = "VEXCITE_WEATHER_DIR"
+
+
 def get_profile(profile: str | Profile) -> Profile:
-    """The :class:`Profile` called ``profile`` (or ``profile`` itself); clear error otherwise."""
+    """The :class:`Profile` called ``profile`` (or ``profile`` itself); clear error otherwise.
+
+    A named profile takes its ``weather_dir`` from the environment variable ``VEXCITE_WEATHER_DIR``
+    where that is set (the run option ``vexcite run --weather-dir``).
+    """
     if isinstance(profile, Profile):
         return profile
     if not isinstance(profile, str):
@@ -333,7 +354,38 @@ def get_profile(profile: str | Profile) -> Profile:
                         f"{type(profile).__name__} {profile!r}")
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; choose one of {sorted(PROFILES)}")
+    folder = os.environ.get(WEATHER_DIR_ENV, "").strip()
+    if folder:
+        return dataclasses.replace(PROFILES[profile], weather_dir=str(Path(folder).expanduser().resolve()))
     return PROFILES[profile]
+
+
+def _weather_file(folder: str, city: str) -> Path:
+    d = Path(folder)
+    if not d.is_dir():
+        raise FileNotFoundError(f"weather_dir={folder!r} is not a folder (it must hold <City>.mos or <City>.epw "
+                                "typical-year files)")
+    for suffix in (".mos", ".epw"):
+        if (d / f"{city}{suffix}").is_file():
+            return d / f"{city}{suffix}"
+    raise FileNotFoundError(f"weather_dir={folder!r} has no weather file for {city} ({city}.mos or {city}.epw)")
+
+
+def weather_fingerprint(folder: str) -> dict[str, str]:
+    """``{city: sha256 of its file}`` for every city of the source and target grids in ``folder``."""
+    from vexcite.buildings import SOURCE_GRID, TARGET_GRID
+
+    cities = sorted(set(SOURCE_GRID["city"]) | set(TARGET_GRID["city"]))
+    return {c: hashlib.sha256(_weather_file(folder, c).read_bytes()).hexdigest()[:16] for c in cities}
+
+
+def typical_year_weather(folder: str, cities) -> dict[str, pd.DataFrame]:
+    """``{city: weather frame}`` read from the typical-year files in ``folder`` (.mos or .epw)."""
+    out = {}
+    for c in cities:
+        f = _weather_file(folder, c)
+        out[c] = (read_mos if f.suffix == ".mos" else read_epw)(f, city=c)
+    return out
 
 
 def repo_root() -> Path:
@@ -388,6 +440,8 @@ def source_weather(profile: str | Profile, winter: str) -> dict[str, pd.DataFram
     p = get_profile(profile)
     if winter not in ("A", "B"):
         raise ValueError(f"winter must be 'A' (training) or 'B' (validation), got {winter!r}")
+    if p.weather_dir is not None:  # one typical year for both winters, as in the paper
+        return typical_year_weather(p.weather_dir, SOURCE_GRID["city"])
     year = p.source_weather_years[0 if winter == "A" else 1]
     return {c: synthetic_weather(c, year, p.weather_seed) for c in SOURCE_GRID["city"]}
 
@@ -397,6 +451,8 @@ def target_weather(profile: str | Profile) -> dict[str, pd.DataFrame]:
     from vexcite.buildings import TARGET_GRID
 
     p = get_profile(profile)
+    if p.weather_dir is not None:
+        return typical_year_weather(p.weather_dir, TARGET_GRID["city"])
     return {c: synthetic_weather(c, p.target_weather_year, p.weather_seed) for c in TARGET_GRID["city"]}
 
 
@@ -769,7 +825,9 @@ def ten_weeks(profile: str | Profile, progress: bool = True) -> dict:
 def banner(profile: str | Profile) -> str:
     """One Markdown line naming the profile and its reductions (the top of every chapter)."""
     p = get_profile(profile)
-    return (f"**Profile `{p.name}`** — reductions against the paper's protocol: "
+    weather = (f"typical-year weather files from `{p.weather_dir}` (one year for both source winters and the "
+               "targets, as in the paper)" if p.weather_dir else "generated weather")
+    return (f"**Profile `{p.name}`**, {weather} — reductions against the paper's protocol: "
             + ("; ".join(p.reductions) if p.reductions else "none"))
 
 
@@ -811,7 +869,10 @@ def extra_winters_dataset(profile: str | Profile, progress: bool = True) -> pd.D
 
     def make():
         src, _ = populations(p)
-        w = [{c: synthetic_weather(c, y, p.weather_seed) for c in SOURCE_GRID["city"]} for y in years]
+        if p.weather_dir is not None:  # the typical year is the only year there is
+            w = [typical_year_weather(p.weather_dir, SOURCE_GRID["city"])] * 2
+        else:
+            w = [{c: synthetic_weather(c, y, p.weather_seed) for c in SOURCE_GRID["city"]} for y in years]
         return generate_source_data(src, w[0], w[1], schemes=["ramp"], settings=settings, progress=progress)["ramp"]
 
     return _dataset_file(p, "extra-winters-ramp", key, make, settings)
