@@ -149,9 +149,27 @@ def slice_weather(weather: pd.DataFrame, start, end) -> pd.DataFrame:
 # ---------------------------------------------------------------------------------------------
 # Solar geometry and sky model (SPEC §2b, §2c)
 # ---------------------------------------------------------------------------------------------
+_D2R = math.pi / 180.0
+
+
 def _dni_extra(t_year: np.ndarray) -> np.ndarray:
     """Extraterrestrial normal irradiance [W/m2] as the reference uses it (t_year in s)."""
     return 1366.1 * (1.0 + 0.033 * np.cos(2 * np.pi * (t_year / 86400.0 + 1.0) / 365.0))
+
+
+def _reference_angles(t_year: np.ndarray, lon: float, utc_offset: float):
+    """Declination [rad], hour angle [rad] and solar time [s] of the reference's formulas.
+
+    The time of year ``t_year`` [s, local standard time] wraps at the end of the (non-leap) year,
+    as the reference's calendar time does.
+    """
+    t = np.mod(np.asarray(t_year, dtype=float), SECONDS_PER_YEAR)
+    decl = np.arcsin(-np.sin(23.45 * _D2R) * np.cos(2 * np.pi * (t / 86400.0 + 10.0) / 365.25))
+    B = 2 * np.pi * (t / 86400.0 - 80.0) / 364.0
+    eqt = 60.0 * (9.87 * np.sin(2 * B) - 7.53 * np.cos(B) - 1.5 * np.sin(B))
+    t_sol = t + 240.0 * lon - 3600.0 * utc_offset + eqt
+    hour = 15.0 * _D2R * (t_sol / 3600.0 - 12.0)
+    return decl, hour, t_sol
 
 
 def solar_position(t_year: np.ndarray, lat: float, lon: float, utc_offset: float,
@@ -172,12 +190,8 @@ def solar_position(t_year: np.ndarray, lat: float, lon: float, utc_offset: float
                                                    method="nrel_numpy")
         return sp["zenith"].to_numpy(), sp["azimuth"].to_numpy()
     if model == "reference":
-        d2r = np.pi / 180.0
-        decl = np.arcsin(-np.sin(23.45 * d2r) * np.cos(2 * np.pi * (t / 86400.0 + 10.0) / 365.25))
-        B = 2 * np.pi * (t / 86400.0 - 80.0) / 364.0
-        eqt = 60.0 * (9.87 * np.sin(2 * B) - 7.53 * np.cos(B) - 1.5 * np.sin(B))
-        hour = 15.0 * d2r * ((t + 240.0 * lon - 3600.0 * utc_offset + eqt) / 3600.0 - 12.0)
-        phi = lat * d2r
+        decl, hour, _ = _reference_angles(t, lon, utc_offset)
+        phi = lat * _D2R
         cosz = np.sin(phi) * np.sin(decl) + np.cos(phi) * np.cos(decl) * np.cos(hour)
         zen = np.arccos(np.clip(cosz, -1, 1))
         # azimuth measured clockwise from north
@@ -189,9 +203,73 @@ def solar_position(t_year: np.ndarray, lat: float, lon: float, utc_offset: float
 
 
 def _air_mass(zenith_deg: np.ndarray, altitude: float) -> np.ndarray:
-    """Pressure-corrected Kasten-Young air mass as in the reference (SPEC §2c)."""
-    z = np.minimum(zenith_deg, 93.0)
-    return np.exp(-1.184e-4 * altitude) / (np.cos(np.radians(z)) + 0.15 * (93.9 - z) ** -1.253)
+    """Relative air mass of the reference's Perez model (Kasten-Young, pressure-corrected).
+
+    The zenith angle is bounded by 90 deg (smoothly, as in the Modelica Buildings library's
+    ``RelativeAirMass``), so the air mass stays finite, about 36, once the sun has set.
+    """
+    z = _smooth_min(np.radians(zenith_deg), math.pi / 2, 0.01)
+    return (math.exp(-1.184e-4 * altitude)
+            / (np.cos(z) + 0.15 * (93.9 - np.degrees(z)) ** -1.253))
+
+
+# Once-differentiable limiters of the Modelica Buildings library (Buildings.Utilities.Math.Functions),
+# which the reference's irradiance blocks use; reproduced so that the irradiance matches it exactly.
+def _reg_step(x, y1, y2, x_small: float):
+    """``y1`` for ``x > x_small``, ``y2`` for ``x < -x_small``, a cubic blend in between."""
+    xs = np.asarray(x, float) / x_small
+    blend = xs * (xs * xs - 3.0) * (y2 - y1) / 4.0 + (y1 + y2) / 2.0
+    return np.where(xs > 1.0, y1, np.where(xs < -1.0, y2, blend))
+
+
+def _smooth_max(x1, x2, dx: float):
+    return _reg_step(x1 - x2, x1, x2, dx)
+
+
+def _smooth_min(x1, x2, dx: float):
+    return _reg_step(x2 - x1, x1, x2, dx)
+
+
+def _smooth_limit(x, lo: float, hi: float, dx: float):
+    return _smooth_min(_smooth_max(x, lo + dx, dx / 10.0), hi - dx, dx / 10.0)
+
+
+# Perez (1990) all-sites coefficients: rows F11, F12, F13, F21, F22, F23; columns the eight sky
+# clearness bins with upper edges _PEREZ_EDGES (the last bin is open).
+_PEREZ_F = np.array([
+    [-0.0083117, 0.1299457, 0.3296958, 0.5682053, 0.8730280, 1.1326077, 1.0601591, 0.6777470],
+    [0.5877285, 0.6825954, 0.4868735, 0.1874525, -0.3920403, -1.2367284, -1.5999137, -0.3272588],
+    [-0.0620636, -0.1513725, -0.2210958, -0.2951290, -0.3616149, -0.4118494, -0.3589221, -0.2504286],
+    [-0.0596012, -0.0189325, 0.0554140, 0.1088631, 0.2255647, 0.2877813, 0.2642124, 0.1561313],
+    [0.0721249, 0.0659650, -0.0639588, -0.1519229, -0.4620442, -0.8230357, -1.1272340, -1.3765031],
+    [-0.0220216, -0.0288748, -0.0260542, -0.0139754, 0.0012448, 0.0558651, 0.1310694, 0.2506212],
+])
+_PEREZ_EDGES = (1.065, 1.23, 1.5, 1.95, 2.8, 4.5, 6.2)
+
+
+def _perez_coefficients(dni, dhi, zen_rad, t_sol, altitude: float):
+    """Circumsolar and horizon brightening coefficients F1, F2 of the reference's Perez model.
+
+    As the Modelica Buildings library computes them (``SkyClearness``, ``SkyBrightness``,
+    ``RelativeAirMass``, ``BrighteningCoefficient``): clearness ((DHI + DNI)/DHI + k z^3)/(1 + k z^3)
+    limited to [1, 8], brightness DHI m / (1366.1 (1 + 0.033 cos(2 pi (t_sol/86400 + 1)/365)))
+    limited to 1, the clearness bins blended over +-0.01, F1 floored at 0; every limit is the
+    library's once-differentiable one. ``zen_rad`` [rad] is not bounded: after sunset the formulas
+    go on with the air mass of a 90 deg zenith.
+    """
+    am = _air_mass(np.degrees(zen_rad), altitude)
+    ext = 1.0 + 0.033 * np.cos(2 * np.pi * (t_sol / 86400.0 + 1.0) / 365.0)
+    bri = _smooth_min(dhi * am / (1366.1 * ext), 1.0, 0.025)
+    kz3 = 5.534e-6 * (180.0 / math.pi) ** 3 * zen_rad ** 3
+    dhi_b = _smooth_max(dhi, 0.5e-4, 0.25e-4)
+    cle = _smooth_limit(((dni + dhi_b) / dhi_b + kz3) / (1.0 + kz3), 1.0, 8.0, 0.01)
+    below = [_reg_step(edge - cle, 1.0, 0.0, 0.01) for edge in _PEREZ_EDGES]
+    weights = [below[0]] + [below[i] - below[i - 1] for i in range(1, 7)]
+    weights.append(_reg_step(cle - _PEREZ_EDGES[-1], 1.0, 0.0, 0.01))
+    F = [sum(_PEREZ_F[r, i] * weights[i] for i in range(8)) for r in range(6)]
+    F1 = _smooth_max(0.0, F[0] + F[1] * bri + F[2] * zen_rad, 0.01)
+    F2 = F[3] + F[4] * bri + F[5] * zen_rad
+    return F1, F2
 
 
 def _cor_g_coeffs(theta_deg: np.ndarray | float | None) -> tuple[np.ndarray, np.ndarray]:
@@ -224,23 +302,97 @@ def cor_g(theta_deg, U_win: float) -> np.ndarray:
     return c0 + c1 * U_win
 
 
+#: Facade azimuths S, W, N, E [deg clockwise from north] (the package's facade order).
+_FACADE_AZ = (180.0, 270.0, 0.0, 90.0)
+
+
 @functools.lru_cache(maxsize=32)
-def _solar_at_rows(lat: float, lon: float, utc_offset: float, altitude: float, model: str,
-                   rows_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
+def _geometry_at_nodes(lat: float, lon: float, utc_offset: float, altitude: float, model: str,
+                       rows_bytes: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Zenith [rad], solar time [s] (n, 3) and cos(incidence) on the four facades (n, 3, 4).
+
+    At the three Gauss-Legendre nodes of each 15-min interval ``rows`` of the year.
+    """
     rows = np.frombuffer(rows_bytes, dtype=np.int64)
-    t_mid = rows * float(STEP_S) + STEP_S / 2
-    return solar_position(t_mid, lat, lon, utc_offset, altitude, model=model)
+    x, _ = _GL3
+    t = rows[:, None] * float(STEP_S) + STEP_S / 2 * (1.0 + x[None, :])
+    decl, hour, t_sol = _reference_angles(t, lon, utc_offset)
+    cos_inc = np.empty(t.shape + (4,))
+    if model == "reference":
+        phi = lat * _D2R
+        cosz = np.sin(phi) * np.sin(decl) + np.cos(phi) * np.cos(decl) * np.cos(hour)
+        zen = np.arccos(np.clip(cosz, -1.0, 1.0))
+        for j, az in enumerate(_FACADE_AZ):
+            a = (az - 180.0) * _D2R  # surface azimuth from south, west positive
+            cos_inc[..., j] = (np.sin(a) * np.cos(decl) * np.sin(hour)
+                               + np.cos(a) * (np.cos(decl) * np.cos(hour) * np.sin(phi)
+                                              - np.sin(decl) * np.cos(phi)))
+    elif model == "pvlib":
+        zd, ad = solar_position(t.ravel(), lat, lon, utc_offset, altitude, model="pvlib")
+        zen, sun_az = np.radians(zd).reshape(t.shape), np.radians(ad).reshape(t.shape)
+        for j, az in enumerate(_FACADE_AZ):
+            cos_inc[..., j] = np.sin(zen) * np.cos(sun_az - az * _D2R)
+    else:
+        raise ValueError(f"model must be 'pvlib' or 'reference', got {model!r}")
+    return zen, t_sol, cos_inc
 
 
-def facade_irradiance(weather: pd.DataFrame, model: str = "pvlib", rows=None) -> dict[str, np.ndarray]:
+def _interval_nodes(means: np.ndarray, phase: int, *, clip: bool) -> np.ndarray:
+    """Values (35040, 3) at the Gauss-Legendre nodes of every 15-min interval from interval means.
+
+    The reader's hourly spline is one cubic per hour, whose knots fall on the start of intervals
+    ``phase, phase + 4, ...`` (0 for dry-bulb, 2 for radiation read 30 min later); the four means
+    of an hour's intervals determine that cubic, so the node values are recovered exactly where
+    the reader did not clip. With ``clip``, negative node values are set to 0 and each interval's
+    nodes rescaled to keep its mean, so the node means always equal the frame's interval means.
+    """
+    seg = np.roll(np.asarray(means, float), -phase).reshape(-1, 4)
+    nodes = np.roll((seg @ _NODE_MAP.T).reshape(-1, 3), phase, axis=0)
+    if not clip:
+        return nodes
+    m = np.asarray(means, float)
+    nodes = np.maximum(nodes, 0.0)
+    gl = nodes @ _GL3[1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(gl > 0, np.maximum(m, 0.0) / gl, 0.0)
+    nodes = nodes * scale[:, None]
+    flat = (gl <= 0) & (m > 0)
+    nodes[flat] = m[flat, None]
+    return nodes
+
+
+def _node_map() -> np.ndarray:
+    """Linear map (12, 4) from the four interval means of an hour's cubic to its 12 node values."""
+    x, _ = _GL3
+    q = np.arange(4)
+    n = np.arange(4)
+    lo, hi = q[:, None] / 4.0, (q[:, None] + 1) / 4.0
+    M = 4.0 * (hi ** (n + 1) - lo ** (n + 1)) / (n + 1)  # means of s^n over the quarters
+    s = ((q[:, None] + (1.0 + x[None, :]) / 2.0) / 4.0).ravel()  # nodes, (12,)
+    return (s[:, None] ** n[None, :]) @ np.linalg.inv(M)
+
+
+def facade_irradiance(weather: pd.DataFrame, model: str = "reference", rows=None) -> dict[str, np.ndarray]:
     """Facade irradiance of the four vertical facades S, W, N, E for a weather frame.
 
-    Solar position at each 15-min interval's midpoint, Perez sky (1990 all-sites coefficients,
-    :func:`pvlib.irradiance.perez`, with the reference's pressure-corrected air mass and
-    extraterrestrial irradiance), ground reflection ``0.5 x GHI x 0.2 x (1 - cos tilt)``.
-    ``rows`` (optional) restricts the computation to those rows of the weather year.
+    The reference's irradiance chain (the Modelica Buildings library blocks that BuilDa's FMU uses),
+    evaluated at the three Gauss-Legendre nodes of each 15-min interval and averaged, so that the
+    interval means are those of the reference's instantaneous irradiance:
 
-    Returns arrays of shape (n_rows, 4), all [W/m2]:
+    - direct: ``max(0, cos(theta) DNI)`` on every facade, with no cut-off at the horizon: the
+      radiation of the weather file, read 30 min later, is still positive for up to half an hour
+      after sunset and the reference lets it reach the facades the sun still faces;
+    - sky diffuse: Perez (1990 all-sites coefficients) as :func:`_perez_coefficients` computes them,
+      ``DHI (0.5 (1 - F1) + F1 a / b + F2)`` on a vertical surface with ``a = max(0, cos theta)``,
+      ``b = max(cos 85 deg, cos z)`` (once-differentiable limits), at every sun position;
+    - ground reflection ``0.5 x GHI x 0.2 x (1 - cos tilt)``.
+
+    Solar position: ``model="reference"`` (default) the reference's own formulas (exact agreement),
+    ``model="pvlib"`` NREL SPA (:func:`solar_position`). The node values of DNI, DHI and GHI are
+    recovered from the frame's interval means (see :func:`_interval_nodes`). ``rows`` (optional)
+    restricts the output to those rows of the weather year.
+
+    Returns arrays of shape (n_rows, 4), all [W/m2] interval means:
 
     - ``I_tot``: total (uncorrected) facade irradiance, for the equivalent outdoor temperature;
     - ``beam_c0``, ``beam_c1``: beam irradiance weighted with the two parts of CorG(theta), so that
@@ -248,42 +400,35 @@ def facade_irradiance(weather: pd.DataFrame, model: str = "pvlib", rows=None) ->
     - ``diffuse``: sky-diffuse plus ground-reflected facade irradiance (to be multiplied by CorG_diff);
     and ``GHI`` (n_rows,).
     """
-    import pvlib
-
     attrs = weather.attrs
     for key in ("lat", "lon", "utc_offset"):
         if key not in attrs:
             raise ValueError(f"weather.attrs lacks {key!r}; build weather frames with this module's readers")
     if len(weather) != STEPS_PER_YEAR:
         raise ValueError(f"weather must hold one year of 15-min rows ({STEPS_PER_YEAR}), got {len(weather)}")
+    if model not in ("pvlib", "reference"):
+        raise ValueError(f"model must be 'pvlib' or 'reference', got {model!r}")
     rows = np.arange(STEPS_PER_YEAR, dtype=np.int64) if rows is None else np.asarray(rows, np.int64)
-    zen, azi = _solar_at_rows(float(attrs["lat"]), float(attrs["lon"]), float(attrs["utc_offset"]),
-                              float(attrs.get("altitude", 0.0)), model, rows.tobytes())
-    t_mid = rows * float(STEP_S) + STEP_S / 2
-    dni = weather["Q_dir"].to_numpy(float)[rows]
-    dhi = weather["Q_dif"].to_numpy(float)[rows]
-    ghi = weather["Q_glo"].to_numpy(float)[rows]
-    am = _air_mass(zen, attrs.get("altitude", 0.0))
-    dni_extra = _dni_extra(t_mid)
-    n = len(rows)
-    out = {k: np.zeros((n, 4)) for k in ("I_tot", "beam_c0", "beam_c1", "diffuse")}
-    up = zen < 90.0
-    ground = 0.5 * ghi * 0.2 * (1.0 - math.cos(math.radians(90.0)))
-    for j, az in enumerate((180.0, 270.0, 0.0, 90.0)):
-        aoi = pvlib.irradiance.aoi(90.0, az, zen, azi)
-        cos_aoi = np.maximum(np.cos(np.radians(aoi)), 0.0)
-        beam = np.where(up, cos_aoi * dni, 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sky = pvlib.irradiance.perez(90.0, az, dhi, dni, dni_extra, zen, azi, am,
-                                         model="allsitescomposite1990")
-        sky = np.nan_to_num(np.asarray(sky, float), nan=0.0)
-        sky = np.where(up, np.maximum(sky, 0.0), dhi * 0.5)  # sun below horizon: isotropic half-sky
-        c0, c1 = _cor_g_coeffs(aoi)
-        out["I_tot"][:, j] = beam + sky + ground
-        out["beam_c0"][:, j] = beam * c0
-        out["beam_c1"][:, j] = beam * c1
-        out["diffuse"][:, j] = sky + ground
-    out["GHI"] = ghi
+    altitude = float(attrs.get("altitude", 0.0))
+    zen, t_sol, cos_inc = _geometry_at_nodes(float(attrs["lat"]), float(attrs["lon"]),
+                                             float(attrs["utc_offset"]), altitude, model, rows.tobytes())
+    dni, dhi, ghi = (_interval_nodes(weather[c].to_numpy(float), 2, clip=True)[rows]
+                     for c in ("Q_dir", "Q_dif", "Q_glo"))
+    F1, F2 = _perez_coefficients(dni, dhi, zen, t_sol, altitude)
+    b = _smooth_max(math.cos(85.0 * _D2R), np.cos(zen), 0.01)
+    ground = ghi * 0.5 * 0.2 * (1.0 - math.cos(math.radians(90.0)))
+    wg = _GL3[1]
+    out = {k: np.zeros((len(rows), 4)) for k in ("I_tot", "beam_c0", "beam_c1", "diffuse")}
+    for j in range(4):
+        ci = cos_inc[..., j]
+        beam = np.maximum(0.0, ci * dni)
+        sky = dhi * (0.5 * (1.0 - F1) + F1 * _smooth_max(0.0, ci, 0.01) / b + F2)
+        c0, c1 = _cor_g_coeffs(np.degrees(np.arccos(np.clip(ci, -1.0, 1.0))))
+        out["I_tot"][:, j] = (beam + sky + ground) @ wg
+        out["beam_c0"][:, j] = (beam * c0) @ wg
+        out["beam_c1"][:, j] = (beam * c1) @ wg
+        out["diffuse"][:, j] = (sky + ground) @ wg
+    out["GHI"] = weather["Q_glo"].to_numpy(float)[rows]
     return out
 
 
@@ -291,6 +436,7 @@ def facade_irradiance(weather: pd.DataFrame, model: str = "pvlib", rows=None) ->
 # Hourly table -> 15-min weather frame (the reference reader)
 # ---------------------------------------------------------------------------------------------
 _GL3 = (np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)]), np.array([5 / 18, 8 / 18, 5 / 18]))
+_NODE_MAP = _node_map()
 
 
 def _table_reader(t_rows: np.ndarray, values: np.ndarray, shift: float):

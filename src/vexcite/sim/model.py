@@ -110,7 +110,8 @@ def _network(b: Building):
 
     A_s = {"s_wall": b.A_wall, "s_win": b.A_win, "s_int": b.A_int, "s_floor": b.A_floor,
            "s_roof": b.A_roof}
-    cap[_IDX["air"]] = 1217.5 * b.V_air
+    # moist air as the reference's air volume has it: 1.2 kg/m3 x (0.99 x 1006 + 0.01 x 1860) J/(kg K)
+    cap[_IDX["air"]] = 1.2 * (0.99 * 1006.0 + 0.01 * 1860.0) * b.V_air
     # convection air <-> surfaces
     for key, s in zip(("wall", "win", "int", "floor", "roof"), _SURF):
         link("air", s, H_CONV[key] * A_s[s])

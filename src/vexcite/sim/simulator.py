@@ -61,7 +61,7 @@ def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
 
 
 def exogenous_inputs(buildings: list[Building], weather, start, end, *,
-                     solar_model: str = "pvlib") -> tuple[np.ndarray, pd.DatetimeIndex, dict]:
+                     solar_model: str = "reference") -> tuple[np.ndarray, pd.DatetimeIndex, dict]:
     """Exogenous model inputs of every 15-min interval in ``[start, end)``.
 
     Returns ``w`` (N, K, 8): T_out, T_eq_wall, T_eq_roof, T_ground [degC] and the transmitted solar
@@ -71,6 +71,13 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
     - ``T_eq_wall = T_out + 0.6 sum_j (A_wall,j / A_wall) I_j / 25`` (uncorrected facade irradiance),
       ``T_eq_roof = T_out + 0.4 GHI / 25``; long-wave sky exchange is ignored.
     - Gain of facade j: ``g A_tr,j (beam_j CorG(theta_j) + diffuse_j CorG_diff)``.
+
+    The facade irradiance ``I_j``, ``beam_j`` and ``diffuse_j`` are interval means of the reference's
+    instantaneous irradiance chain (:func:`vexcite.weather.facade_irradiance`: no horizon cut-off of
+    the direct part, the Modelica Buildings library's Perez model at every sun position), not the
+    chain applied to interval-mean weather. ``solar_model`` picks the solar position:
+    ``"reference"`` (default) the reference's own formulas, which BuilDa's FMU uses, or ``"pvlib"``
+    (NREL SPA; about 0.01-0.02 K warmer-biased against the FMU in winter).
     """
     buildings = _as_buildings(buildings)
     frames = resolve_weather(buildings, weather)
@@ -159,12 +166,13 @@ class Simulator:
         Sub-steps per 15-min step for controllers with a finer step (10 gives BuilDa's 90 s).
     T0 : float
         Initial temperature of every state [degC] (20 at the start of the warm-up, SPEC §2b).
-    solar_model : {"pvlib", "reference"}
-        Solar position: pvlib's NREL SPA (default) or the reference simulator's simplified formulas.
+    solar_model : {"reference", "pvlib"}
+        Solar position: the reference simulator's simplified formulas (default; BuilDa's FMU uses
+        them, so its indoor temperature is matched to about 0.01 K) or pvlib's NREL SPA.
     """
 
     def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0,
-                 solar_model: str = "pvlib"):
+                 solar_model: str = "reference"):
         self.buildings = _as_buildings(buildings)
         if not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
@@ -349,7 +357,7 @@ def _check_u_array(control, n: int, k: int) -> np.ndarray:
 
 
 def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0: float = 20.0,
-             warmup=None, warmup_control=None, solar_model: str = "pvlib") -> SimulationResult:
+             warmup=None, warmup_control=None, solar_model: str = "reference") -> SimulationResult:
     """Simulate buildings from ``start`` to ``end`` (exclusive) and return the 15-min log.
 
     Parameters
