@@ -15,6 +15,7 @@ parts:
   - caption: Beyond the paper
     chapters:
       - file: notebooks/10_beyond_the_paper
+      - file: notebooks/11_reference_simulator
   - caption: About this book
     chapters:
       - file: notebooks/99_reproducibility

@@ -8,9 +8,13 @@ The same two-month PI run (1 December to 31 January, the controller acting every
 3. 64 source buildings together in the built-in simulator.
 
 Prints wall times, building-steps per second and the speed ratios measured in this run, and the
-largest temperature difference between paths 1 and 2 (parity). The paper's reference FMU takes
-about 25 s for one building over two months (SPEC); this FMU is a Python slave, so its cost is
-fmpy's call overhead plus a small matrix product per sub-step.
+largest temperature difference between paths 1 and 2 (parity). This FMU is a Python slave, so its
+cost is fmpy's call overhead plus a small matrix product per sub-step.
+
+Where a BuilDa folder is named (``VEXCITE_BUILDA``), the closed loop on the paper's reference FMU
+against the built-in simulator, in the same run: PI (90 s) and the oracle MPC on 8 targets from
+1 December (standard operation) through January, typical-year weather; seconds per target-month of
+simulated time (December included) on each plant and their ratio.
 Run: ``.venv/bin/python benchmarks/fmu.py``
 """
 
@@ -21,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from vexcite.buildings import buildings_from_frame, source_population
 from vexcite.control import PIController
@@ -63,6 +68,34 @@ def main() -> None:
           f"64 buildings built-in take {t_64 / t_fmu:.2f}x the time of 1 building through the FMU "
           f"({64 * t_fmu / t_64:.0f}x more building-steps per second)")
     print(f"parity: max |T_fmu - T_builtin| = {np.abs(r_fmu.T - r_one.T).max():.2e} K")
+    reference_fmu_loops()
+
+
+def reference_fmu_loops(n_targets: int = 8) -> None:
+    """Closed-loop seconds per target-month on the reference FMU against the built-in simulator."""
+    from vexcite.builda import HOW_TO_GET, builda_fmu, builda_folder
+    from vexcite.buildings import target_population
+    from vexcite.mpc.loop import LoopSettings, OracleMPC, PIControl, run_closed_loop
+    from vexcite.reference import reference_weather
+    from vexcite.sim.plant import BuiltInPlant, FMUPlant
+
+    if builda_folder() is None:
+        print(f"reference FMU in the loop: skipped ({HOW_TO_GET})")
+        return
+    tgt = target_population(n_targets, seed=1)
+    W = reference_weather(tgt["city"])
+    s = LoopSettings()
+    months = (pd.Timestamp(s.end) - pd.Timestamp(s.warmup_start)) / pd.Timedelta(days=365 / 12)
+    print(f"closed loop, {n_targets} targets, {s.warmup_start} to {s.end} ({months:.2f} months), typical-year weather:")
+    for name, make in (("PI (90 s)", PIControl), ("oracle MPC", OracleMPC)):
+        sec = {}
+        for label, plant in (("built-in", BuiltInPlant()), ("reference FMU", FMUPlant(builda_fmu()))):
+            t = time.perf_counter()
+            run_closed_loop(tgt, W, make(), s, plant=plant)
+            sec[label] = time.perf_counter() - t
+        per = {k: v / (n_targets * months) for k, v in sec.items()}
+        print(f"  {name:11s} built-in {per['built-in']:6.3f} s, reference FMU {per['reference FMU']:6.3f} s "
+              f"per target-month; ratio FMU / built-in = {sec['reference FMU'] / sec['built-in']:.1f}x")
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings, load_model, save_model
 from vexcite.mpc.gradient import GradientSettings
 from vexcite.mpc.loop import LoopSettings
+from vexcite.sim import PHYSICS_REVISION
 from vexcite.training import TrainSettings
 from vexcite.weather import read_epw, read_mos, synthetic_weather
 
@@ -43,7 +44,8 @@ __all__ = ["Profile", "PROFILES", "get_profile", "artifact_dir", "save_table", "
            "lever_loops", "finetuned_models", "december_dataset", "beyond_evaluation", "default_levers",
            "grid_dataset", "extra_winters_dataset", "transformer_levers", "architecture_evaluation",
            "trust_band", "lever_training_seeds", "typical_year_weather", "weather_fingerprint",
-           "WEATHER_DIR_ENV"]
+           "WEATHER_DIR_ENV", "loop_path", "load_loop_or_none", "lever_seeds", "beyond_plan", "lever_key",
+           "lever_configurations", "lever_controller", "ReferencePlan"]
 
 
 @dataclass(frozen=True)
@@ -247,6 +249,20 @@ class BeyondPlan:
 
 
 @dataclass(frozen=True)
+class ReferencePlan:
+    """Chapter 11: the paper's own simulator (the reference FMU) as the plant, beside the built-in one."""
+
+    #: chapter 10's zero-shot configurations run on both plants (with chapter 10's MPC plan), beside
+    #: PI, the oracle MPC and the linear MPC
+    levers: tuple[str, ...] = ("MLP - Ramp (paper-faithful)",
+                               "causal, mixed schemes: ensemble, spread in the objective")
+    #: targets whose trajectories are drawn on both plants
+    trajectory_targets: int = 2
+    #: buildings off both grids (drawn within Table 1's ranges) for the open-loop check of the mapping
+    check_buildings: int = 4
+
+
+@dataclass(frozen=True)
 class Profile:
     """Settings of one experiment profile (SPEC §1-§4 defaults)."""
 
@@ -283,6 +299,8 @@ class Profile:
     #: the same typical year, as in the paper) and targets; None: generated weather. The run option
     #: ``vexcite run --weather-dir DIR`` (environment variable ``VEXCITE_WEATHER_DIR``) sets it.
     weather_dir: str | None = optional_field(None)
+    #: chapter 11, the paper's own simulator in the loop
+    reference: ReferencePlan = field(default_factory=ReferencePlan)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -292,12 +310,15 @@ class Profile:
 
         With ``weather_dir`` set, every key also holds the content hashes of its weather files (so
         results on real weather never mix with those on generated weather, nor with other files).
+        Every key holds :data:`vexcite.sim.PHYSICS_REVISION`: results of older physics are recomputed.
         """
         d = self.to_dict()
         folder = d.pop("weather_dir", None)
         d = {k: d[k] for k in (fields or sorted(d)) if k != "name"}
         if folder is not None:
             d["weather_files"] = weather_fingerprint(folder)
+        if PHYSICS_REVISION > 1:  # revision 1 keys stay those of the results made before the field
+            d["physics_revision"] = PHYSICS_REVISION
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
@@ -579,14 +600,18 @@ def extra_of(r, tr, va, ts, **more) -> dict:
 CONTROLLERS = ("pi", "oracle", "linear", "standard")
 
 
-def _loop_path(p: Profile, controller: str, extra_key=()) -> Path:
+def loop_path(p: Profile, controller: str, extra_key=()) -> Path:
+    """Artifact path of a closed-loop result: keyed by the targets, their weather, the loop
+    settings, the controller's label and ``extra_key`` (whatever else the run depends on)."""
     key_parts = [p.key("n_targets", "target_seed", "weather_seed", "target_weather_year", "loop"), controller,
                  *extra_key]
     key = hashlib.sha256(json.dumps(key_parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
     return artifact_dir(p) / "loops" / f"{controller.replace(':', '-')}-{key}.npz"
 
 
-def _load_or_none(path: Path):
+def load_loop_or_none(path: Path):
+    """The closed-loop result stored at ``path``, or None where there is none; a corrupt or
+    foreign file raises (it is never silently overwritten)."""
     from vexcite.mpc.loop import load_loop
 
     if not path.is_file():
@@ -631,8 +656,8 @@ def closed_loop(profile: str | Profile, controller: str, progress: bool = True):
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; use one of {list(CONTROLLERS)} or "
                          "'mpc:<scheme>:<arch>:<seed>'")
-    path = _loop_path(p, controller)
-    hit = _load_or_none(path)
+    path = loop_path(p, controller)
+    hit = load_loop_or_none(path)
     if hit is not None:
         return hit
     _, tgt = populations(p)
@@ -641,7 +666,7 @@ def closed_loop(profile: str | Profile, controller: str, progress: bool = True):
             "linear": lambda: LinearMPC(loop.weights), "standard": StandardControl}[controller]()
     res = run_closed_loop(tgt, target_weather(p), ctrl, loop, progress=progress)
     save_loop(res, path)
-    return _load_or_none(path)
+    return load_loop_or_none(path)
 
 
 def neural_loops(profile: str | Profile, arch: str, schemes=SCHEMES, seeds=None,
@@ -664,8 +689,8 @@ def neural_loops(profile: str | Profile, arch: str, schemes=SCHEMES, seeds=None,
     for s in schemes:
         for seed in seeds:
             tm = models[(s, arch, seed)]
-            path = _loop_path(p, f"mpc:{s}:{arch}:{seed}", (tm.path.name, asdict_safe(plan)))
-            hit = _load_or_none(path)
+            path = loop_path(p, f"mpc:{s}:{arch}:{seed}", (tm.path.name, asdict_safe(plan)))
+            hit = load_loop_or_none(path)
             if hit is None:
                 todo.append((s, seed, tm, path))
             else:
@@ -678,7 +703,7 @@ def neural_loops(profile: str | Profile, arch: str, schemes=SCHEMES, seeds=None,
         parts = split_copies(res, len(todo), names=[f"{arch}-{s}-s{seed}" for s, seed, _, _ in todo])
         for (s, seed, _, path), part in zip(todo, parts):
             save_loop(part, path)
-            out[(s, seed)] = _load_or_none(path)
+            out[(s, seed)] = load_loop_or_none(path)
     return {(s, seed): out[(s, seed)] for s in schemes for seed in seeds}
 
 
@@ -741,12 +766,12 @@ def _cached_loop(p: Profile, name: str, key_extra, make):
     """Load the closed-loop result keyed by (profile keys, name, key_extra) or compute it with make()."""
     from vexcite.mpc.loop import save_loop
 
-    path = _loop_path(p, name, key_extra)
-    hit = _load_or_none(path)
+    path = loop_path(p, name, key_extra)
+    hit = load_loop_or_none(path)
     if hit is not None:
         return hit
     save_loop(make(), path)
-    return _load_or_none(path)
+    return load_loop_or_none(path)
 
 
 def _appendix_plan(p: Profile) -> NeuralMPCPlan:
@@ -878,7 +903,8 @@ def extra_winters_dataset(profile: str | Profile, progress: bool = True) -> pd.D
     return _dataset_file(p, "extra-winters-ramp", key, make, settings)
 
 
-def _lever_seeds(p: Profile, lv: Lever) -> list[int]:
+def lever_seeds(p: Profile, lv: Lever) -> list[int]:
+    """The seeds of the profile's MLP plan that lever ``lv`` uses."""
     seeds = [int(s) for s in p.training.mlp.seeds]
     if lv.seeds is not None and lv.seeds > len(seeds):
         raise ValueError(f"lever {lv.name!r} asks for {lv.seeds} seeds; the profile's MLP plan has {len(seeds)}")
@@ -939,7 +965,7 @@ def lever_training_seeds(profile: str | Profile) -> dict[tuple, list[int]]:
     p = get_profile(profile)
     need: dict[tuple, set] = {}
     for lv in p.beyond.levers:
-        need.setdefault(lv.training, set()).update(_lever_seeds(p, lv))
+        need.setdefault(lv.training, set()).update(lever_seeds(p, lv))
     return {tc: sorted(seeds) for tc, seeds in need.items()}
 
 
@@ -1028,7 +1054,8 @@ def lever_models(profile: str | Profile, progress: bool = True) -> dict[tuple, d
     return out
 
 
-def _beyond_plan(p: Profile) -> NeuralMPCPlan:
+def beyond_plan(p: Profile) -> NeuralMPCPlan:
+    """The neural-MPC plan of chapter 10's levers (the MLP plan with chapter 10's optimiser)."""
     plan = p.mpc.get("mlp")
     g = p.beyond.gradient
     return plan if g is None else dataclasses.replace(plan, gradient=g)
@@ -1049,7 +1076,7 @@ def december_dataset(profile: str | Profile) -> pd.DataFrame:
 
 
 def _finetune_seeds(p: Profile) -> list[int]:
-    seeds = [s for lv in p.beyond.levers if lv.finetune for s in _lever_seeds(p, lv)]
+    seeds = [s for lv in p.beyond.levers if lv.finetune for s in lever_seeds(p, lv)]
     return sorted(set(seeds))
 
 
@@ -1116,7 +1143,8 @@ def _model_from_state(ms: ModelSettings, st: dict):
     return m.eval()
 
 
-def _lever_key(lv: Lever) -> dict:
+def lever_key(lv: Lever) -> dict:
+    """The settings of lever ``lv`` that its results depend on (not its name nor its seeds)."""
     d = settings_dict(lv)
     d.pop("name")
     d.pop("seeds", None)
@@ -1132,6 +1160,51 @@ def trust_band(profile: str | Profile, lv: Lever) -> tuple[float, float]:
     return plan_mean_range(_lever_frame(p, lv.data, {}), lv.winters, quantiles=p.beyond.trust_quantiles)
 
 
+def lever_configurations(profile: str | Profile, names=None, progress: bool = True) -> list[tuple]:
+    """The zero-shot MPC configurations of chapter 10's levers (all, or those named ``names``).
+
+    ``[(lever, cfg, [TrainedModel per member], (trust weight, lo, hi))]``: ``cfg`` is a seed (one
+    configuration per seed of the lever) or ``"ensemble"`` (the lever's seeds together).
+    """
+    p = get_profile(profile)
+    levers = [lv for lv in p.beyond.levers if not lv.finetune]
+    if names is not None:
+        known = {lv.name: lv for lv in levers}
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ValueError(f"no zero-shot lever named {unknown} in profile {p.name!r}; it has {sorted(known)}")
+        levers = [known[n] for n in names]
+    models = lever_models(p, progress=progress)
+    out = []
+    for lv in levers:
+        per = models[lv.training]
+        seeds = lever_seeds(p, lv)
+        band = trust_band(p, lv) if lv.trust else (0.0, 1.0)
+        for cfg in (["ensemble"] if lv.ensemble else seeds):
+            out.append((lv, cfg, [per[s] for s in (seeds if cfg == "ensemble" else [cfg])], (float(lv.trust), *band)))
+    return out
+
+
+def lever_controller(profile: str | Profile, configs, name: str = "levers"):
+    """One neural MPC for several lever configurations, one copy of the targets each.
+
+    ``configs``: ``[(lever, [model per member], (trust weight, lo, hi))]``; a configuration's
+    objective is the mean of its members' objectives where its lever has ``scenarios``, and its
+    rows get the lever's trust region where it has one. Run it with ``copies=len(configs)``.
+    """
+    from vexcite.models import EnsembleMLP
+    from vexcite.mpc.loop import NeuralMPC
+
+    p = get_profile(profile)
+    plan = beyond_plan(p)
+    ens = EnsembleMLP([c[1] for c in configs], scenarios=[c[0].scenarios for c in configs])
+    ctrl = NeuralMPC(ens, p.loop.weights, plan.gradient, name=name)
+    if any(c[0].trust for c in configs):
+        n = p.n_targets
+        ctrl.mpc.trust_rows = np.repeat(np.array([c[2] for c in configs]), n, axis=0)
+    return ctrl
+
+
 def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict]:
     """Closed loops of every lever configuration on the headline's targets and period.
 
@@ -1140,51 +1213,40 @@ def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict
     and the trust region) share one MPC batch (:class:`vexcite.models.EnsembleMLP`); the
     fine-tuned models (one per target and seed) run as a second batch.
     """
-    from vexcite.models import EnsembleMLP, stack_models
+    from vexcite.models import stack_models
     from vexcite.mpc.loop import NeuralMPC, run_closed_loop, save_loop, split_copies
 
     p = get_profile(profile)
-    plan = _beyond_plan(p)
+    plan = beyond_plan(p)
     _, tgt = populations(p)
     loop = p.loop
     W = target_weather(p)
-    models = lever_models(p, progress=progress)
     out: dict[str, dict] = {lv.name: {} for lv in p.beyond.levers}
     todo = []
-    for lv in p.beyond.levers:
-        if lv.finetune:
-            continue
-        per = models[lv.training]
-        seeds = _lever_seeds(p, lv)
-        band = trust_band(p, lv) if lv.trust else (0.0, 1.0)
-        for cfg in (["ensemble"] if lv.ensemble else seeds):
-            group = [per[s] for s in (seeds if cfg == "ensemble" else [cfg])]
-            path = _loop_path(p, f"beyond:{cfg}", [_lever_key(lv), [g.path.name for g in group], asdict_safe(plan),
-                                                   list(band) if lv.trust else None])
-            hit = _load_or_none(path)
-            if hit is None:
-                todo.append((lv, cfg, [g.model for g in group], path, (float(lv.trust), *band)))
-            else:
-                out[lv.name][cfg] = hit
+    for lv, cfg, group, trust in lever_configurations(p, progress=progress):
+        path = loop_path(p, f"beyond:{cfg}", [lever_key(lv), [g.path.name for g in group], asdict_safe(plan),
+                                              list(trust[1:]) if lv.trust else None])
+        hit = load_loop_or_none(path)
+        if hit is None:
+            todo.append((lv, cfg, [g.model for g in group], path, trust))
+        else:
+            out[lv.name][cfg] = hit
     if todo:
-        ens = EnsembleMLP([t[2] for t in todo], scenarios=[t[0].scenarios for t in todo])
-        ctrl = NeuralMPC(ens, loop.weights, plan.gradient, name=f"levers ({len(todo)} configurations)")
-        if any(t[0].trust for t in todo):
-            ctrl.mpc.trust_rows = np.repeat(np.array([t[4] for t in todo]), len(tgt), axis=0)
+        ctrl = lever_controller(p, [(t[0], t[2], t[4]) for t in todo], name=f"levers ({len(todo)} configurations)")
         res = run_closed_loop(tgt, W, ctrl, loop, progress=progress, copies=len(todo))
         names = [f"{t[0].name} {t[1]}" for t in todo]
         for (lv, cfg, _, path, _), part in zip(todo, split_copies(res, len(todo), names=names)):
             save_loop(part, path)
-            out[lv.name][cfg] = _load_or_none(path)
+            out[lv.name][cfg] = load_loop_or_none(path)
     fts = None
     for lv in p.beyond.levers:
         if not lv.finetune:
             continue
-        seeds = _lever_seeds(p, lv)
-        paths = {s: _loop_path(p, f"beyond:finetuned:{s}", [_lever_key(lv), asdict_safe(plan), p.beyond.finetune_epochs,
+        seeds = lever_seeds(p, lv)
+        paths = {s: loop_path(p, f"beyond:finetuned:{s}", [lever_key(lv), asdict_safe(plan), p.beyond.finetune_epochs,
                                                              p.beyond.finetune_lr, p.beyond.finetune_split,
                                                              p.training.mlp.train.to_dict()]) for s in seeds}
-        hits = {s: _load_or_none(paths[s]) for s in seeds}
+        hits = {s: load_loop_or_none(paths[s]) for s in seeds}
         missing = [s for s in seeds if hits[s] is None]
         if missing:
             fts = fts or finetuned_models(p, progress=progress)
@@ -1193,7 +1255,7 @@ def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict
             res = run_closed_loop(tgt, W, ctrl, loop, progress=progress, copies=len(missing))
             for s, part in zip(missing, split_copies(res, len(missing), names=[f"finetuned s{s}" for s in missing])):
                 save_loop(part, paths[s])
-                hits[s] = _load_or_none(paths[s])
+                hits[s] = load_loop_or_none(paths[s])
         out[lv.name] = hits
     return out
 
@@ -1242,8 +1304,8 @@ def transformer_levers(profile: str | Profile, progress: bool = True) -> dict:
     name = "causal Transformer"
     models[name] = {s: m for s, (m, _) in causal.items()}
     mplan, tgt, loop = _neural_setup(p, "transformer")
-    paths = {s: _loop_path(p, f"beyond:transformer:{s}", [causal[s][1].name, asdict_safe(mplan)]) for s in seeds}
-    hits = {s: _load_or_none(paths[s]) for s in seeds}
+    paths = {s: loop_path(p, f"beyond:transformer:{s}", [causal[s][1].name, asdict_safe(mplan)]) for s in seeds}
+    hits = {s: load_loop_or_none(paths[s]) for s in seeds}
     missing = [s for s in seeds if hits[s] is None]
     if missing:
         ctrl = NeuralMPC(stack_models([causal[s][0] for s in missing]), loop.weights, mplan.gradient,
@@ -1251,7 +1313,7 @@ def transformer_levers(profile: str | Profile, progress: bool = True) -> dict:
         res = run_closed_loop(tgt, target_weather(p), ctrl, loop, progress=progress, copies=len(missing))
         for s, part in zip(missing, split_copies(res, len(missing), names=[f"causal-transformer-s{s}" for s in missing])):
             save_loop(part, paths[s])
-            hits[s] = _load_or_none(paths[s])
+            hits[s] = load_loop_or_none(paths[s])
     loops[name] = hits
     return {"models": models, "loops": loops}
 
@@ -1339,7 +1401,7 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd
                 m = stack_models(fts[cfg])  # one model per target, C windows each (target-major rows)
             else:
                 per = models[lv.training]
-                grp = [per[s].model for s in (_lever_seeds(p, lv) if cfg == "ensemble" else [cfg])]
+                grp = [per[s].model for s in (lever_seeds(p, lv) if cfg == "ensemble" else [cfg])]
                 m = EnsembleMLP([grp])
             diag.append({"config": lv.name, "seed": -1 if cfg == "ensemble" else int(cfg),
                          **_diagnose(m, lb, fw, true_rows, r)})

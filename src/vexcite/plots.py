@@ -6,7 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-__all__ = ["nominal_power", "weather_check", "trajectories", "step_response"]
+__all__ = ["nominal_power", "weather_check", "trajectories", "step_response", "plant_trajectories"]
 
 CITY_COLORS = {
     "Munich": "#1f77b4", "Amsterdam": "#ff7f0e", "Bratislava": "#2ca02c", "Belgrade": "#d62728",
@@ -387,5 +387,39 @@ def lever_gaps(tab: pd.DataFrame):
     ax.set_xlabel("January cost above the oracle MPC [%] (95 % bootstrap over targets)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.85) for c in colors.values()]
     ax.legend(handles, list(colors), fontsize=7, frameon=False, loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
+def plant_trajectories(runs: dict, targets: list[int], days: float = 7.0):
+    """The same controllers on two plants: indoor temperature and heating signal of some targets.
+
+    ``runs``: ``{controller label: {plant label: LoopResult}}`` (two plants, drawn solid and
+    dashed); one row per (target, controller), the first ``days`` days of the period.
+    """
+    rows = [(i, c) for i in targets for c in runs]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(11, 2.3 * len(rows)), sharex=True, squeeze=False)
+    styles = ({"ls": "-", "lw": 1.3, "alpha": 0.85}, {"ls": "--", "lw": 1.1, "alpha": 0.95})
+    for ax, (i, label) in zip(axes[:, 0], rows):
+        plants = runs[label]
+        first = next(iter(plants.values()))
+        K = min(len(first.index), int(days * 96))
+        t_end = first.index[:K] + pd.Timedelta(minutes=15)
+        ax.fill_between(t_end, first.T_low[:K], first.T_up[:K], step="pre", color="g", alpha=0.10, lw=0,
+                        label="comfort band")
+        ax2 = ax.twinx()
+        for (plant, r), st in zip(plants.items(), styles):
+            ax.plot(t_end, r.T[i, :K], color="tab:blue", label=f"T, {plant}", **st)
+            ax2.step(r.index[:K], r.u[i, :K], where="post", color="tab:red", label=f"u, {plant}", **st)
+        ax.set_ylabel("T [°C]")
+        ax.set_ylim(min(15.5, float(np.nanmin(first.T[i, :K])) - 0.5), max(25, float(np.nanmax(first.T[i, :K])) + 0.5))
+        ax2.set_ylim(0, 3)
+        ax2.set_yticks([0, 0.5, 1])
+        ax2.set_ylabel("u", color="tab:red")
+        ax.set_title(f"{first.ids[i]} · {label}", loc="left", fontsize=10)
+        ax.set_xlim(first.index[0], t_end[-1])
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, fontsize=7, frameon=False, loc="upper right", ncol=5)
     fig.tight_layout()
     return fig

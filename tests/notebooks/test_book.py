@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from vexcite import cli
+from vexcite.builda import builda_folder
 
 ROOT = Path(__file__).resolve().parents[2]
 #: figures (PNG outputs) and tables each chapter must show at least
@@ -53,6 +54,12 @@ EXPECTED = {
                                           "ch10_architectures.csv"]},
     "99_reproducibility": {"figures": 0, "tables": 1, "artifacts": ["reproducibility_reductions.csv"]},
 }
+#: chapter 11 runs the reference FMU where a BuilDa folder is named, and otherwise says how to get it
+HAS_BUILDA = builda_folder() is not None
+EXPECTED["11_reference_simulator"] = (
+    {"figures": 1, "tables": 2, "artifacts": ["ch11_mapping_check.csv", "ch11_plants.csv", "ch11_per_target.csv",
+                                             "ch11_trajectories.png"]}
+    if HAS_BUILDA else {"figures": 0, "tables": 0, "artifacts": [], "says": "VEXCITE_BUILDA"})
 #: chapters with equations: their math must be rendered by the vendored MathJax
 MATH = {"01_simulation_environment", "02_excitation_and_source_data", "03_pretraining", "04_mpc",
         "05_zero_shot_mpc", "07_benchmarks", "08_appendix", "10_beyond_the_paper"}
@@ -152,6 +159,8 @@ def test_chapter_page_in_headless_chromium(built, name, tmp_path):
     # the page says which profile produced it
     text = re.sub(r"\s+", " ", re.sub("<[^>]+>", " ", dom))
     assert re.search(r"profile\s+smoke", text, re.IGNORECASE)
+    if "says" in EXPECTED[name]:
+        assert EXPECTED[name]["says"] in text
     # and takes a screenshot a person could look at
     shot = tmp_path / "page.png"
     subprocess.run([_chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile2'}",

@@ -8,8 +8,13 @@
   :func:`~vexcite.sim.fmu.export_fmu` (this model as an FMU, with pythonfmu). Imported on demand.
 """
 
+#: revision of the simulated physics: raised whenever a change alters simulated temperatures, so
+#: that results stored before it are not taken for results of the new physics (artifact keys hold it).
+#: 2: the reference FMU's irradiance chain (no horizon cut-off, its Perez model) and solar formulas.
+PHYSICS_REVISION = 2
+
 from vexcite.sim.model import INPUTS, STATES, Discrete, StateSpace, discretize, state_space
 from vexcite.sim.simulator import SimulationResult, Simulator, exogenous_inputs, simulate
 
-__all__ = ["INPUTS", "STATES", "Discrete", "StateSpace", "discretize", "state_space",
+__all__ = ["PHYSICS_REVISION", "INPUTS", "STATES", "Discrete", "StateSpace", "discretize", "state_space",
            "SimulationResult", "Simulator", "exogenous_inputs", "simulate"]

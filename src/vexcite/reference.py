@@ -1,0 +1,167 @@
+"""Stages of chapter 11: the paper's own simulator (BuilDa's reference FMU) as the plant.
+
+Every controller of the book runs on the profile's targets through January twice, once on the
+built-in simulator and once on the reference FMU, with the same typical-year weather files of the
+targets' cities that the paper used (both plants read the same ``.mos`` file; the controllers see
+its 15-min interval means as measurements and as their perfect forecast). The FMU and the weather
+files come from a BuilDa folder named by ``VEXCITE_BUILDA`` (:mod:`vexcite.builda`); where it is
+not set these stages raise :class:`vexcite.builda.BuildaMissing` and the chapter says how to get it.
+
+Controllers: PI, the oracle MPC (on the FMU plant it predicts with the built-in model of the same
+building, from the FMU's own capacity temperatures), the linear MPC and chapter 10's zero-shot
+configurations named in ``Profile.reference.levers`` (by default the paper-faithful MLP-ramp and
+chapter 10's best configuration), with chapter 10's MPC plan. Results are cached like every other
+closed loop, keyed also by the FMU file and the weather files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vexcite.builda import builda_fmu, builda_weather_files
+from vexcite.evaluation import costs
+from vexcite.experiment import (Profile, asdict_safe, beyond_plan, get_profile, lever_configurations,
+                                lever_controller, lever_key, load_loop_or_none, loop_path, populations)
+from vexcite.sim.plant import BuiltInPlant, FMUPlant
+from vexcite.weather import read_mos
+
+__all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_loops", "reference_costs",
+           "reference_comparison", "mapping_check"]
+
+#: the two plants, in the order of the tables
+PLANT_LABELS = ("built-in simulator", "reference FMU")
+#: baseline controllers and their labels
+BASELINES = {"pi": "PI controller", "oracle": "Oracle MPC (true plant)", "linear": "Linear MPC (online ARX)"}
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def reference_weather(cities) -> dict[str, pd.DataFrame]:
+    """Typical-year weather frames of ``cities`` read from the BuilDa folder (their ``source`` is
+    the file, so an FMU plant reads the same file)."""
+    return {c: read_mos(f, city=c) for c, f in builda_weather_files(sorted(set(cities))).items()}
+
+
+def _plants() -> dict:
+    return {PLANT_LABELS[0]: BuiltInPlant(), PLANT_LABELS[1]: FMUPlant(builda_fmu())}
+
+
+def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple[str, str], object]:
+    """``{(plant label, controller label): LoopResult}`` of every controller on both plants.
+
+    The neural configurations of one plant run as one MPC batch (one copy of the targets each).
+    """
+    from vexcite.mpc.loop import LinearMPC, OracleMPC, PIControl, run_closed_loop, save_loop, split_copies
+
+    p = get_profile(profile)
+    _, tgt = populations(p)
+    W = reference_weather(tgt["city"])
+    files = {c: _sha(Path(w.attrs["source"])) for c, w in W.items()}
+    fmu_sha = _sha(builda_fmu())
+    plan = beyond_plan(p)
+    configs = lever_configurations(p, p.reference.levers, progress=progress)
+    out = {}
+    for label, plant in _plants().items():
+        key = ["reference", label, files, fmu_sha if label == PLANT_LABELS[1] else None]
+        for name, make in (("pi", PIControl), ("oracle", lambda: OracleMPC(p.loop.weights)),
+                           ("linear", lambda: LinearMPC(p.loop.weights))):
+            path = loop_path(p, f"reference:{name}", key)
+            hit = load_loop_or_none(path)
+            if hit is None:
+                save_loop(run_closed_loop(tgt, W, make(), p.loop, progress=progress, plant=plant), path)
+                hit = load_loop_or_none(path)
+            out[(label, BASELINES[name])] = hit
+        todo = []
+        for lv, cfg, group, trust in configs:
+            ctrl_label = lv.name if cfg == "ensemble" else f"{lv.name} (seed {cfg})"
+            path = loop_path(p, f"reference:{cfg}", [*key, lever_key(lv), [g.path.name for g in group],
+                                                      asdict_safe(plan), list(trust[1:]) if lv.trust else None])
+            hit = load_loop_or_none(path)
+            if hit is None:
+                todo.append((ctrl_label, lv, [g.model for g in group], trust, path))
+            else:
+                out[(label, ctrl_label)] = hit
+        if todo:
+            ctrl = lever_controller(p, [(t[1], t[2], t[3]) for t in todo],
+                                    name=f"zero-shot MPC ({len(todo)} configurations)")
+            res = run_closed_loop(tgt, W, ctrl, p.loop, progress=progress, copies=len(todo), plant=plant)
+            for t, part in zip(todo, split_copies(res, len(todo), names=[t[0] for t in todo])):
+                save_loop(part, t[4])
+                out[(label, t[0])] = load_loop_or_none(t[4])
+    return out
+
+
+def reference_costs(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """Per (controller, plant, target): total, discomfort and heating over the period."""
+    p = get_profile(profile)
+    rows = []
+    for (plant, ctrl), r in reference_loops(p, progress=progress).items():
+        c = costs(r.T, r.u2, r.T_low, r.T_up, p.loop.weights)
+        rows.extend({"controller": ctrl, "plant": plant, "target": r.ids[i], "total": float(c.total.iloc[i]),
+                     "discomfort": float(c.discomfort.iloc[i]), "heating": float(c.heating.iloc[i])}
+                    for i in range(len(r.ids)))
+    return pd.DataFrame(rows)
+
+
+def reference_comparison(cost: pd.DataFrame) -> pd.DataFrame:
+    """Per controller: the mean costs per target on both plants and their difference [%]
+    ((FMU - built-in) / built-in), with each plant's rank of the controller by total cost."""
+    m = cost.groupby(["controller", "plant"], sort=False)[["total", "discomfort", "heating"]].mean().unstack("plant")
+    b, f = PLANT_LABELS
+    out = pd.DataFrame(index=m.index)
+    for col in ("total", "discomfort", "heating"):
+        out[f"{col}, {b}"] = m[(col, b)]
+        out[f"{col}, {f}"] = m[(col, f)]
+    out["total: difference [%]"] = 100 * (m[("total", f)] - m[("total", b)]) / m[("total", b)]
+    out["heating: difference [%]"] = 100 * (m[("heating", f)] - m[("heating", b)]) / m[("heating", b)]
+    out[f"rank, {b}"] = m[("total", b)].rank().astype(int)
+    out[f"rank, {f}"] = m[("total", f)].rank().astype(int)
+    return out.sort_values(f"total, {b}").reset_index()
+
+
+def mapping_check(profile: str | Profile) -> pd.DataFrame:
+    """Open-loop check of the BuilDa mapping on buildings neither grid holds.
+
+    ``Profile.reference.check_buildings`` buildings drawn uniformly within Table 1's ranges
+    (U_wall 0.1-1.3 W/(m2K), c_wall 30-300 kJ/(m2K), f_win 0.15-0.2, A_ground 60-120 m2), one per
+    city in turn, each run from 1 December to 1 March under ramp excitation on the reference FMU and
+    on the built-in simulator with the same typical-year file. Per building: RMSE and largest
+    difference of the indoor air temperature [K], over the whole run and over January-February
+    (after the December warm-up), and the largest difference of the capacities at the end.
+    """
+    from vexcite.buildings import Building
+    from vexcite.excitation import ramp
+    from vexcite.sim import Simulator
+    from vexcite.sim.fmu import BUILDA, FMUBuilding
+    from vexcite.weather import CITIES
+
+    p = get_profile(profile)
+    rng = np.random.default_rng([p.target_seed, 11])
+    cities = sorted(CITIES)
+    blds = [Building(U_wall=float(rng.uniform(0.1, 1.3)), c_wall=float(rng.uniform(30, 300)),
+                     f_win=float(rng.uniform(0.15, 0.2)), A_ground=float(rng.uniform(60, 120)),
+                     city=cities[i % len(cities)], id=f"check{i}") for i in range(p.reference.check_buildings)]
+    W = reference_weather([b.city for b in blds])
+    period = ("2024-12-01", "2025-03-01")
+    sim = Simulator(blds, W, *period)
+    u = np.stack([ramp(sim.n_steps, np.random.default_rng([p.target_seed, 12, i])) for i in range(len(blds))])
+    ref = sim.run(u)
+    with FMUBuilding(builda_fmu(), blds, {c: w.attrs["source"] for c, w in W.items()}, *period,
+                     mapping=BUILDA) as f:
+        got = f.run(u)
+    e = got.T - ref.T
+    jan = ref.index >= pd.Timestamp("2025-01-01")
+    return pd.DataFrame({
+        "building": [b.id for b in blds], "city": [b.city for b in blds],
+        "U_wall": [round(b.U_wall, 3) for b in blds], "c_wall": [round(b.c_wall, 1) for b in blds],
+        "f_win": [round(b.f_win, 3) for b in blds], "A_ground": [round(b.A_ground, 1) for b in blds],
+        "RMSE [K]": np.sqrt((e ** 2).mean(1)), "max |dT| [K]": np.abs(e).max(1),
+        "RMSE Jan-Feb [K]": np.sqrt((e[:, jan] ** 2).mean(1)),
+        "max |dT| Jan-Feb [K]": np.abs(e[:, jan]).max(1),
+        "capacities at the end, max |dT| [K]": np.abs(got.x_end - sim.x).max(1)})
