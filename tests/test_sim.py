@@ -4,6 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import vexcite.builda
 from vexcite.buildings import Building, buildings_from_frame, source_population
 from vexcite.control import PController, PIController, draw_standard_schedules
 from vexcite.sim import Simulator, discretize, simulate, state_space
@@ -62,6 +63,44 @@ def test_discretisation_matches_fine_explicit_integration(bldg_A, bldg_C):
     np.testing.assert_allclose(x, xr, atol=1e-7)
 
 
+def test_discretisation_is_exact_for_inputs_linear_over_the_step(bldg_A, bldg_C):
+    """Mean + linear part (x+ = Ad x + Bd w + Bd1 s) over 900 s vs RK4 at 5 s with the inputs' ramps."""
+    ss = state_space([bldg_A, bldg_C])
+    d = discretize(ss, 900.0)
+    rng = np.random.default_rng(4)
+    x = np.full((2, 11), 20.0)
+    xr = x.copy()
+    for _ in range(48):
+        w = np.concatenate([rng.normal(0, 5, (2, 3)), np.full((2, 1), 9.85),
+                            rng.uniform(0, 800, (2, 4)), rng.uniform(0, 1, (2, 1))], axis=1)
+        s = np.concatenate([rng.normal(0, 2, (2, 3)), np.zeros((2, 1)), rng.uniform(-300, 300, (2, 4)),
+                            rng.uniform(-0.2, 0.2, (2, 1))], axis=1)
+        x = (np.einsum("nij,nj->ni", d.Ad, x) + np.einsum("nij,nj->ni", d.Bd, w)
+             + np.einsum("nij,nj->ni", d.Bd1, s))
+        f = lambda y, t: (np.einsum("nij,nj->ni", ss.A, y)  # noqa: E731
+                          + np.einsum("nij,nj->ni", ss.B, w + s * (2 * t / 900.0 - 1)))
+        h = 5.0
+        for i in range(180):
+            t = i * h
+            k1 = f(xr, t); k2 = f(xr + h / 2 * k1, t + h / 2); k3 = f(xr + h / 2 * k2, t + h / 2)
+            k4 = f(xr + h * k3, t + h)
+            xr = xr + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(x, xr, atol=1e-7)
+    np.testing.assert_allclose(discretize(ss, 900.0, integrals=True).Bd1, d.Bd1, atol=1e-12)
+
+
+def test_weather_inputs_carry_their_linear_part(bldg_A, weather_AC):
+    """The interval's straight line joins the neighbouring intervals' lines almost continuously."""
+    sim = Simulator([bldg_A], weather_AC, "2025-01-01", "2025-01-08")
+    w, s = sim.w_mean[0], sim.w_slope[0]
+    assert sim.w.shape == (1, sim.n_steps, 2 * N_EXO)
+    assert np.all(s[:, 3] == 0) and np.abs(s[:, 0]).max() > 0.01  # T_ground flat, T_out not
+    end, start = w[:-1] + s[:-1], w[1:] - s[1:]  # value at the end of k and at the start of k + 1
+    jump = np.abs(end - start)
+    scale = np.abs(s[1:]).max(axis=0) + 1e-9
+    assert np.all(np.median(jump, axis=0) <= 0.2 * scale)
+
+
 def test_energy_balance_over_a_month(bldg_A, bldg_C, weather_AC):
     """Heat in (heater + transmitted solar) = stored + lost through all boundary links, to 1e-6."""
     sim = Simulator([bldg_A, bldg_C], weather_AC, "2025-01-01", "2025-02-01")
@@ -73,8 +112,11 @@ def test_energy_balance_over_a_month(bldg_A, bldg_C, weather_AC):
     heat_in = np.zeros(2)
     lost = np.zeros(2)
     for k in range(sim.n_steps):
-        w = np.concatenate([sim.w[:, k], u[:, k:k + 1]], axis=1)
-        xi = np.einsum("nij,nj->ni", di.Fx, sim.x) + np.einsum("nij,nj->ni", di.Fw, w)  # int x dt
+        # interval means (with u) and the inputs' linear parts within the interval (u held)
+        w = np.concatenate([sim.w_mean[:, k], u[:, k:k + 1]], axis=1)
+        s = np.concatenate([sim.w_slope[:, k], np.zeros((2, 1))], axis=1)
+        xi = (np.einsum("nij,nj->ni", di.Fx, sim.x) + np.einsum("nij,nj->ni", di.Fw, w)
+              + np.einsum("nij,nj->ni", di.Fw1, s))  # int x dt (the linear parts integrate to 0 elsewhere)
         alg = np.einsum("nij,nj->ni", ss.K_alg, xi) + np.einsum("nij,nj->ni", ss.L_alg, w) * 900.0
         nodes_int = np.concatenate([xi, alg], axis=1)  # int T_node dt, (N, 18)
         Tb = w[:, :4]
@@ -171,3 +213,31 @@ def test_bad_control_input(bldg_A, weather_AC):
         sim.step(0.0)
     with pytest.raises(ValueError, match="substeps"):
         Simulator([bldg_A], weather_AC, "2025-01-01", "2025-01-02", substeps=0)
+
+
+REFERENCE_BUILDINGS = [Building(0.2, 290, 0.18, 100, "Bratislava", id="Bratislava"),
+                       Building(0.21, 136, 0.19, 70, "Amsterdam", id="Amsterdam")]
+
+
+@pytest.mark.skipif(vexcite.builda.builda_folder() is None,
+                    reason="VEXCITE_BUILDA is not set: no BuilDa folder with the reference FMU")
+@pytest.mark.parametrize("control", ["u=0.5", "PI at 90 s"])
+def test_the_reference_fmu_is_matched_to_millikelvin(control):
+    """Dec-Feb from 20 degC, the BuilDa typical years: u = 0.5 held, and a PI controller acting
+    every 90 s on both (the FMU stepped at 90 s): RMSE <= 0.005 K (holding the weather at its
+    interval means alone gives 0.010-0.015 K)."""
+    from vexcite.sim.fmu import BUILDA, FMUBuilding
+    from vexcite.weather import read_mos
+
+    files = vexcite.builda.builda_weather_files([b.city for b in REFERENCE_BUILDINGS])
+    weather = {c: read_mos(p, city=c) for c, p in files.items()}
+    period = ("2024-12-01", "2025-03-01")
+    ctrl = (lambda: 0.5) if control == "u=0.5" else (lambda: PIController(20.0))
+    ref = Simulator(REFERENCE_BUILDINGS, weather, *period).run(ctrl())
+    with FMUBuilding(vexcite.builda.builda_fmu(), REFERENCE_BUILDINGS, files, *period, mapping=BUILDA) as f:
+        got = f.run(ctrl())
+    rmse = np.sqrt(np.mean((got.T - ref.T) ** 2, axis=1))
+    assert np.all(rmse <= 0.005), rmse
+    assert np.ptp(ref.T) > 2
+    if control != "u=0.5":
+        assert np.abs(got.u - ref.u).mean() < 1e-3 and 0.1 < ref.u.mean() < 0.9

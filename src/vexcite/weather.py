@@ -49,6 +49,7 @@ __all__ = [
     "year_positions",
     "solar_position",
     "facade_irradiance",
+    "interval_slopes",
     "cor_g",
     "WeatherFileError",
 ]
@@ -308,13 +309,15 @@ _FACADE_AZ = (180.0, 270.0, 0.0, 90.0)
 
 @functools.lru_cache(maxsize=32)
 def _geometry_at_nodes(lat: float, lon: float, utc_offset: float, altitude: float, model: str,
-                       rows_bytes: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Zenith [rad], solar time [s] (n, 3) and cos(incidence) on the four facades (n, 3, 4).
+                       rows_bytes: bytes) -> tuple[np.ndarray, ...]:
+    """Zenith [rad], solar time [s] (n, 5), cos(incidence) on the four facades (n, 5, 4) and the
+    two CorG coefficients of the direct light on them (n, 5, 4 each, :func:`_cor_g_coeffs`).
 
-    At the three Gauss-Legendre nodes of each 15-min interval ``rows`` of the year.
+    At the irradiance nodes (:data:`_IRR`, five Gauss-Legendre nodes) of each 15-min interval
+    ``rows`` of the year. Cached: two weather years of a city share the geometry.
     """
     rows = np.frombuffer(rows_bytes, dtype=np.int64)
-    x, _ = _GL3
+    x, _ = _IRR
     t = rows[:, None] * float(STEP_S) + STEP_S / 2 * (1.0 + x[None, :])
     decl, hour, t_sol = _reference_angles(t, lon, utc_offset)
     cos_inc = np.empty(t.shape + (4,))
@@ -334,11 +337,14 @@ def _geometry_at_nodes(lat: float, lon: float, utc_offset: float, altitude: floa
             cos_inc[..., j] = np.sin(zen) * np.cos(sun_az - az * _D2R)
     else:
         raise ValueError(f"model must be 'pvlib' or 'reference', got {model!r}")
-    return zen, t_sol, cos_inc
+    c0, c1 = _cor_g_coeffs(np.degrees(np.arccos(np.clip(cos_inc, -1.0, 1.0))))
+    for a in (zen, t_sol, cos_inc, c0, c1):
+        a.setflags(write=False)  # shared by every caller of the cache
+    return zen, t_sol, cos_inc, c0, c1
 
 
 def _interval_nodes(means: np.ndarray, phase: int, *, clip: bool) -> np.ndarray:
-    """Values (35040, 3) at the Gauss-Legendre nodes of every 15-min interval from interval means.
+    """Values (35040, 5) at the irradiance nodes of every 15-min interval from interval means.
 
     The reader's hourly spline is one cubic per hour, whose knots fall on the start of intervals
     ``phase, phase + 4, ...`` (0 for dry-bulb, 2 for radiation read 30 min later); the four means
@@ -347,12 +353,12 @@ def _interval_nodes(means: np.ndarray, phase: int, *, clip: bool) -> np.ndarray:
     nodes rescaled to keep its mean, so the node means always equal the frame's interval means.
     """
     seg = np.roll(np.asarray(means, float), -phase).reshape(-1, 4)
-    nodes = np.roll((seg @ _NODE_MAP.T).reshape(-1, 3), phase, axis=0)
+    nodes = np.roll(np.einsum("hi,ni->hn", seg, _NODE_MAP).reshape(-1, len(_IRR[0])), phase, axis=0)
     if not clip:
         return nodes
     m = np.asarray(means, float)
     nodes = np.maximum(nodes, 0.0)
-    gl = nodes @ _GL3[1]
+    gl = np.einsum("nq,q->n", nodes, _IRR[1])
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.where(gl > 0, np.maximum(m, 0.0) / gl, 0.0)
     nodes = nodes * scale[:, None]
@@ -362,22 +368,25 @@ def _interval_nodes(means: np.ndarray, phase: int, *, clip: bool) -> np.ndarray:
 
 
 def _node_map() -> np.ndarray:
-    """Linear map (12, 4) from the four interval means of an hour's cubic to its 12 node values."""
-    x, _ = _GL3
+    """Linear map (20, 4) from the four interval means of an hour's cubic to its 20 node values."""
+    x, _ = _IRR
     q = np.arange(4)
     n = np.arange(4)
     lo, hi = q[:, None] / 4.0, (q[:, None] + 1) / 4.0
     M = 4.0 * (hi ** (n + 1) - lo ** (n + 1)) / (n + 1)  # means of s^n over the quarters
-    s = ((q[:, None] + (1.0 + x[None, :]) / 2.0) / 4.0).ravel()  # nodes, (12,)
+    s = ((q[:, None] + (1.0 + x[None, :]) / 2.0) / 4.0).ravel()  # nodes, (20,)
     return (s[:, None] ** n[None, :]) @ np.linalg.inv(M)
 
 
-def facade_irradiance(weather: pd.DataFrame, model: str = "reference", rows=None) -> dict[str, np.ndarray]:
+def facade_irradiance(weather: pd.DataFrame, model: str = "reference", rows=None, *,
+                      slopes: bool = False) -> dict[str, np.ndarray]:
     """Facade irradiance of the four vertical facades S, W, N, E for a weather frame.
 
     The reference's irradiance chain (the Modelica Buildings library blocks that BuilDa's FMU uses),
-    evaluated at the three Gauss-Legendre nodes of each 15-min interval and averaged, so that the
-    interval means are those of the reference's instantaneous irradiance:
+    evaluated at five Gauss-Legendre nodes of each 15-min interval and averaged, so that the
+    interval means are those of the reference's instantaneous irradiance (the chain is not smooth
+    everywhere: the direct part's cut at grazing incidence, the Perez model's sky-clearness bins;
+    five nodes follow it better than three, and cost little):
 
     - direct: ``max(0, cos(theta) DNI)`` on every facade, with no cut-off at the horizon: the
       radiation of the weather file, read 30 min later, is still positive for up to half an hour
@@ -399,6 +408,9 @@ def facade_irradiance(weather: pd.DataFrame, model: str = "reference", rows=None
       the transmitted beam is ``beam_c0 + U_win beam_c1``;
     - ``diffuse``: sky-diffuse plus ground-reflected facade irradiance (to be multiplied by CorG_diff);
     and ``GHI`` (n_rows,).
+
+    With ``slopes=True`` every one of them also comes with its linear part over the interval,
+    ``<name>_slope`` (same shape, [W/m2]; see :func:`interval_slopes`), from the same node values.
     """
     attrs = weather.attrs
     for key in ("lat", "lon", "utc_offset"):
@@ -410,32 +422,66 @@ def facade_irradiance(weather: pd.DataFrame, model: str = "reference", rows=None
         raise ValueError(f"model must be 'pvlib' or 'reference', got {model!r}")
     rows = np.arange(STEPS_PER_YEAR, dtype=np.int64) if rows is None else np.asarray(rows, np.int64)
     altitude = float(attrs.get("altitude", 0.0))
-    zen, t_sol, cos_inc = _geometry_at_nodes(float(attrs["lat"]), float(attrs["lon"]),
-                                             float(attrs["utc_offset"]), altitude, model, rows.tobytes())
+    zen, t_sol, cos_inc, c0_dir, c1_dir = _geometry_at_nodes(
+        float(attrs["lat"]), float(attrs["lon"]), float(attrs["utc_offset"]), altitude, model, rows.tobytes())
     dni, dhi, ghi = (_interval_nodes(weather[c].to_numpy(float), 2, clip=True)[rows]
                      for c in ("Q_dir", "Q_dif", "Q_glo"))
     F1, F2 = _perez_coefficients(dni, dhi, zen, t_sol, altitude)
     b = _smooth_max(math.cos(85.0 * _D2R), np.cos(zen), 0.01)
     ground = ghi * 0.5 * 0.2 * (1.0 - math.cos(math.radians(90.0)))
-    wg = _GL3[1]
-    out = {k: np.zeros((len(rows), 4)) for k in ("I_tot", "beam_c0", "beam_c1", "diffuse")}
+    keys = ("I_tot", "beam_c0", "beam_c1", "diffuse")
+    # node weights of the interval mean and, with slopes, of the linear part (n_nodes, 1 or 2)
+    wg = np.stack([_IRR[1], _IRR_P1], axis=1) if slopes else _IRR[1][:, None]
+    out = {k: np.zeros((wg.shape[1], len(rows), 4)) for k in keys}
     for j in range(4):
         ci = cos_inc[..., j]
         beam = np.maximum(0.0, ci * dni)
         sky = dhi * (0.5 * (1.0 - F1) + F1 * _smooth_max(0.0, ci, 0.01) / b + F2)
-        c0, c1 = _cor_g_coeffs(np.degrees(np.arccos(np.clip(ci, -1.0, 1.0))))
-        out["I_tot"][:, j] = (beam + sky + ground) @ wg
-        out["beam_c0"][:, j] = (beam * c0) @ wg
-        out["beam_c1"][:, j] = (beam * c1) @ wg
-        out["diffuse"][:, j] = (sky + ground) @ wg
-    out["GHI"] = weather["Q_glo"].to_numpy(float)[rows]
-    return out
+        c0, c1 = c0_dir[..., j], c1_dir[..., j]
+        # node sums as einsum (numpy's own loops, no BLAS call per facade)
+        out["I_tot"][:, :, j] = np.einsum("nq,qp->pn", beam + sky + ground, wg)
+        out["beam_c0"][:, :, j] = np.einsum("nq,qp->pn", beam * c0, wg)
+        out["beam_c1"][:, :, j] = np.einsum("nq,qp->pn", beam * c1, wg)
+        out["diffuse"][:, :, j] = np.einsum("nq,qp->pn", sky + ground, wg)
+    res = {k: out[k][0] for k in keys}
+    res["GHI"] = weather["Q_glo"].to_numpy(float)[rows]
+    if slopes:
+        res.update({f"{k}_slope": out[k][1] for k in keys})
+        res["GHI_slope"] = np.einsum("nq,q->n", ghi, _IRR_P1)
+    return res
+
+
+def interval_slopes(weather: pd.DataFrame, column: str, rows=None) -> np.ndarray:
+    """Linear part of a weather column within each 15-min interval (n_rows,), same unit as the column.
+
+    Within an interval the reference's weather reader gives a piece of its hourly spline (see the
+    module docstring). Written as ``mean + s tau`` with ``tau`` from -1 at the start of the interval
+    to +1 at its end, ``s`` is its first Legendre coefficient,
+    ``s = 3/2 int_{-1}^{1} f(tau) tau dtau``: the least-squares straight line through the interval,
+    half its change over the 15 min. It is computed by the Gauss-Legendre rule of the irradiance
+    nodes from the node values that :func:`_interval_nodes` recovers from the frame's interval
+    means (exact for the spline, which is cubic within an interval; radiation with the reader's
+    clipping at 0).
+    """
+    if column not in WEATHER_COLUMNS:
+        raise ValueError(f"column must be one of {WEATHER_COLUMNS}, got {column!r}")
+    if len(weather) != STEPS_PER_YEAR:
+        raise ValueError(f"weather must hold one year of 15-min rows ({STEPS_PER_YEAR}), got {len(weather)}")
+    temp = column == "T_out"
+    nodes = _interval_nodes(weather[column].to_numpy(float), 0 if temp else 2, clip=not temp)
+    if rows is not None:
+        nodes = nodes[np.asarray(rows, np.int64)]
+    return np.einsum("nq,q->n", nodes, _IRR_P1)
 
 
 # ---------------------------------------------------------------------------------------------
 # Hourly table -> 15-min weather frame (the reference reader)
 # ---------------------------------------------------------------------------------------------
 _GL3 = (np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)]), np.array([5 / 18, 8 / 18, 5 / 18]))
+#: irradiance nodes: 5-point Gauss-Legendre rule on tau in [-1, 1] (nodes, weights summing to 1)
+_IRR = (np.polynomial.legendre.leggauss(5)[0], np.polynomial.legendre.leggauss(5)[1] / 2.0)
+#: node weights of the first Legendre coefficient over an interval, 3/2 int f tau dtau (tau in [-1, 1])
+_IRR_P1 = 3.0 * _IRR[0] * _IRR[1]
 _NODE_MAP = _node_map()
 
 

@@ -1,10 +1,12 @@
 """The plant's own model as an affine predictor: the oracle MPC (beyond the paper).
 
-With the simulator's exact discrete model (``x+ = Ad x + Bw w + b u``, ``T = x[0]``), the true
-state and a perfect weather forecast, the temperature at the end of horizon interval k is
+With the simulator's exact discrete model (``x+ = Ad x + Bw w + B1w s + b u``, ``T = x[0]``: ``w``
+the exogenous inputs' interval means, ``s`` their linear parts within the interval, see
+:mod:`vexcite.sim.model`), the true state and a perfect weather forecast, the temperature at the
+end of horizon interval k is
 
 ``T_hat_k = sum_{j<=k} h_{k-j} u_j + c_k``,  ``h_m = e0' Ad^m b``,
-``c_k = e0' (Ad^{k+1} x0 + sum_{j<=k} Ad^{k-j} Bw w_j)``,
+``c_k = e0' (Ad^{k+1} x0 + sum_{j<=k} Ad^{k-j} (Bw w_j + B1w s_j))``,
 
 so the MPC with this predictor is the QP of :mod:`vexcite.mpc.qp` with a Toeplitz G. Its cost is
 the lower bound any model-based MPC can reach under the objective.
@@ -25,6 +27,9 @@ class PlantModel:
     def __init__(self, simulator, horizon: int = 48):
         d = simulator.disc
         self.Ad, self.Bw, self.b = d.Ad, d.Bd[:, :, :N_EXO], d.Bd[:, :, N_EXO]
+        # means and linear parts together: [Bw, B1w] (N, 11, 16) against the simulator's w (.., 16)
+        B1w = d.Bd1[:, :, :N_EXO] if d.Bd1 is not None else np.zeros_like(self.Bw)
+        self.Bw_full = np.concatenate([self.Bw, B1w], axis=2)
         self.H = int(horizon)
         N = self.Ad.shape[0]
         h = np.zeros((N, self.H))
@@ -39,10 +44,21 @@ class PlantModel:
         self.G = G
 
     def affine(self, x0: np.ndarray, w_future: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(G, c) for the states ``x0`` (N, 11) and the exogenous inputs ``w_future`` (N, H, 8)."""
+        """(G, c) for the states ``x0`` (N, 11) and the exogenous inputs ``w_future`` (N, H, 16 or 8).
+
+        ``w_future`` is a slice of the simulator's ``w``: the interval means and the linear parts
+        (16 columns); with 8 columns (means only) the inputs are taken as held over each interval.
+        """
+        w_future = np.asarray(w_future, float)
+        m = w_future.shape[-1]
+        if m not in (N_EXO, 2 * N_EXO):
+            raise ValueError(f"w_future must have {2 * N_EXO} (means and linear parts) or {N_EXO} "
+                             f"(means) columns, got {m}")
+        # exogenous increment of every step at once, then the state recursion
+        e = np.einsum("nij,nkj->nki", self.Bw_full[:, :, :m], w_future)
         x = np.asarray(x0, float).copy()
         c = np.zeros((x.shape[0], self.H))
         for k in range(self.H):
-            x = np.einsum("nij,nj->ni", self.Ad, x) + np.einsum("nij,nj->ni", self.Bw, w_future[:, k])
+            x = np.einsum("nij,nj->ni", self.Ad, x) + e[:, k]
             c[:, k] = x[:, 0]
         return self.G, c

@@ -1,6 +1,7 @@
 """Building simulation: the VDI 6007-1 FourElements model of BuilDa, batched and exact.
 
-- :mod:`vexcite.sim.model`: thermal network -> 11-state linear model, exact ZOH discretisation.
+- :mod:`vexcite.sim.model`: thermal network -> 11-state linear model, exact discretisation for
+  inputs linear in time over the step.
 - :mod:`vexcite.sim.simulator`: :class:`Simulator` (N buildings together, 15-min steps, 90 s
   sub-steps for controllers, state save/restore) and :func:`simulate`.
 - :mod:`vexcite.sim.fmu`: :class:`~vexcite.sim.fmu.FMUBuilding` (any FMI 2.0 co-simulation FMU
@@ -11,7 +12,9 @@
 #: revision of the simulated physics: raised whenever a change alters simulated temperatures, so
 #: that results stored before it are not taken for results of the new physics (artifact keys hold it).
 #: 2: the reference FMU's irradiance chain (no horizon cut-off, its Perez model) and solar formulas.
-PHYSICS_REVISION = 2
+#: 3: the weather inputs vary linearly within each 15-min interval (mean and linear part, exact
+#:    discretisation for linear inputs, also per 90 s sub-step) instead of being held at their means.
+PHYSICS_REVISION = 3
 
 from vexcite.sim.model import INPUTS, STATES, Discrete, StateSpace, discretize, state_space
 from vexcite.sim.simulator import SimulationResult, Simulator, exogenous_inputs, simulate

@@ -9,10 +9,13 @@ weather lies). Outputs: ``T_air`` and the ten mass temperatures ``T_<state>`` [d
 of the current 15-min interval ``T_out`` [degC], ``Q_dir`` (DNI), ``Q_dif`` (DHI), ``Q_glo`` (GHI) [W/m2].
 
 Time is seconds since 1 January 00:00 of a non-leap year (1 December = 28857600, BuilDa's
-convention) and the weather year repeats yearly. Integration is the library's own: exact
-zero-order hold over each piece of a communication step between 15-min boundaries, weather held
-per interval, so the FMU reproduces :class:`vexcite.sim.Simulator` to float rounding. The FMU needs
-a Python host with vexcite installed (fmpy is one).
+convention) and the weather year repeats yearly. Integration is the library's own
+(:func:`vexcite.sim.model.discretize`): a communication step is cut at the 15-min boundaries and
+each piece is integrated exactly with ``u`` held and the exogenous inputs linear in time, each
+piece seeing its own part of its interval's straight line (mean ``w + s tau_mid`` and linear part
+``s piece / 900 s``, ``tau_mid`` the piece's midpoint on the interval's ``tau`` axis from -1 to 1),
+as the simulator's sub-steps do; so the FMU reproduces :class:`vexcite.sim.Simulator` to float
+rounding. The FMU needs a Python host with vexcite installed (fmpy is one).
 """
 
 import json
@@ -29,7 +32,7 @@ YEAR_STEPS = 35040
 
 class VexciteBuilding(Fmi2Slave):
     author = "vexcite"
-    description = "vexcite building model (VDI 6007-1 FourElements, 11 states, exact ZOH)"
+    description = "vexcite building model (VDI 6007-1 FourElements, 11 states, exact discretisation)"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -74,7 +77,7 @@ class VexciteBuilding(Fmi2Slave):
         import pandas as pd
 
         from vexcite.buildings import Building
-        from vexcite.sim.model import N_STATES, state_space
+        from vexcite.sim.model import N_EXO, N_STATES, state_space
         from vexcite.sim.simulator import exogenous_inputs
         from vexcite.weather import read_epw, read_mos
 
@@ -91,8 +94,9 @@ class VexciteBuilding(Fmi2Slave):
         else:
             raise ValueError(f"weather_file must be .parquet, .mos or .epw, got {path.name!r}")
         year = 2025  # any non-leap year: rows are looked up by month, day and time of day
-        w, _, logged = exogenous_inputs([b], frame, f"{year}-01-01", f"{year + 1}-01-01")
-        self._w = w[0]
+        w, _, logged = exogenous_inputs([b], frame, f"{year}-01-01", f"{year + 1}-01-01", slopes=True)
+        self._w = w[0, :, :N_EXO]  # interval means (35040, 8)
+        self._s = w[0, :, N_EXO:]  # their linear parts within the interval
         self._logged = np.stack([logged[k][0] for k in ("T_out", "Q_dir", "Q_dif", "Q_glo")], axis=1)
         self._model = state_space([b])
         self._x = np.full(N_STATES, float(self.T0))
@@ -105,7 +109,7 @@ class VexciteBuilding(Fmi2Slave):
             from vexcite.sim.model import N_EXO, discretize
 
             d = discretize(self._model, dt)
-            self._disc[key] = (d.Ad[0], d.Bd[0, :, :N_EXO], d.Bd[0, :, N_EXO])
+            self._disc[key] = (d.Ad[0], d.Bd[0, :, :N_EXO], d.Bd1[0, :, :N_EXO], d.Bd[0, :, N_EXO])
         return self._disc[key]
 
     def _row(self, t):
@@ -127,8 +131,11 @@ class VexciteBuilding(Fmi2Slave):
         while end - t > 1e-6:
             k = math.floor(t / STEP + 1e-9)
             piece = min((k + 1) * STEP, end) - t
-            Ad, Bw, bu = self._matrices(piece)
-            self._x = Ad @ self._x + Bw @ self._w[int(k) % YEAR_STEPS] + bu * u
+            Ad, Bw, B1w, bu = self._matrices(piece)
+            row = int(k) % YEAR_STEPS
+            w, s = self._w[row], self._s[row]
+            tau_mid = (2.0 * (t - k * STEP) + piece) / STEP - 1.0  # the piece's midpoint, -1..1
+            self._x = Ad @ self._x + Bw @ (w + tau_mid * s) + B1w @ (s * (piece / STEP)) + bu * u
             t += piece
         self._t = end
         self._publish()

@@ -14,8 +14,8 @@
 - :func:`export_fmu` packs the built-in model of one Building and a weather year into an FMI 2.0
   co-simulation FMU with pythonfmu (input ``u``, outputs ``T_air``, the ten mass temperatures and the
   weather; every Building field a parameter), and :data:`VEXCITE` is its mapping. The exported FMU
-  integrates exactly like the simulator (ZOH pieces between 15-min boundaries), so both agree to
-  float rounding; it needs a Python host with vexcite installed (fmpy is one).
+  integrates exactly like the simulator (each piece of a communication step with its share of the
+  interval's inputs), so both agree to float rounding; it needs a Python host with vexcite installed (fmpy is one).
 
 FMU time is seconds since 1 January 00:00 of a non-leap year (BuilDa: 1 December = 28857600) and the
 weather year repeats; the controller gets epoch seconds as with the built-in simulator.

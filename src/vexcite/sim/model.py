@@ -19,8 +19,16 @@ The model is ``dx/dt = A x + B w`` with the input vector (``INPUTS``)
 
 (temperatures [degC], transmitted solar gains per facade [W], heating signal u [-], with the heater
 ``P_nom u`` [W] fully convective to the air). Every array carries a leading building axis.
-Discretisation is exact for inputs held over the step (zero-order hold) through the matrix
-exponential of the augmented matrix, batched over buildings (:func:`scipy.linalg.expm`).
+
+Discretisation (:func:`discretize`) is exact for inputs that are linear in time over the step,
+through the matrix exponential of an augmented matrix, batched over buildings
+(:func:`scipy.linalg.expm`). Over a step of ``dt`` seconds an input is written as its mean ``w``
+plus its linear part ``s tau``, with ``tau`` running from -1 at the start of the step to +1 at its
+end (``s``, half the change over the step, is the first Legendre coefficient of the input over the
+step), and ``x+ = Ad x + Bd w + Bd1 s``. With ``s = 0`` this is the zero-order hold. The reference
+(the FourElements model of AixLib that BuilDa exports, integrated by the FMU's own solver) sees its
+weather inputs change continuously within a 15-min interval; holding them at their interval means
+alone leaves about 0.01 K of indoor-temperature error, the linear part takes it to about 0.001 K.
 """
 
 from __future__ import annotations
@@ -202,10 +210,12 @@ def state_space(buildings: list[Building]) -> StateSpace:
 
 @dataclass(frozen=True)
 class Discrete:
-    """Exact zero-order-hold discretisation ``x+ = Ad x + Bd w`` over ``dt`` seconds.
+    """Exact discretisation ``x+ = Ad x + Bd w + Bd1 s`` over ``dt`` seconds.
 
-    ``Fx``, ``Fw`` give the state integral over the step, ``int x dt = Fx x + Fw w`` [K s]
-    (used for energy accounting).
+    ``w`` (N, 9) are the inputs' means over the step and ``s`` (N, 9) their linear parts: the input
+    is ``w + s tau`` with ``tau`` from -1 (start of the step) to +1 (end). ``Bd`` alone is the
+    zero-order hold (inputs held at ``w``). ``Fx``, ``Fw``, ``Fw1`` give the state integral over the
+    step, ``int x dt = Fx x + Fw w + Fw1 s`` [K s] (used for energy accounting).
     """
 
     dt: float
@@ -213,26 +223,39 @@ class Discrete:
     Bd: np.ndarray
     Fx: np.ndarray | None = None
     Fw: np.ndarray | None = None
+    Bd1: np.ndarray | None = None
+    Fw1: np.ndarray | None = None
 
 
 def discretize(ss: StateSpace, dt: float, *, integrals: bool = False) -> Discrete:
-    """Exact ZOH discretisation over ``dt`` [s], batched over buildings.
+    """Exact discretisation over ``dt`` [s] for inputs linear in time, batched over buildings.
 
-    ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``; with ``integrals=True`` the augmented matrix
-    gets a third block row ``d/dt y = x`` so that the state integral over the step comes out too.
+    The input over the step is ``v(t) = v0 + r t / dt`` (``0 <= t <= dt``); in the augmented system
+    ``x' = A x + B v``, ``v' = r / dt``, ``r' = 0`` the matrix exponential
+
+    ``expm([[A, B, 0], [0, 0, I/dt], [0, 0, 0]] dt) = [[Ad, Bd, R], [0, I, I], [0, 0, I]]``
+
+    gives ``x+ = Ad x + Bd v0 + R r``. In the mean/linear-part form ``v0 = w - s``, ``r = 2 s``:
+    ``x+ = Ad x + Bd w + (2 R - Bd) s``, so ``Bd1 = 2 R - Bd``. With ``integrals=True`` the
+    augmented matrix gets a further block row ``y' = x`` so that the state integral over the step
+    comes out too (``Fx``, ``Fw``, ``Fw1`` likewise).
     """
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
     N, n, m = ss.B.shape
-    size = n + m + (n if integrals else 0)
+    iv, ir, iy = n, n + m, n + 2 * m
+    size = iy + (n if integrals else 0)
     M = np.zeros((N, size, size))
     M[:, :n, :n] = ss.A
-    M[:, :n, n:n + m] = ss.B
+    M[:, :n, iv:ir] = ss.B
+    M[:, iv:ir, ir:iy] = np.eye(m) / dt
     if integrals:
-        M[:, n + m:, :n] = np.eye(n)
+        M[:, iy:, :n] = np.eye(n)
     E = scipy.linalg.expm(M * dt)
     Ad = E[:, :n, :n].copy()
-    Bd = E[:, :n, n:n + m].copy()
+    Bd = E[:, :n, iv:ir].copy()
+    Bd1 = 2.0 * E[:, :n, ir:iy] - Bd
     if integrals:
-        return Discrete(dt, Ad, Bd, E[:, n + m:, :n].copy(), E[:, n + m:, n:n + m].copy())
-    return Discrete(dt, Ad, Bd)
+        Fw = E[:, iy:, iv:ir].copy()
+        return Discrete(dt, Ad, Bd, E[:, iy:, :n].copy(), Fw, Bd1, 2.0 * E[:, iy:, ir:iy] - Fw)
+    return Discrete(dt, Ad, Bd, Bd1=Bd1)

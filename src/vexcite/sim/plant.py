@@ -10,7 +10,7 @@ object with the interface of :class:`vexcite.sim.Simulator`:
 - ``step(u)`` (u held for 15 min) and ``step_controller(controller)`` (the controller acts every
   sub-step, 90 s), both returning what the simulator returns;
 - for model-based controllers that use the plant's own model (the oracle MPC): ``disc`` (the
-  discrete model of the built-in simulator), ``w`` (its exogenous inputs (N, K, 8)) and ``x``
+  discrete model of the built-in simulator), ``w`` (its exogenous inputs (N, K, 16): interval means and linear parts) and ``x``
   (the current state (N, 11) in the model's order).
 
 :class:`BuiltInPlant` opens a :class:`~vexcite.sim.Simulator`. :class:`FMUPlant` opens a

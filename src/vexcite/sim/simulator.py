@@ -1,11 +1,23 @@
-"""Batched building simulator: N buildings advanced together, exact ZOH steps, 90 s sub-steps.
+"""Batched building simulator: N buildings advanced together, exact steps, 90 s sub-steps.
 
 The simulator owns, for N buildings, the discretised model (:mod:`vexcite.sim.model`), the
 exogenous inputs of every 15-min step of its period (weather turned into equivalent outdoor
-temperatures and transmitted solar gains, SPEC §2b) and the current state. It advances all
-buildings at once, either one 15-min step with a held heating signal u (as an MPC applies it) or
-through ``substeps`` sub-steps with a controller that acts at the sub-step (the 90 s P and PI
-controllers of BuilDa). Weather inputs are the 15-min interval means, held over the interval.
+temperatures and transmitted solar gains, as the reference's AixLib ``EqAirTemp`` and solar
+blocks do) and the current state. It advances all buildings at once, either one 15-min step with
+a held heating signal u (as an MPC applies it) or through ``substeps`` sub-steps with a
+controller that acts at the sub-step (the 90 s P and PI controllers of BuilDa).
+
+Inputs within an interval. The reference FMU reads its weather continuously (the reader's hourly
+spline) and integrates the FourElements model with its own solver, so its inputs change within a
+15-min interval. Here each exogenous input of an interval is its mean ``w`` plus a straight line
+``s tau`` (``tau`` from -1 at the interval's start to +1 at its end; ``s`` from the weather's node
+values, :func:`vexcite.weather.interval_slopes`), and every step is integrated exactly for that
+linear input (:func:`vexcite.sim.model.discretize`). A sub-step sees its own part of the line: its
+mean ``w + s tau_j`` at its midpoint ``tau_j`` and linear part ``s / substeps``, so that sub-steps
+compose exactly to the 15-min step and a controller acting at every sub-step sees the same
+physics. The heating signal u is held over each (sub-)step, as the FMU holds its input over a
+communication step. Holding the weather at its interval means instead (zero-order hold) leaves
+about 0.01-0.015 K RMSE against the FMU over a winter; with the linear part it is about 0.001 K.
 
 Logging convention (SPEC §1): row k of a log is the interval ``[t_k, t_k + 15 min)`` labelled by its
 start ``t_k``; ``T`` is the indoor air temperature at the *end* of the interval, ``u`` the mean
@@ -22,7 +34,7 @@ import pandas as pd
 from vexcite.buildings import Building, buildings_from_frame
 from vexcite.control import epoch_seconds
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
-from vexcite.weather import STEP_S, _cor_g_coeffs, facade_irradiance, year_positions
+from vexcite.weather import STEP_S, _cor_g_coeffs, facade_irradiance, interval_slopes, year_positions
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
 
@@ -61,7 +73,8 @@ def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
 
 
 def exogenous_inputs(buildings: list[Building], weather, start, end, *,
-                     solar_model: str = "reference") -> tuple[np.ndarray, pd.DatetimeIndex, dict]:
+                     solar_model: str = "reference",
+                     slopes: bool = False) -> tuple[np.ndarray, pd.DatetimeIndex, dict]:
     """Exogenous model inputs of every 15-min interval in ``[start, end)``.
 
     Returns ``w`` (N, K, 8): T_out, T_eq_wall, T_eq_roof, T_ground [degC] and the transmitted solar
@@ -78,6 +91,12 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
     chain applied to interval-mean weather. ``solar_model`` picks the solar position:
     ``"reference"`` (default) the reference's own formulas, which BuilDa's FMU uses, or ``"pvlib"``
     (NREL SPA; about 0.01-0.02 K warmer-biased against the FMU in winter).
+
+    With ``slopes=True``, ``w`` is (N, K, 16): the eight interval means, then the eight inputs'
+    linear parts within the interval (the input is ``mean + slope tau``, ``tau`` from -1 at the
+    interval's start to +1 at its end; :func:`vexcite.weather.interval_slopes`). Every input is
+    linear in the weather's node values, so the linear parts follow from the same formulas applied
+    to the linear parts of T_out, GHI and the facade irradiance (T_ground's is 0).
     """
     buildings = _as_buildings(buildings)
     frames = resolve_weather(buildings, weather)
@@ -87,32 +106,49 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
         raise ValueError(f"the period [start, end) is empty: start={start}, end={end}")
     K = len(index)
     N = len(buildings)
-    w = np.zeros((N, K, N_EXO))
+    parts = ("",) + (("_slope",) if slopes else ())
+    w = np.empty((N, K, N_EXO * len(parts)))
     logged = {k: np.zeros((N, K)) for k in ("T_out", "Q_dir", "Q_dif", "Q_glo")}
     # rows of the weather year each interval maps to (the year repeats)
     pos = year_positions(index)
     c0d, c1d = _cor_g_coeffs(None)
-    # per distinct weather frame: weather rows and facade irradiance, computed once
-    per_frame: dict[int, dict] = {}
-    for fr in frames:
-        if id(fr) not in per_frame:
-            fac = facade_irradiance(fr, model=solar_model, rows=pos)
-            fac.update({k: fr[k].to_numpy(float)[pos] for k in logged})
-            per_frame[id(fr)] = fac
     U_win = np.array([b.U_window for b in buildings])
-    for i, (b, fr) in enumerate(zip(buildings, frames)):
-        fac = per_frame[id(fr)]
-        T_out = fac["T_out"]
-        wf = b.A_wall_facade / b.A_wall
-        w[i, :, 0] = T_out
-        w[i, :, 1] = T_out + ABS_WALL * (fac["I_tot"] @ wf) / H_EQ
-        w[i, :, 2] = T_out + ABS_ROOF * fac["GHI"] / H_EQ
-        w[i, :, 3] = b.T_ground
-        corg_d = c0d + c1d * U_win[i]
-        w[i, :, 4:8] = (b.g_win * b.A_transparent[None, :]
-                        * (fac["beam_c0"] + U_win[i] * fac["beam_c1"] + fac["diffuse"] * corg_d))
+    corg_d = c0d + c1d * U_win  # CorG of the diffuse part (N,)
+    wf = np.array([b.A_wall_facade / b.A_wall for b in buildings])  # (N, 4)
+    gA = np.array([b.g_win * b.A_transparent for b in buildings])  # (N, 4)
+    T_ground = np.array([b.T_ground for b in buildings])
+    # per distinct weather frame: its buildings at once (weather rows and irradiance computed once);
+    # element-wise products only (no BLAS calls, which stall when the cores are shared)
+    groups: dict[int, list[int]] = {}
+    for i, fr in enumerate(frames):
+        groups.setdefault(id(fr), []).append(i)
+    buf = np.empty((w.shape[2], max(len(m) for m in groups.values()), K))  # one input per row
+    for members in groups.values():
+        fr = frames[members[0]]
+        g = np.asarray(members)
+        fac = facade_irradiance(fr, model=solar_model, rows=pos, slopes=slopes)
+        fac.update({k: fr[k].to_numpy(float)[pos] for k in logged})
+        if slopes:
+            fac["T_out_slope"] = interval_slopes(fr, "T_out", rows=pos)
         for k in logged:
-            logged[k][i] = fac[k]
+            logged[k][g] = fac[k][None, :]
+        cols = buf[:, :len(g)]
+        Ug, cg = U_win[g, None], corg_d[g, None]
+        for p, sfx in enumerate(parts):
+            o = p * N_EXO
+            T_out = fac["T_out" + sfx][None, :]
+            I_tot, b0, b1, dif = (fac[k + sfx].T for k in ("I_tot", "beam_c0", "beam_c1", "diffuse"))
+            cols[o + 0] = T_out
+            np.multiply(wf[g, 0, None], I_tot[0][None, :], out=cols[o + 1])
+            for j in range(1, 4):
+                cols[o + 1] += wf[g, j, None] * I_tot[j][None, :]
+            cols[o + 1] *= ABS_WALL / H_EQ
+            cols[o + 1] += T_out
+            np.add(T_out, (ABS_ROOF / H_EQ) * fac["GHI" + sfx][None, :], out=cols[o + 2])
+            cols[o + 3] = T_ground[g, None] if p == 0 else 0.0
+            for j in range(4):
+                cols[o + 4 + j] = gA[g, j, None] * (b0[j][None, :] + Ug * b1[j][None, :] + cg * dif[j][None, :])
+        w[g] = cols.transpose(1, 2, 0)
     return w, index, logged
 
 
@@ -168,7 +204,17 @@ class Simulator:
         Initial temperature of every state [degC] (20 at the start of the warm-up, SPEC §2b).
     solar_model : {"reference", "pvlib"}
         Solar position: the reference simulator's simplified formulas (default; BuilDa's FMU uses
-        them, so its indoor temperature is matched to about 0.01 K) or pvlib's NREL SPA.
+        them, so its indoor temperature is matched to about 0.001 K) or pvlib's NREL SPA.
+
+    Attributes
+    ----------
+    w : ndarray (N, K, 16)
+        Exogenous inputs of every interval: the eight interval means (``w[..., :8]``, the order of
+        :data:`vexcite.sim.model.INPUTS` without u; also :attr:`w_mean`), then their linear parts
+        within the interval (``w[..., 8:]``, :attr:`w_slope`; see the module docstring).
+    disc, disc_sub : Discrete
+        The exact discretisation over 15 min and over one sub-step (``Bd`` with ``Bd1`` for the
+        linear parts).
     """
 
     def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0,
@@ -183,27 +229,52 @@ class Simulator:
         if not np.isfinite(T0):
             raise ValueError(f"T0 must be a finite temperature [degC], got {T0!r}")
         self.w, self.index, self.weather = exogenous_inputs(self.buildings, weather, start, end,
-                                                            solar_model=solar_model)
+                                                            solar_model=solar_model, slopes=True)
         self.start = self.index[0]
-        # weather part of the input matrices, transposed for row-vector products (N, 8, 11)
-        self._BwT = np.ascontiguousarray(np.swapaxes(self.disc.Bd[:, :, :N_EXO], 1, 2))
-        self._BwT_sub = np.ascontiguousarray(np.swapaxes(self.disc_sub.Bd[:, :, :N_EXO], 1, 2))
-        self._bu = self.disc.Bd[:, :, N_EXO]
-        self._bu_sub = self.disc_sub.Bd[:, :, N_EXO]
-        self._AdT = np.ascontiguousarray(np.swapaxes(self.disc.Ad, 1, 2))
-        self._AdT_sub = np.ascontiguousarray(np.swapaxes(self.disc_sub.Ad, 1, 2))
+        n, S, ns, ne = len(self.buildings), self.substeps, N_STATES, N_EXO
+        T = lambda a: np.swapaxes(a, 1, 2)  # noqa: E731 - transposed for row-vector products
+        # 15-min step: x+ = x Ad^T + [w, s] [Bw^T; B1w^T] + u b^T
+        self._BwT = np.ascontiguousarray(np.concatenate([T(self.disc.Bd[:, :, :ne]),
+                                                         T(self.disc.Bd1[:, :, :ne])], axis=1))
+        self._bu = self.disc.Bd[:, :, ne]
+        self._AdT = np.ascontiguousarray(T(self.disc.Ad))
+        # sub-step j of S sees the mean w + s tau_j and the linear part s / S of the interval's input,
+        # tau_j = (2 j + 1) / S - 1: x+ = x Ad^T + e + tau_j g + u b^T with
+        # e = w Bw^T + s B1w^T / S and g = s Bw^T (sub-step matrices), [e, g] = [w, s] P
+        Bw_s, B1_s = T(self.disc_sub.Bd[:, :, :ne]), T(self.disc_sub.Bd1[:, :, :ne])
+        P = np.zeros((n, 2 * ne, 2 * ns))
+        P[:, :ne, :ns] = Bw_s
+        P[:, ne:, :ns] = B1_s / S
+        P[:, ne:, ns:] = Bw_s
+        self._P_sub = P
+        self._tau_sub = (2.0 * np.arange(S) + 1.0) / S - 1.0
+        self._bu_sub = self.disc_sub.Bd[:, :, ne]
+        self._AdT_sub = np.ascontiguousarray(T(self.disc_sub.Ad))
         self._t0 = epoch_seconds(self.start)
-        n = len(self.buildings)
-        self._M_sub = np.zeros((n, N_STATES + 2, N_STATES))
-        self._M_sub[:, :N_STATES, :] = self._AdT_sub
-        self._M_sub[:, N_STATES + 1, :] = self._bu_sub
-        self._z = np.zeros((n, 1, N_STATES + 2))
-        self._zb = np.zeros((n, 1, N_STATES + 2))
-        self._z[:, 0, N_STATES] = 1.0
-        self._zb[:, 0, N_STATES] = 1.0
+        # fused sub-step update: [x, 1, tau_j, u] @ [[Ad^T], [e], [g], [b^T]] -> x+, one matmul each
+        self._M_sub = np.zeros((n, ns + 3, ns))
+        self._M_sub[:, :ns, :] = self._AdT_sub
+        self._M_sub[:, ns + 2, :] = self._bu_sub
+        eg = self._M_sub[:, ns:ns + 2, :].view()
+        eg.shape = (n, 1, 2 * ns)  # rows e and g as one row, a view (raises if it cannot be one)
+        self._eg = eg
+        self._z = np.zeros((n, 1, ns + 3))
+        self._zb = np.zeros((n, 1, ns + 3))
+        self._z[:, 0, ns] = 1.0
+        self._zb[:, 0, ns] = 1.0
         self._U = np.zeros((self.substeps, n))
         self.k = 0
         self.x = np.full((self.n, N_STATES), float(T0))
+
+    @property
+    def w_mean(self) -> np.ndarray:
+        """Interval means of the eight exogenous inputs (N, K, 8), a view of ``w``."""
+        return self.w[:, :, :N_EXO]
+
+    @property
+    def w_slope(self) -> np.ndarray:
+        """Linear parts of the eight exogenous inputs within each interval (N, K, 8), a view of ``w``."""
+        return self.w[:, :, N_EXO:]
 
     # ----- basic properties ---------------------------------------------------------------
     @property
@@ -280,18 +351,19 @@ class Simulator:
         self._check_k()
         S = self.substeps
         dt = STEP_S / S
-        # fused update: [x, 1, u] @ [[Ad^T], [e_k], [b_u]] -> x+, one matmul per sub-step
-        M = self._M_sub
-        np.matmul(self.w[:, self.k, None, :], self._BwT_sub, out=M[:, N_STATES:N_STATES + 1, :])
-        z, zb = self._z, self._zb
-        z[:, 0, :N_STATES] = self.x
+        ns = N_STATES
+        np.matmul(self.w[:, self.k, None, :], self._P_sub, out=self._eg)
+        z, zb, M = self._z, self._zb, self._M_sub
+        z[:, 0, :ns] = self.x
         U = self._U
+        tau = self._tau_sub
         t0 = self._t0 + self.k * STEP_S
         for s in range(S):
             u = controller(z[:, 0, 0], t0 + s * dt)
             U[s] = u
-            z[:, 0, N_STATES + 1] = U[s]
-            np.matmul(z, M, out=zb[:, :, :N_STATES])
+            z[:, 0, ns + 1] = tau[s]
+            z[:, 0, ns + 2] = U[s]
+            np.matmul(z, M, out=zb[:, :, :ns])
             z, zb = zb, z
         self._z, self._zb = z, zb
         if not (np.all(U >= 0.0) and np.all(U <= 1.0)):
