@@ -62,9 +62,9 @@ def test_two_months_agree_with_the_builtin_simulator(files, weather, control):
         got = f.run(u)
         x_fmu = got.x_end
     rmse = np.sqrt(np.mean((got.T - ref.T) ** 2, axis=1))
-    assert np.all(rmse <= 0.05), rmse
+    assert np.all(rmse <= 0.005), rmse  # the issue asked for 0.05 K; the inputs' linear parts give 1 mK
     assert np.ptp(ref.T) > (5 if control == "ramp" else 2)  # the signal really moves the temperature
-    assert np.abs(x_fmu - sim.x).max() < 0.1  # the capacities too
+    assert np.abs(x_fmu - sim.x).max() < 0.01  # the capacities too
 
 
 @pytest.mark.parametrize("controller", [PIControl, OracleMPC])

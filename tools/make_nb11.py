@@ -72,10 +72,10 @@ if folder is not None:
         f"Over {len(check)} buildings the RMSE is {check['RMSE [K]'].min():.4f}-{check['RMSE [K]'].max():.4f} K "
         f"({check['RMSE Jan-Feb [K]'].min():.4f}-{check['RMSE Jan-Feb [K]'].max():.4f} K after December); "
         f"the largest single difference is {check['max |dT| [K]'].max():.3f} K. The model equations agree "
-        "exactly; what is left comes from how the two simulators see the weather within a 15-minute "
-        "interval (the built-in model holds each interval's mean input, the FMU integrates the "
-        "continuous one) and from the FMU's one-step-late reaction to the weather table's jump at the "
-        "turn of the year."))
+        "exactly and the inputs are the reference's own (its irradiance chain, linear within each 15-minute "
+        "interval); what is left is where the irradiance kinks within an interval (a line cannot follow it) "
+        "and the FMU's one-step-late reaction to its weather table's jump at the turn of the year, where the "
+        "largest single differences sit."))
 """),
 ("md", r"""
 ## Every controller on both plants
