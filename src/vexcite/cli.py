@@ -1,25 +1,31 @@
 """``vexcite`` command line: run the notebooks of a profile with papermill, build the book.
 
-- ``vexcite run --profile quick``: executes every chapter notebook (in ``_toc.yml`` order) with
-  papermill into ``_build/<profile>/src/notebooks/``;
+- ``vexcite run --profile quick``: executes every chapter (in ``_toc.yml`` order; each chapter's one
+  source is the jupytext MyST file ``notebooks/NN_*.md``) with papermill into
+  ``_build/<profile>/src/notebooks/``, showing each chapter's stages and progress in the terminal;
 - ``vexcite book --profile quick``: the same, then stages the book sources beside the executed
   notebooks and renders them with Jupyter Book into ``_build/<profile>/html`` (open ``index.html``).
 
-Committed notebooks carry no outputs; the book always shows freshly executed copies.
+The chapters are committed as text without outputs; the book always shows freshly executed copies.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
-__all__ = ["main", "run_notebooks", "build_book", "chapter_notebooks", "ensure_mathjax"]
+from vexcite.progress import PROGRESS_FILE_ENV
+
+__all__ = ["main", "run_notebooks", "build_book", "chapter_sources", "chapter_notebook", "ensure_mathjax"]
 
 MATHJAX_VERSION = "3.2.2"
 
@@ -30,8 +36,9 @@ def _root() -> Path:
     return repo_root()
 
 
-def chapter_notebooks(root: Path | None = None) -> list[Path]:
-    """The notebooks listed in ``_toc.yml``, in reading order."""
+def chapter_sources(root: Path | None = None) -> list[Path]:
+    """The chapters listed in ``_toc.yml``, in reading order: their jupytext MyST sources
+    ``notebooks/NN_*.md``."""
     import yaml
 
     root = root or _root()
@@ -50,12 +57,78 @@ def chapter_notebooks(root: Path | None = None) -> list[Path]:
                 walk(v)
 
     walk(toc)
-    return [root / (f if f.endswith(".ipynb") else f + ".ipynb") for f in files]
+    return [root / (str(Path(f).with_suffix("")) + ".md") for f in files]
+
+
+def chapter_notebook(source: Path):
+    """The notebook (``nbformat.NotebookNode``, no outputs) that a chapter's MyST source holds."""
+    import jupytext
+
+    return jupytext.read(source, fmt="md:myst")
+
+
+def _hide_parameter_cells(nb) -> None:
+    """Keep the ``parameters`` cell and papermill's injected copy out of the rendered page."""
+    for cell in nb.cells:
+        tags = cell.get("metadata", {}).get("tags", [])
+        if ("parameters" in tags or "injected-parameters" in tags) and "remove-cell" not in tags:
+            cell.metadata["tags"] = [*tags, "remove-cell"]
+
+
+class _ProgressRelay:
+    """Show the progress lines a chapter's kernel writes (``vexcite.progress``) in this terminal."""
+
+    def __init__(self, path: Path, prefix: str):
+        self.path, self.prefix = path, prefix
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self.path.write_text("")
+        os.environ[PROGRESS_FILE_ENV] = str(self.path)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        os.environ.pop(PROGRESS_FILE_ENV, None)
+        self.path.unlink(missing_ok=True)
+
+    def _run(self):
+        pos = 0
+        while True:
+            stopping = self._stop.wait(1.0)
+            try:
+                with open(self.path, encoding="utf-8") as f:
+                    f.seek(pos)
+                    chunk = f.read()
+                    pos = f.tell()
+            except FileNotFoundError:
+                chunk = ""
+            for line in chunk.splitlines():
+                print(f"{self.prefix} {line}", flush=True)
+            if stopping:
+                return
+
+
+def _fmt_s(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    return f"{m} min {s:02d} s" if m else f"{s} s"
 
 
 def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] | None = None,
                   progress: bool = True) -> list[Path]:
-    """Execute the chapter notebooks with papermill; returns the executed notebooks' paths."""
+    """Execute the chapters with papermill; returns the executed notebooks' paths.
+
+    Each chapter's MyST source is converted to a notebook (jupytext), executed with the profile
+    injected, and written to ``<build_dir>/<profile>/src/notebooks/NN_*.ipynb`` atomically. With
+    ``progress``, the terminal shows each chapter's named stages and progress bars while it runs
+    (the executed notebook carries none of them), its wall time at the end, the time the last build
+    took for it, and a table of the chapters' times when all are done; the times are kept in
+    ``chapter_times.json`` beside the executed notebooks.
+    """
+    import nbformat
     import papermill as pm
 
     from vexcite.experiment import get_profile
@@ -65,40 +138,63 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     build_dir = Path(build_dir or root / "_build") / p.name
     out_dir = build_dir / "src" / "notebooks"
     out_dir.mkdir(parents=True, exist_ok=True)
+    times_file = build_dir / "chapter_times.json"
+    last = json.loads(times_file.read_text()) if times_file.is_file() else {}
+    times: dict[str, float] = dict(last)
     done = []
-    for nb in chapter_notebooks(root):
-        if only and not any(o in nb.name for o in only):
-            continue
+    t_all = time.perf_counter()
+    chapters = [c for c in chapter_sources(root) if not only or any(o in c.name for o in only)]
+    for i, source in enumerate(chapters, 1):
         t0 = time.perf_counter()
-        print(f"[vexcite] {nb.name} (profile {p.name}) ...", flush=True)
-        target = out_dir / nb.name
-        for stale in out_dir.glob(f".{nb.stem}.*.ipynb"):  # left by a run that was killed outright
+        was = f"; last build {_fmt_s(last[source.stem])}" if source.stem in last else ""
+        print(f"[vexcite] chapter {i}/{len(chapters)}: {source.stem} (profile {p.name}{was}) ...", flush=True)
+        target = out_dir / f"{source.stem}.ipynb"
+        for stale in out_dir.glob(f".{source.stem}.*.ipynb"):  # left by a run that was killed outright
             stale.unlink()
-        fd, tmp = tempfile.mkstemp(prefix=f".{nb.stem}.", suffix=".ipynb", dir=out_dir)
+        fd, tmp = tempfile.mkstemp(prefix=f".{source.stem}.", suffix=".ipynb", dir=out_dir)
         os.close(fd)
+        relay = (_ProgressRelay(out_dir / f".{source.stem}.progress", f"[vexcite]   {source.stem[:2]} |")
+                 if progress else contextlib.nullcontext())
         try:
-            for attempt in (1, 2):
-                try:
-                    pm.execute_notebook(str(nb), tmp, parameters={"profile": p.name},
-                                        kernel_name="python3", cwd=str(nb.parent),
-                                        progress_bar=progress, log_output=False)
-                    break
-                except pm.PapermillExecutionError:
-                    raise  # a cell failed: a real error, no retry
-                except Exception as e:  # the kernel failed to start (e.g. a port race): retry once
-                    if attempt == 2:
-                        raise
-                    print(f"[vexcite] kernel start failed ({type(e).__name__}: {e}); retrying", flush=True)
+            with relay:
+                for attempt in (1, 2):
+                    try:
+                        pm.execute_notebook(chapter_notebook(source), tmp, parameters={"profile": p.name},
+                                                 kernel_name="python3", cwd=str(source.parent),
+                                                 progress_bar=False, log_output=False)
+                        break
+                    except pm.PapermillExecutionError:
+                        raise  # a cell failed: a real error, no retry
+                    except Exception as e:  # the kernel failed to start (e.g. a port race): retry once
+                        if attempt == 2:
+                            raise
+                        print(f"[vexcite] kernel start failed ({type(e).__name__}: {e}); retrying", flush=True)
+            nb = nbformat.read(tmp, as_version=4)
+            _hide_parameter_cells(nb)
+            nbformat.write(nb, tmp)
             os.replace(tmp, target)
         except BaseException:
-            failed = out_dir / f"{nb.stem}.failed.ipynb"
+            failed = out_dir / f"{source.stem}.failed.ipynb"
             if Path(tmp).exists():
                 os.replace(tmp, failed)
-                print(f"[vexcite] {nb.name} failed; the partial output is in {failed}", file=sys.stderr)
+                print(f"[vexcite] {source.stem} failed; the partial output is in {failed}", file=sys.stderr)
             raise
-        print(f"[vexcite] {nb.name} done in {time.perf_counter() - t0:.0f} s", flush=True)
+        times[source.stem] = time.perf_counter() - t0
+        print(f"[vexcite] {source.stem} done in {_fmt_s(times[source.stem])}", flush=True)
+        _atomic_write_text(times_file, json.dumps(times, indent=1))
         done.append(target)
+    if progress and chapters:
+        print(f"[vexcite] time per chapter (profile {p.name}):", flush=True)
+        for c in chapters:
+            print(f"[vexcite]   {c.stem:<34s} {_fmt_s(times[c.stem]):>14s}", flush=True)
+        print(f"[vexcite]   {'all':<34s} {_fmt_s(time.perf_counter() - t_all):>14s}", flush=True)
     return done
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def ensure_mathjax(root: Path | None = None) -> Path:
@@ -140,7 +236,7 @@ def build_book(profile: str, build_dir: Path | None = None, execute: bool = True
         shutil.copy2(root / f, src / f)
     shutil.rmtree(src / "book", ignore_errors=True)
     shutil.copytree(root / "book", src / "book")
-    missing = [nb.name for nb in chapter_notebooks(root) if not (src / "notebooks" / nb.name).is_file()]
+    missing = [c.stem for c in chapter_sources(root) if not (src / "notebooks" / f"{c.stem}.ipynb").is_file()]
     if missing:
         raise RuntimeError(f"executed notebooks missing for profile {p.name}: {missing}; run without --no-execute")
     jb = Path(sys.executable).with_name("jupyter-book")

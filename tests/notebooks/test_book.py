@@ -17,6 +17,8 @@ import pytest
 from vexcite import cli
 from vexcite.builda import builda_folder
 
+pytestmark = pytest.mark.slow  # the smoke book: minutes; `pytest -m "not slow"` skips it
+
 ROOT = Path(__file__).resolve().parents[2]
 #: figures (PNG outputs) and tables each chapter must show at least
 EXPECTED = {
@@ -84,17 +86,8 @@ def built(tmp_path_factory):
 
 
 def test_every_chapter_is_expected():
-    names = [p.stem for p in cli.chapter_notebooks(ROOT)]
+    names = [p.stem for p in cli.chapter_sources(ROOT)]
     assert names and set(names) == set(EXPECTED)
-
-
-def test_committed_notebooks_have_no_outputs_and_a_parameters_cell():
-    for nb in cli.chapter_notebooks(ROOT):
-        d = json.loads(nb.read_text())
-        code = [c for c in d["cells"] if c["cell_type"] == "code"]
-        assert all(not c.get("outputs") and c.get("execution_count") is None for c in code), nb.name
-        params = [c for c in code if "parameters" in c.get("metadata", {}).get("tags", [])]
-        assert len(params) == 1 and "profile" in "".join(params[0]["source"]), nb.name
 
 
 def test_executed_notebooks_have_outputs_and_no_errors(built):
@@ -104,8 +97,13 @@ def test_executed_notebooks_have_outputs_and_no_errors(built):
         assert not [o for o in outs if o.get("output_type") == "error"]
         pngs = [o for o in outs if "image/png" in o.get("data", {})]
         assert len(pngs) >= EXPECTED[name]["figures"]
-        # papermill injected the profile
-        assert any("injected-parameters" in c.get("metadata", {}).get("tags", []) for c in d["cells"])
+        # papermill injected the profile; neither parameters cell reaches the page
+        tagged = [c.get("metadata", {}).get("tags", []) for c in d["cells"]]
+        assert any("injected-parameters" in t for t in tagged)
+        assert all("remove-cell" in t for t in tagged if "parameters" in t or "injected-parameters" in t)
+        # progress bars and warnings went to the terminal, not into the chapter
+        streams = "".join("".join(o.get("text", "")) for o in outs if o.get("output_type") == "stream")
+        assert "TqdmWarning" not in streams and "it/s]" not in streams and "epoch/s" not in streams, name
 
 
 def test_artifacts_written(built):
@@ -156,9 +154,10 @@ def test_chapter_page_in_headless_chromium(built, name, tmp_path):
     assert p.tables >= EXPECTED[name]["tables"]
     if name in MATH:
         assert p.math > 0, "MathJax did not render (is book/_static/mathjax vendored?)"
-    # the page says which profile produced it
+    # the page says which profile produced it, once, and shows no parameters cell
     text = re.sub(r"\s+", " ", re.sub("<[^>]+>", " ", dom))
     assert re.search(r"profile\s+smoke", text, re.IGNORECASE)
+    assert not re.search(r"profile\s*=\s*[\"']", text), "a parameters cell is on the page"
     if "says" in EXPECTED[name]:
         assert EXPECTED[name]["says"] in text
     # and takes a screenshot a person could look at
@@ -178,7 +177,7 @@ def test_index_redirects_to_intro(built):
 def test_bad_profile_parameter_through_papermill(value, msg, tmp_path):
     import papermill as pm
 
-    nb = cli.chapter_notebooks(ROOT)[0]
+    source = cli.chapter_sources(ROOT)[0]
     with pytest.raises(pm.PapermillExecutionError, match=msg):
-        pm.execute_notebook(str(nb), str(tmp_path / "out.ipynb"), parameters={"profile": value},
-                            kernel_name="python3", progress_bar=False, cwd=str(nb.parent))
+        pm.execute_notebook(cli.chapter_notebook(source), str(tmp_path / "out.ipynb"), parameters={"profile": value},
+                            kernel_name="python3", progress_bar=False, cwd=str(source.parent))
