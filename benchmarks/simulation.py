@@ -14,9 +14,8 @@ import time
 import numpy as np
 import pandas as pd
 
-
 from vexcite.buildings import buildings_from_frame, source_population
-from vexcite.control import PController, draw_standard_schedules
+from vexcite.control import PLaw, draw_standard_schedules
 from vexcite.sim.simulator import Simulator
 from vexcite.weather import synthetic_weather
 
@@ -37,7 +36,7 @@ def main() -> None:
     t = time.perf_counter()
     sim = Simulator(rows, frames, start, end, substeps=10)
     t_setup = time.perf_counter() - t
-    ctrl = PController(sched2)
+    ctrl = PLaw(sched2)
     t = time.perf_counter()
     res = sim.run(ctrl)
     t_run = time.perf_counter() - t

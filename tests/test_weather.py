@@ -36,7 +36,7 @@ def test_generator_reproduces_city_figures(city):
 
 def test_generator_is_pure_and_years_differ():
     a = W.synthetic_weather("Berlin", 3, 7)
-    W._synthetic_cached.cache_clear()
+    W.clear_synthetic_cache()
     b = W.synthetic_weather("Berlin", 3, 7)
     pd.testing.assert_frame_equal(a, b)
     c = W.synthetic_weather("Berlin", 4, 7)
@@ -69,7 +69,7 @@ def test_reader_interpolation_follows_reference():
     peak = f.Q_glo.idxmax()
     assert peak in (pd.Timestamp("2025-01-01 11:15"), pd.Timestamp("2025-01-01 11:30"))
     # dry-bulb is read at t: the 15-min mean around the sine is close to the sine
-    mid = (np.arange(96) * 900 + 450) / 86400.0
+    mid = (np.arange(96) * W.STEP_S + W.STEP_S / 2) / 86400.0
     np.testing.assert_allclose(f.T_out.to_numpy()[:96], np.sin(2 * np.pi * mid), atol=2e-3)
 
 
@@ -82,7 +82,8 @@ def test_slice_weather_wraps_the_year():
 
 
 def test_cor_g_diffuse_values():
-    # SPEC §2b: CorG_diff = 0.8690, 0.8669, 0.8648, 0.8626 at U_win = 1.25, 1.55, 1.85, 2.15
+    # the reference's double-pane window model (VDI 6007-3; the book's Methods page, *The building model*):
+    # CorG_diff = 0.8690, 0.8669, 0.8648, 0.8626 at U_win = 1.25, 1.55, 1.85, 2.15
     for u, ref in zip((1.25, 1.55, 1.85, 2.15), (0.8690, 0.8669, 0.8648, 0.8626)):
         assert float(W.cor_g(None, u)) == pytest.approx(ref, abs=1e-4)
     # direct light at normal incidence transmits more than at grazing incidence
@@ -130,3 +131,14 @@ def test_bad_weather_input(tmp_path):
         W.read_epw(tmp_path / "x.epw")
     # nothing half-written is left behind by the writers or readers
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_package_lists_what_it_offers():
+    """Every name in the package's and its modules' ``__all__`` exists; the grid is 15 min."""
+    from vexcite.weather import cities, frames, generator, io, solar
+
+    for mod in (W, cities, frames, generator, io, solar):
+        missing = [n for n in mod.__all__ if not hasattr(mod, n)]
+        assert not missing, (mod.__name__, missing)
+    assert W.STEP_S == 900 and W.STEPS_PER_YEAR == 35040
+    assert len(W.year_index()) == W.STEPS_PER_YEAR

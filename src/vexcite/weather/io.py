@@ -1,0 +1,389 @@
+"""Weather files: the reference reader (hourly table -> 15-min weather frame), EPW and ``.mos``.
+
+Every weather source ends up as the same *weather frame*: a pandas DataFrame with one row per
+15-min interval of the reference year (:data:`~vexcite.weather.frames.REFERENCE_YEAR`, non-leap,
+local standard time, no DST), indexed by the interval's start time, with the interval means
+``T_out`` [degC] dry-bulb, ``Q_dir`` [W/m2] direct normal (DNI), ``Q_dif`` [W/m2] diffuse
+horizontal (DHI), ``Q_glo`` [W/m2] global horizontal (GHI). The frame carries its city in
+``frame.attrs["city"]`` (and latitude, longitude, altitude, UTC offset, source).
+
+All sources go through one path, the one the reference FMU uses for a ``.mos`` table (see the
+book's Methods page, *Weather*): an hourly table (row ``i`` at ``t_i = 3600 i`` s; dry-bulb at
+``t_i``, radiation as the sum over the hour ending at ``t_i``) is read with an Akima spline, dry-bulb
+at ``t`` and radiation at ``t + 1800 s`` (radiation clipped at 0 afterwards), linearly extrapolated
+with the spline's end slope after the last row up to 1 Jan 00:00 of the next year, where the table
+restarts. 15-min interval means are exact 3-point Gauss-Legendre means of the spline (the 15-min
+intervals never straddle a knot). :func:`weather_from_hourly` is that path; :func:`read_mos` and
+:func:`read_epw` feed it from files, :func:`write_mos` and :func:`write_epw` write hourly tables
+(e.g. generated ones, to drive the reference FMU).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from io import StringIO
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import interpolate
+
+from vexcite.io import atomic_write_text
+from vexcite.weather.cities import CITIES, check_city, city_info
+from vexcite.weather.frames import (MONTH_OF_DAY, MONTH_START_DAY, REFERENCE_YEAR, SECONDS_PER_YEAR,
+                                    STEP_S, STEPS_PER_YEAR, WEATHER_COLUMNS, year_index)
+
+__all__ = [
+    "WeatherFileError",
+    "HOURLY_COLUMNS",
+    "weather_from_hourly",
+    "read_mos",
+    "read_epw",
+    "write_mos",
+    "write_epw",
+]
+
+
+class WeatherFileError(ValueError):
+    """A weather file or hourly table is malformed or truncated."""
+
+
+#: Columns of an hourly table: ``time`` [s since 1 Jan 00:00], ``T_out`` [degC] and the hourly sums
+#: (= hour means in W/m2) ``Q_glo``, ``Q_dir``, ``Q_dif``.
+HOURLY_COLUMNS = ("time", "T_out", "Q_glo", "Q_dir", "Q_dif")
+
+#: 3-point Gauss-Legendre rule on [-1, 1] for the interval means: nodes and weights (summing to 1).
+_GL3_TAU = np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)])
+_GL3_WEIGHTS = np.array([5 / 18, 8 / 18, 5 / 18])
+
+
+def _table_reader(t_rows: np.ndarray, values: np.ndarray, shift: float):
+    """Evaluate a yearly table as the reference does: Akima spline, linear end extrapolation."""
+    spl = interpolate.Akima1DInterpolator(t_rows, values)
+    d_end = float(spl(t_rows[-1], 1))
+    d_start = float(spl(t_rows[0], 1))
+
+    def f(t):
+        s = np.mod(np.asarray(t, float) + shift, SECONDS_PER_YEAR)
+        y = np.empty_like(s)
+        inside = (s >= t_rows[0]) & (s <= t_rows[-1])
+        y[inside] = spl(s[inside])
+        hi = s > t_rows[-1]
+        y[hi] = values[-1] + d_end * (s[hi] - t_rows[-1])
+        lo = s < t_rows[0]
+        y[lo] = values[0] + d_start * (s[lo] - t_rows[0])
+        return y
+
+    return f
+
+
+def weather_from_hourly(table: pd.DataFrame, *, city: str | None = None, lat: float | None = None,
+                        lon: float | None = None, utc_offset: float | None = None,
+                        altitude: float = 0.0, year: int = REFERENCE_YEAR,
+                        source: str = "") -> pd.DataFrame:
+    """Turn an hourly table into a 15-min weather frame, as the reference FMU reads a table.
+
+    Dry-bulb is read at ``t`` and radiation at ``t + 1800 s`` from an Akima spline through the
+    hourly rows (radiation clipped at 0), with linear end extrapolation up to 1 Jan 00:00 of the
+    next year; the 15-min interval means are exact 3-point Gauss-Legendre means (see the module
+    docstring and the book's Methods page, *Weather*).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Hourly table with the columns :data:`HOURLY_COLUMNS`: ``time`` [s since 1 Jan 00:00],
+        ``T_out`` [degC] and the hourly sums (= hour means in W/m2) ``Q_glo``, ``Q_dir``,
+        ``Q_dif``; 8760 rows, strictly increasing time.
+    city : str, optional
+        One of :data:`~vexcite.weather.cities.CITIES`; gives ``lat``, ``lon``, ``utc_offset`` and
+        ``altitude`` where they are not passed.
+    lat, lon : float, optional
+        Latitude and longitude [deg, north and east positive]; needed without ``city``.
+    utc_offset : float, optional
+        Offset of local standard time from UTC [h]; needed without ``city``.
+    altitude : float, default 0
+        Altitude [m]; 0 takes the city's.
+    year : int, default :data:`~vexcite.weather.frames.REFERENCE_YEAR`
+        Calendar year of the timestamps (non-leap).
+    source : str, default ''
+        Where the table came from, kept in ``frame.attrs["source"]``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Weather frame: 35040 rows indexed by interval start, columns ``T_out`` [degC], ``Q_dir``,
+        ``Q_dif``, ``Q_glo`` [W/m2]; ``attrs`` ``city``, ``lat``, ``lon`` [deg], ``utc_offset`` [h],
+        ``altitude`` [m], ``source``.
+
+    Raises
+    ------
+    WeatherFileError
+        If the table lacks columns, is truncated, its time is not increasing or it holds
+        non-finite values.
+    ValueError
+        If neither ``city`` nor ``lat``, ``lon`` and ``utc_offset`` are given.
+    """
+    need = HOURLY_COLUMNS
+    missing = [c for c in need if c not in table.columns]
+    if missing:
+        raise WeatherFileError(f"hourly table lacks columns {missing}; needs {list(need)}")
+    t = table["time"].to_numpy(float)
+    if len(t) < 8760:
+        raise WeatherFileError(f"weather table is truncated: {len(t)} hourly rows, expected 8760")
+    if np.any(np.diff(t) <= 0):
+        raise WeatherFileError("weather table time column must be strictly increasing")
+    vals = table[list(need[1:])].to_numpy(float)
+    if not np.all(np.isfinite(vals)):
+        raise WeatherFileError("weather table contains non-finite values")
+    if city is not None:
+        info = city_info(city)
+        lat = info["lat"] if lat is None else lat
+        lon = info["lon"] if lon is None else lon
+        utc_offset = info["utc_offset_h"] if utc_offset is None else utc_offset
+        altitude = info["alt_m"] if altitude == 0.0 else altitude
+    if lat is None or lon is None or utc_offset is None:
+        raise ValueError("weather_from_hourly needs a city or lat, lon and utc_offset")
+    idx = year_index(year)
+    start_s = np.arange(STEPS_PER_YEAR) * float(STEP_S)
+    pts = start_s[:, None] + STEP_S / 2 * (1.0 + _GL3_TAU[None, :])  # (n, 3)
+    cols = {}
+    for name, shift in (("T_out", 0.0), ("Q_glo", 1800.0), ("Q_dir", 1800.0), ("Q_dif", 1800.0)):
+        f = _table_reader(t, table[name].to_numpy(float), shift)
+        y = f(pts.ravel()).reshape(pts.shape)
+        if name != "T_out":
+            y = np.maximum(y, 0.0)
+        cols[name] = (y * _GL3_WEIGHTS[None, :]).sum(axis=1)
+    frame = pd.DataFrame(cols, index=idx)[list(WEATHER_COLUMNS)]
+    frame.index.name = "time"
+    frame.attrs.update({"city": city or "", "lat": float(lat), "lon": float(lon),
+                        "utc_offset": float(utc_offset), "altitude": float(altitude),
+                        "source": source})
+    return frame
+
+
+def _check_path(path) -> Path:
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"weather file not found: {str(p)!r}")
+    return p
+
+
+def read_mos(path, *, city: str | None = None, year: int = REFERENCE_YEAR) -> pd.DataFrame:
+    """Read a Modelica ``.mos`` weather table (TMY3 layout) into a 15-min weather frame.
+
+    Layout: ``#`` header lines (one ``#LOCATION,...`` line with latitude, longitude, UTC offset and
+    altitude in the EPW order), a ``double tab1(8760,30)`` line, then 8760 rows of 30 numbers;
+    column 1 time [s], 2 dry-bulb [degC], 9/10/11 GHI/DNI/DHI hourly sums [Wh/m2]. The table is read
+    as the reference FMU reads it (:func:`weather_from_hourly`).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.mos`` file.
+    city : str, optional
+        The city the file is for, one of :data:`~vexcite.weather.cities.CITIES`. Without it, the
+        LOCATION line names the city if it is one of them, else gives latitude, longitude, UTC
+        offset and altitude.
+    year : int, default :data:`~vexcite.weather.frames.REFERENCE_YEAR`
+        Calendar year of the timestamps (non-leap).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Weather frame: 35040 rows, ``T_out`` [degC], ``Q_dir``, ``Q_dif``, ``Q_glo`` [W/m2]
+        interval means; ``attrs["source"]`` is the path.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` is not a file.
+    WeatherFileError
+        If the table header is missing, the table has too few columns or rows, a row is malformed,
+        or the location cannot be found.
+    """
+    p = _check_path(path)
+    text = p.read_text(errors="replace")
+    lines = text.splitlines()
+    loc = None
+    start = None
+    n_rows = n_cols = None
+    for i, line in enumerate(lines):
+        s = line.strip()
+        if s.startswith("#LOCATION") or s.startswith("#LOCATION,"):
+            loc = s[1:].split(",")
+        m = re.match(r"double\s+(\w+)\s*\(\s*(\d+)\s*,\s*(\d+)\s*\)", s)
+        if m:
+            n_rows, n_cols = int(m.group(2)), int(m.group(3))
+            start = i + 1
+            break
+    if start is None:
+        raise WeatherFileError(f"{p.name}: no 'double tab1(8760,30)' table header found; is this a .mos file?")
+    if n_cols < 11:
+        raise WeatherFileError(f"{p.name}: table has {n_cols} columns, at least 11 needed (TMY3 layout)")
+    body = "\n".join(ln for ln in lines[start:] if ln.strip() and not ln.lstrip().startswith("#"))
+    try:
+        data = np.loadtxt(StringIO(body.replace(",", " ")), ndmin=2)
+    except ValueError as e:
+        raise WeatherFileError(f"{p.name}: malformed table row ({e})") from None
+    if data.shape[0] != n_rows or data.shape[0] < 8760:
+        raise WeatherFileError(f"{p.name}: truncated table: {data.shape[0]} rows, header says {n_rows}, need 8760")
+    if data.shape[1] < 11:
+        raise WeatherFileError(f"{p.name}: rows have {data.shape[1]} columns, need at least 11")
+    table = pd.DataFrame({"time": data[:, 0], "T_out": data[:, 1], "Q_glo": data[:, 8],
+                          "Q_dir": data[:, 9], "Q_dif": data[:, 10]})
+    kw = _location_kwargs(loc, city, p.name)
+    return weather_from_hourly(table, year=year, source=str(p), **kw)
+
+
+def _location_kwargs(loc, city, name) -> dict:
+    if city is not None:
+        check_city(city)
+        return {"city": city}
+    if loc is not None and len(loc) >= 2 and loc[1].strip() in CITIES:
+        return {"city": loc[1].strip()}
+    if loc is None or len(loc) < 10:
+        raise WeatherFileError(f"{name}: no LOCATION line with latitude, longitude, UTC offset and altitude; "
+                               "pass city=")
+    try:
+        return {"lat": float(loc[6]), "lon": float(loc[7]), "utc_offset": float(loc[8]),
+                "altitude": float(loc[9])}
+    except ValueError:
+        raise WeatherFileError(f"{name}: malformed LOCATION line {','.join(loc)!r}") from None
+
+
+def read_epw(path, *, city: str | None = None, year: int = REFERENCE_YEAR) -> pd.DataFrame:
+    """Read an EnergyPlus EPW file into a 15-min weather frame.
+
+    The 8760 data rows (after the 8 header lines) become the hourly table of the reference reader
+    (:func:`weather_from_hourly`), row ``i`` at ``t_i = 3600 i`` s as the Modelica weather converter
+    writes it: dry-bulb (field 7) [degC], GHI (14), DNI (15), DHI (16) [Wh/m2 hourly sums].
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.epw`` file.
+    city : str, optional
+        The city the file is for, one of :data:`~vexcite.weather.cities.CITIES`. Without it, the
+        LOCATION line names the city if it is one of them, else gives latitude, longitude, UTC
+        offset and altitude.
+    year : int, default :data:`~vexcite.weather.frames.REFERENCE_YEAR`
+        Calendar year of the timestamps (non-leap).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Weather frame: 35040 rows, ``T_out`` [degC], ``Q_dir``, ``Q_dif``, ``Q_glo`` [W/m2]
+        interval means; ``attrs["source"]`` is the path.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` is not a file.
+    WeatherFileError
+        If the LOCATION header is missing, the file has fewer than 8760 data rows, a row is
+        malformed, or the location cannot be found.
+    """
+    p = _check_path(path)
+    lines = p.read_text(errors="replace").splitlines()
+    if not lines or not lines[0].upper().startswith("LOCATION"):
+        raise WeatherFileError(f"{p.name}: first line must be the EPW LOCATION header")
+    loc = lines[0].split(",")
+    rows = [ln for ln in lines[8:] if ln.strip()]
+    if len(rows) < 8760:
+        raise WeatherFileError(f"{p.name}: truncated EPW: {len(rows)} data rows, expected 8760")
+    try:
+        fields = [r.split(",") for r in rows[:8760]]
+        arr = np.array([[float(f[6]), float(f[13]), float(f[14]), float(f[15])] for f in fields])
+    except (ValueError, IndexError) as e:
+        raise WeatherFileError(f"{p.name}: malformed EPW data row ({e})") from None
+    table = pd.DataFrame({"time": 3600.0 * np.arange(8760), "T_out": arr[:, 0], "Q_glo": arr[:, 1],
+                          "Q_dir": arr[:, 2], "Q_dif": arr[:, 3]})
+    kw = _location_kwargs(loc, city, p.name)
+    return weather_from_hourly(table, year=year, source=str(p), **kw)
+
+
+def write_mos(table: pd.DataFrame, path, *, city: str, name: str | None = None) -> Path:
+    """Write an hourly table as a TMY3-layout ``.mos`` file (the reference FMU's weather input).
+
+    Columns written: 1 time [s], 2 dry-bulb [degC], 9/10/11 GHI/DNI/DHI [Wh/m2]; the other of the 30
+    columns are 0. The file is written to a temporary name and renamed, so an interrupted write
+    leaves no partial file.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Hourly table with the columns :data:`HOURLY_COLUMNS` (see :func:`weather_from_hourly`).
+    path : str or path-like
+        File to write.
+    city : str
+        One of :data:`~vexcite.weather.cities.CITIES`; its figures fill the LOCATION line.
+    name : str, optional
+        Location name written in the LOCATION line (default ``city``).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
+    info = city_info(city)
+    data = np.zeros((len(table), 30))
+    data[:, 0] = table["time"].to_numpy(float)
+    data[:, 1] = table["T_out"].to_numpy(float)
+    data[:, 8] = table["Q_glo"].to_numpy(float)
+    data[:, 9] = table["Q_dir"].to_numpy(float)
+    data[:, 10] = table["Q_dif"].to_numpy(float)
+    head = [
+        "#1",
+        f"#LOCATION,{name or city},-,{info['country']},{info['source']},{info['station_wmo']},"
+        f"{info['lat']},{info['lon']},{info['utc_offset_h']},{info['alt_m']}",
+        "#C1 Time in seconds. Beginning of a year is 0s.",
+        "#C2 Dry bulb temperature in Celsius at indicated time",
+        "#C9 Global horizontal radiation in Wh/m2",
+        "#C10 Direct normal radiation in Wh/m2",
+        "#C11 Diffuse horizontal radiation in Wh/m2",
+        f"double tab1({len(table)},30)",
+    ]
+    buf = StringIO()
+    np.savetxt(buf, data, fmt="%.6g", delimiter="\t")
+    return atomic_write_text(path, "\n".join(head) + "\n" + buf.getvalue())
+
+
+def write_epw(table: pd.DataFrame, path, *, city: str) -> Path:
+    """Write an hourly table as a minimal EnergyPlus EPW file (8 header lines, 8760 rows).
+
+    Row ``i`` is hour ``i % 24 + 1`` of its day; fields 7 (dry-bulb [degC]), 14-16 (GHI, DNI, DHI
+    [Wh/m2]) carry the data, the rest are EPW's missing-value codes or zeros. Written to a temporary
+    name and renamed.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Hourly table with the columns :data:`HOURLY_COLUMNS` (see :func:`weather_from_hourly`).
+    path : str or path-like
+        File to write.
+    city : str
+        One of :data:`~vexcite.weather.cities.CITIES`; its figures fill the LOCATION line.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
+    info = city_info(city)
+    lines = [
+        f"LOCATION,{city},-,{info['country']},{info['source']},{info['station_wmo']},{info['lat']},"
+        f"{info['lon']},{info['utc_offset_h']},{info['alt_m']}",
+        "DESIGN CONDITIONS,0", "TYPICAL/EXTREME PERIODS,0", "GROUND TEMPERATURES,0",
+        "HOLIDAYS/DAYLIGHT SAVINGS,No,0,0,0", "COMMENTS 1,generated by vexcite",
+        "COMMENTS 2,", "DATA PERIODS,1,1,Data,Wednesday, 1/ 1,12/31",
+    ]
+    days = np.repeat(np.arange(365), 24)
+    month = MONTH_OF_DAY[days] + 1
+    dom = days - MONTH_START_DAY[month - 1] + 1
+    T, G, B, D = (table[c].to_numpy(float) for c in ("T_out", "Q_glo", "Q_dir", "Q_dif"))
+    for i in range(len(table)):
+        f = [REFERENCE_YEAR, month[i], dom[i], i % 24 + 1, 0, "?", f"{T[i]:.3f}", 0.0, 80, 101325,
+             9999, 9999, 9999, f"{G[i]:.3f}", f"{B[i]:.3f}", f"{D[i]:.3f}"] + [0] * 19
+        lines.append(",".join(str(x) for x in f))
+    return atomic_write_text(path, "\n".join(lines) + "\n")
