@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.buildings import buildings_from_frame, source_population
-from vexcite.control import PIController
+from vexcite.control import PILaw
 from vexcite.sim import Simulator
 from vexcite.sim.fmu import FMUBuilding, export_fmu
 from vexcite.weather import synthetic_weather
@@ -48,15 +48,15 @@ def main() -> None:
         with FMUBuilding(path, [b], None, START, END) as f:
             t_setup_fmu = time.perf_counter() - t
             t = time.perf_counter()
-            r_fmu = f.run(PIController(20.0))
+            r_fmu = f.run(PILaw(20.0))
             t_fmu = time.perf_counter() - t
     t = time.perf_counter()
     sim1 = Simulator([b], weather, START, END)
-    r_one = sim1.run(PIController(20.0))
+    r_one = sim1.run(PILaw(20.0))
     t_one = time.perf_counter() - t
     t = time.perf_counter()
     sim64 = Simulator(pop, weather, START, END)
-    sim64.run(PIController(20.0))
+    sim64.run(PILaw(20.0))
     t_64 = time.perf_counter() - t
     steps = r_one.T.shape[1] * 10  # 90 s sub-steps
     print(f"two months ({START} to {END}), PI at 90 s: {steps} controller steps per building")
@@ -75,7 +75,7 @@ def reference_fmu_loops(n_targets: int = 8) -> None:
     """Closed-loop seconds per target-month on the reference FMU against the built-in simulator."""
     from vexcite.builda import HOW_TO_GET, builda_fmu, builda_folder
     from vexcite.buildings import target_population
-    from vexcite.mpc.loop import LoopSettings, OracleMPC, PIControl, run_closed_loop
+    from vexcite.mpc.loop import LoopSettings, OracleMPC, PIBaseline, run_closed_loop
     from vexcite.reference import reference_weather
     from vexcite.sim.plant import BuiltInPlant, FMUPlant
 
@@ -87,7 +87,7 @@ def reference_fmu_loops(n_targets: int = 8) -> None:
     s = LoopSettings()
     months = (pd.Timestamp(s.end) - pd.Timestamp(s.warmup_start)) / pd.Timedelta(days=365 / 12)
     print(f"closed loop, {n_targets} targets, {s.warmup_start} to {s.end} ({months:.2f} months), typical-year weather:")
-    for name, make in (("PI (90 s)", PIControl), ("oracle MPC", OracleMPC)):
+    for name, make in (("PI (90 s)", PIBaseline), ("oracle MPC", OracleMPC)):
         sec = {}
         for label, plant in (("built-in", BuiltInPlant()), ("reference FMU", FMUPlant(builda_fmu()))):
             t = time.perf_counter()

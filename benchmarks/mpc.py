@@ -27,7 +27,7 @@ from vexcite import experiment as ex
 from vexcite.control import epoch_seconds
 from vexcite.evaluation import costs
 from vexcite.models import PAPER_SETTINGS, build_model
-from vexcite.mpc import (GradientMPC, GradientSettings, LinearMPC, LoopSettings, NeuralMPC, PIControl,
+from vexcite.mpc import (GradientMPC, GradientSettings, LinearMPC, LoopSettings, NeuralMPC, PIBaseline,
                          cost_numpy, horizon_band, run_closed_loop)
 
 PAPER_PER_BUILDING = {"mlp": 0.82, "lstm": 9.48, "transformer": 1.54}
@@ -43,7 +43,7 @@ def main() -> None:
     print(f"device: cpu, torch threads: {torch.get_num_threads()}, cores: {os.cpu_count()}, targets: {len(tgt)}")
     # closed loops
     s = LoopSettings()
-    for C in (PIControl, LinearMPC):
+    for C in (PIBaseline, LinearMPC):
         t = time.perf_counter()
         r = run_closed_loop(tgt, W, C(), s)
         dt = time.perf_counter() - t

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vexcite.buildings import Building
-from vexcite.control import PIController
+from vexcite.control import PILaw
 from vexcite.excitation import ramp
 from vexcite.sim import Simulator
 from vexcite.sim.fmu import (BUILDA, VEXCITE, FMUBuilding, FMUError, builda_parameters, export_fmu,
@@ -42,10 +42,10 @@ def test_exported_fmu_describes_itself(fmu_A):
 def test_parity_with_the_simulator_under_pi_and_ramp(fmu_A, weather):
     """A week of PI control (90 s) and a week of ramp excitation (15-min holds) agree to 1e-6 K."""
     with FMUBuilding(fmu_A, [A], None, *WEEK) as f:
-        a = f.run(PIController(20.0))
+        a = f.run(PILaw(20.0))
         x_fmu = a.x_end
     sim = Simulator([A], weather["Munich"], *WEEK)
-    b = sim.run(PIController(20.0))
+    b = sim.run(PILaw(20.0))
     assert np.abs(a.T - b.T).max() < 1e-6
     assert np.abs(a.u - b.u).max() < 1e-6 and 0.1 < b.u.mean() < 0.9  # the controller really acts
     assert np.abs(x_fmu - sim.x).max() < 1e-6  # the mass temperatures too
@@ -116,7 +116,7 @@ def test_bad_input(fmu_A, tmp_path):
 def test_builda_preset_follows_the_building_formulas():
     p = builda_parameters(A)
     rc = A.rc_parameters()
-    assert p["heatingPower"] == pytest.approx(8415.6, abs=0.5)  # SPEC §2b reference figure
+    assert p["heatingPower"] == pytest.approx(8415.6, abs=0.5)  # Methods page, *The building model*
     assert sum(p[f"thermalZone.AExt[{j}]"] for j in range(1, 5)) == pytest.approx(A.A_wall)
     assert sum(p[f"eqAirTemp.wfWall[{j}]"] for j in range(1, 5)) == pytest.approx(1.0)
     assert sum(p[f"eqAirTemp.wfWin[{j}]"] for j in range(1, 5)) == pytest.approx(1.0)

@@ -1,4 +1,4 @@
-"""Generalized models and their training on small real problems (SPEC §5)."""
+"""Generalized models and their training on small real problems (paper §2.3.2, Appendix A)."""
 
 import numpy as np
 import pytest

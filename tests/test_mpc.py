@@ -1,4 +1,5 @@
-"""MPC, baselines and the closed loop on small real problems (SPEC §6, §7)."""
+"""MPC, baselines and the closed loop on small real problems (paper §2.2-§2.4; the book's Methods
+page, *MPC*)."""
 
 import numpy as np
 import pandas as pd
@@ -6,11 +7,11 @@ import pytest
 import torch
 
 from vexcite.buildings import buildings_from_frame, target_population
-from vexcite.control import PIController, epoch_seconds
+from vexcite.control import PILaw, epoch_seconds
 from vexcite.evaluation import bootstrap_ci, costs, prediction_mae
 from vexcite.models.linear import LAGS, arx_design, fit_arx
 from vexcite.mpc import (GradientMPC, GradientSettings, LinearMPC, LoopSettings, NeuralMPC, OracleMPC,
-                         PIControl, QPMPC, Weights, cost_numpy, horizon_band, run_closed_loop)
+                         PIBaseline, QPMPC, Weights, cost_numpy, horizon_band, run_closed_loop)
 from vexcite.mpc.plant import PlantModel
 from vexcite.sim import Simulator, simulate
 from vexcite.weather import synthetic_weather
@@ -136,7 +137,7 @@ def test_pi_holds_a_constant_set_point_in_steady_conditions(targets, tweather):
         g = f.assign(T_out=0.0, Q_dir=0.0, Q_dif=0.0, Q_glo=0.0)
         g.attrs = dict(f.attrs)
         steady[city] = g
-    r = simulate(targets, steady, PIController(21.0), "2025-01-01", "2025-01-15", warmup="30D")
+    r = simulate(targets, steady, PILaw(21.0), "2025-01-01", "2025-01-15", warmup="30D")
     assert np.all(np.abs(r.T[:, -96:] - 21.0) < 0.01)
     assert np.all(r.u[:, -96:].std(axis=1) < 0.01)
 
@@ -166,7 +167,7 @@ def test_bad_inputs(problem):
     with pytest.raises(ValueError, match="iterations"):
         GradientSettings(iterations=0)
     with pytest.raises(ValueError, match="start"):
-        run_closed_loop(target_population(2, seed=1), {}, PIControl(),
+        run_closed_loop(target_population(2, seed=1), {}, PIBaseline(),
                         LoopSettings(start="2025-02-01", end="2025-01-15"))
 
 
@@ -188,15 +189,15 @@ def test_nan_predictor_falls_back_and_the_run_goes_on(targets, tweather):
 def test_closed_loop_short_run_orders_the_controllers(targets, tweather):
     """Two days of January: the oracle MPC costs no more than PI and the linear MPC."""
     s = LoopSettings(start="2025-01-01", end="2025-01-03")
-    res = {C.__name__: run_closed_loop(targets, tweather, C(), s) for C in (PIControl, OracleMPC, LinearMPC)}
+    res = {C.__name__: run_closed_loop(targets, tweather, C(), s) for C in (PIBaseline, OracleMPC, LinearMPC)}
     tot = {k: costs(r.T, r.u2, r.T_low, r.T_up).total.mean() for k, r in res.items()}
-    assert tot["OracleMPC"] <= tot["PIControl"] and tot["OracleMPC"] <= tot["LinearMPC"] * 1.001
+    assert tot["OracleMPC"] <= tot["PIBaseline"] and tot["OracleMPC"] <= tot["LinearMPC"] * 1.001
     o = res["OracleMPC"]
     assert o.predictions.shape == (4, 192, 48) and o.fallbacks == 0
     # the oracle's 1-step predictions are exact
     np.testing.assert_allclose(o.predictions[:, :, 0], o.T, atol=1e-4)
     # PI's logged u2 is the 90 s mean of u^2 (>= the square of the mean)
-    p = res["PIControl"]
+    p = res["PIBaseline"]
     assert np.all(p.u2 >= p.u**2 - 1e-12)
     # prediction_mae lines up the 1 h-ahead target: a persistence forecast T_hat = T_now gives
     # exactly the mean |T[k-1] - T[k+3]| over the evaluated steps
@@ -276,3 +277,31 @@ def test_written_out_mlp_gradient_equals_autograd(problem, output):
         for x, y in zip(plans["auto"], plans["autograd"]):
             np.testing.assert_allclose(x, y, atol=1e-9)
         assert np.ptp(plans["auto"][0]) > 0.01  # a non-trivial plan
+
+
+def test_controllers_declare_their_kind_and_warmup_through_the_protocol(targets, tweather):
+    """A controller of one's own runs through the protocol; the loop refuses what does not follow it."""
+    from vexcite.mpc import ControllerKind, StandardOperationBaseline
+
+    class HalfPower:
+        name, kind = "half power", ControllerKind.SUBSTEP
+
+        def warmup_steps(self, settings):
+            return 0
+
+        def law(self, warmup):
+            return lambda T, t: np.full(T.shape, 0.5)
+
+    s = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-01 06:00")
+    r = run_closed_loop(targets, tweather, HalfPower(), s)
+    assert r.controller == "half power" and r.predictions is None
+    np.testing.assert_array_equal(r.u, 0.5)
+    # standard operation continues the warm-up's law: its u follows the warm-up's P control
+    std = run_closed_loop(targets, tweather, StandardOperationBaseline(), s)
+    assert std.controller == "standard operation" and not np.allclose(std.u, 0.5)
+    with pytest.raises(TypeError, match="controller protocol"):
+        run_closed_loop(targets, tweather, object(), s)
+    # the linear MPC needs 12 days of history before its first fit: a 3-day warm-up is refused
+    assert LinearMPC().warmup_steps(s) == 12 * 96 + 8
+    with pytest.raises(ValueError, match="too short"):
+        run_closed_loop(targets, tweather, LinearMPC(), s)

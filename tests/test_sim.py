@@ -1,4 +1,5 @@
-"""The simulator against SPEC §2b's reference figures, physics identities and exact integration."""
+"""The simulator against the reference FMU's figures (the book's Methods page, *The building
+model*), physics identities and exact integration."""
 
 import numpy as np
 import pandas as pd
@@ -6,11 +7,13 @@ import pytest
 
 import vexcite.builda
 from vexcite.buildings import Building, buildings_from_frame, source_population
-from vexcite.control import PController, PIController, draw_standard_schedules
+from vexcite.control import PLaw, PILaw, draw_standard_schedules
 from vexcite.sim import Simulator, discretize, simulate, state_space
 from vexcite.sim.model import N_EXO
 
-REF = {  # SPEC §2b: steady rise per unit u [K], step u 0 -> 0.5 at +15 min, +1 h, +24 h [K], t63 [h]
+# the reference FMU (the book's Methods page, *The building model*): steady rise per unit u [K],
+# step u 0 -> 0.5 at +15 min, +1 h, +24 h [K], t63 [h]
+REF = {
     "A": dict(rise=36.93, step=(2.75, 3.26, 5.55), t63=132.25),
     "C": dict(rise=30.91, step=(3.33, 3.79, 6.25), t63=79.50),
 }
@@ -169,16 +172,16 @@ def test_solar_gains_warm_the_building_and_solar_models_agree(bldg_A, weather_AC
     sun = simulate([bldg_A], weather_AC, np.zeros(K), "2025-01-01", "2025-02-01", warmup="14D")
     dark = simulate([bldg_A], w_dark, np.zeros(K), "2025-01-01", "2025-02-01", warmup="14D")
     assert (sun.T - dark.T).mean() > 0.5
-    ref = simulate([bldg_A], weather_AC, PIController(20.0), "2025-01-01", "2025-02-01",
+    ref = simulate([bldg_A], weather_AC, PILaw(20.0), "2025-01-01", "2025-02-01",
                    warmup="14D", solar_model="reference")
-    pv = simulate([bldg_A], weather_AC, PIController(20.0), "2025-01-01", "2025-02-01",
+    pv = simulate([bldg_A], weather_AC, PILaw(20.0), "2025-01-01", "2025-02-01",
                   warmup="14D")
     assert np.sqrt(np.mean((ref.T - pv.T) ** 2)) < 0.02
 
 
 def test_pi_reproduces_reference_mean_u_and_holds_set_point(bldg_A, bldg_C, weather_AC):
-    """SPEC §2b: PI tracking 20 degC in January needs a mean u of about 0.42 for A and C."""
-    r = simulate([bldg_A, bldg_C], weather_AC, PIController(20.0), "2025-01-01", "2025-02-01",
+    """As in the reference FMU: PI tracking 20 degC in January needs a mean u of about 0.42 for A and C."""
+    r = simulate([bldg_A, bldg_C], weather_AC, PILaw(20.0), "2025-01-01", "2025-02-01",
                  warmup="31D")
     assert np.all(np.abs(r.u.mean(axis=1) - 0.42) < 0.03)
     assert np.all(np.abs(r.T.mean(axis=1) - 20.0) < 0.01)
@@ -190,7 +193,7 @@ def test_pi_reproduces_reference_mean_u_and_holds_set_point(bldg_A, bldg_C, weat
 
 def test_p_controller_tracks_schedule_with_offset(bldg_A, weather_AC):
     sch = draw_standard_schedules(1, np.random.default_rng(4))
-    r = simulate([bldg_A], weather_AC, PController(sch), "2025-01-01", "2025-01-15", warmup="14D")
+    r = simulate([bldg_A], weather_AC, PLaw(sch), "2025-01-01", "2025-01-15", warmup="14D")
     hour = r.index.hour
     day = (hour >= 7) & (hour < 21)
     # proportional control without integral: below the set point by roughly the load / gain
@@ -232,7 +235,7 @@ def test_the_reference_fmu_is_matched_to_millikelvin(control):
     files = vexcite.builda.builda_weather_files([b.city for b in REFERENCE_BUILDINGS])
     weather = {c: read_mos(p, city=c) for c, p in files.items()}
     period = ("2024-12-01", "2025-03-01")
-    ctrl = (lambda: 0.5) if control == "u=0.5" else (lambda: PIController(20.0))
+    ctrl = (lambda: 0.5) if control == "u=0.5" else (lambda: PILaw(20.0))
     ref = Simulator(REFERENCE_BUILDINGS, weather, *period).run(ctrl())
     with FMUBuilding(vexcite.builda.builda_fmu(), REFERENCE_BUILDINGS, files, *period, mapping=BUILDA) as f:
         got = f.run(ctrl())

@@ -1,30 +1,50 @@
-"""Comfort band, controller protocol, and BuilDa's P and PI controllers (batched).
+"""Comfort band, BuilDa's P and PI control laws (batched), and what a control law is.
 
-Controller protocol: a controller is a callable ``controller(T, t) -> u`` taking the indoor air
+A *control law* (:class:`ControlLaw`) is a callable ``law(T, t) -> u`` taking the indoor air
 temperature of N buildings (N,) [degC] and the time ``t`` [s since 1970-01-01 00:00 local standard
 time, see :func:`epoch_seconds`], returning the heating signal u (N,) in [0, 1]. The simulator calls
-it at every sub-step (90 s for BuilDa's controllers), so a controller may keep state (the PI's
-integral) between calls; ``reset()`` clears it, ``get_state()``/``set_state()`` save and restore it.
+it at every sub-step (:data:`SUBSTEP_S` = 90 s for BuilDa's laws, ``substeps`` = 10 per 15-min
+step), so a law may keep state between calls (the PI's integral); the laws here also offer
+``reset()``, ``get_state()`` and ``set_state()`` to clear, save and restore it. A plain function
+``(T, t) -> u`` is a law too.
+
+A law is one piece of a closed loop, not the loop's controller: the controllers of
+:mod:`vexcite.mpc.controllers` (the PI baseline, standard operation, the MPCs) say what runs at each
+step of the closed loop, and the sub-step ones among them hand the loop a law.
+
+- :class:`PLaw`: standard operation's P control on a :class:`StandardSchedule` (paper §2.3.1;
+  see the book's Methods page, *Excitation signals*);
+- :class:`PILaw`: BuilDa's PI control with anti-windup (the paper's PI baseline, paper §2.4; see the
+  book's Methods page, *MPC*);
+- :class:`SignalLaw`: an open-loop law replaying a precomputed sub-step signal (the excitation).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
 
+from vexcite.weather import STEP_S
+
 __all__ = [
+    "SUBSTEP_S",
     "epoch_seconds",
     "comfort_band",
     "comfort_band_seconds",
     "StandardSchedule",
     "draw_standard_schedules",
-    "PController",
-    "PIController",
+    "ControlLaw",
+    "PLaw",
+    "PILaw",
     "COMFORT_BAND",
-    "SignalController",
+    "SignalLaw",
 ]
+
+#: Sub-step of BuilDa's control laws [s]: a tenth of the 15-min step (:data:`vexcite.weather.STEP_S`)
+SUBSTEP_S = STEP_S / 10
 
 #: Table 2 of the paper: (weekday occupied hours, other times) [degC]
 COMFORT_BAND = {
@@ -66,7 +86,7 @@ def comfort_band(times) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------------------------
-# Standard operation: P control on a random schedule (SPEC §3.1)
+# Standard operation: P control on a random schedule (paper §2.3.1)
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class StandardSchedule:
@@ -97,7 +117,8 @@ class StandardSchedule:
 
 
 def draw_standard_schedules(n: int, rng: np.random.Generator, p_setback: float = 0.7) -> StandardSchedule:
-    """Draw ``n`` standard-operation schedules (SPEC §3.1).
+    """Draw ``n`` standard-operation schedules (paper §2.3.1; see the book's Methods page,
+    *Excitation signals*).
 
     Day set point uniform on {20.0, 20.5, ..., 24.0} degC; with probability ``p_setback`` (0.7) a
     night setback uniform on {0.5, 1.0, ..., 4.0} K applied 22:00-06:00, else none.
@@ -114,8 +135,21 @@ def draw_standard_schedules(n: int, rng: np.random.Generator, p_setback: float =
     return StandardSchedule(day_setpoint=day, setback=np.where(has, depth, 0.0))
 
 
+class ControlLaw(Protocol):
+    """A control law: the heating signal of every building at one sub-step, from its air temperature.
+
+    Called by the simulator (:meth:`vexcite.sim.Simulator.step_controller`) at the start of every
+    sub-step (:data:`SUBSTEP_S` = 90 s with the default 10 sub-steps per 15 min).
+    """
+
+    def __call__(self, T: np.ndarray, t: float) -> np.ndarray:
+        """Heating signal u (N,) in [0, 1] for the air temperatures ``T`` (N,) [degC] at time ``t``
+        [s since 1970-01-01 00:00 local standard time]."""
+        ...
+
+
 class _Stateless:
-    """Controller without internal state: reset/get_state/set_state do nothing."""
+    """Control law without internal state: reset/get_state/set_state do nothing."""
 
     def reset(self) -> None:
         pass
@@ -127,8 +161,10 @@ class _Stateless:
         pass
 
 
-class PController(_Stateless):
-    """BuilDa's P controller of standard operation: ``u = clip(k (T_set(t) - T), 0, 1)``.
+class PLaw(_Stateless):
+    """BuilDa's P control law of standard operation: ``u = clip(k (T_set(t) - T), 0, 1)``.
+
+    Paper §2.3.1 (standard operation); see the book's Methods page, *Excitation signals*.
 
     Parameters
     ----------
@@ -147,17 +183,31 @@ class PController(_Stateless):
         return np.clip(self.k * (self._sp(t) - T), 0.0, 1.0)
 
 
+class PILaw:
+    """BuilDa's PI control law: P = 0.5 /K, I = 0.001 /(K s), clamping anti-windup.
 
-class PIController:
-    """BuilDa's PI controller: P = 0.5 /K, I = 0.001 /(K s), clamping anti-windup (SPEC §6).
-
+    The paper's PI baseline (paper §2.4; see the book's Methods page, *MPC*).
     At each call (every sub-step of ``dt`` seconds): ``e = T_set(t) - T``,
     ``u = clip(kp e + ki I, 0, 1)``; the integral ``I`` (K s) then grows by ``e dt`` unless the
     output is saturated and ``e`` would drive it further into saturation (clamping).
     The default set point is the lower comfort bound ``T_low`` of Table 2 at the call's time.
+
+    Parameters
+    ----------
+    setpoint : None, StandardSchedule, callable ``t -> (N,)`` or array (N,) / float [degC]
+        None: the lower bound of the comfort band (:func:`comfort_band_seconds`).
+    kp : float
+        Proportional gain [1/K].
+    ki : float
+        Integral gain [1/(K s)].
+    dt : float
+        Time between calls [s] (:data:`SUBSTEP_S`).
+    n : int or None
+        Number of buildings, to allocate the integral now (else at the first call).
     """
 
-    def __init__(self, setpoint=None, kp: float = 0.5, ki: float = 0.001, dt: float = 90.0, n: int | None = None):
+    def __init__(self, setpoint=None, kp: float = 0.5, ki: float = 0.001, dt: float = SUBSTEP_S,
+                 n: int | None = None):
         for name, v in (("kp", kp), ("ki", ki), ("dt", dt)):
             if not np.isfinite(v) or v < 0 or (name == "dt" and v == 0):
                 raise ValueError(f"{name} must be a finite number >= 0 (dt > 0), got {v!r}")
@@ -198,15 +248,24 @@ def _setpoint_fn(setpoint):
     return lambda t: arr
 
 
-class SignalController(_Stateless):
-    """Open-loop controller replaying a precomputed sub-step signal (e.g. the PRBS excitation).
+class SignalLaw(_Stateless):
+    """Open-loop control law replaying a precomputed sub-step signal (e.g. the PRBS excitation).
 
     ``u`` (N, n_substeps) holds the value for each sub-step starting at ``t0 + i dt``
     [s since 1970-01-01]; calls at other times raise, so a signal can never be replayed
     misaligned.
+
+    Parameters
+    ----------
+    u : ndarray (N, n_substeps)
+        Heating signal [-] in [0, 1] of each sub-step.
+    t0 : float
+        Start of the first sub-step [s since 1970-01-01 00:00 local standard time].
+    dt : float
+        Sub-step [s] (:data:`SUBSTEP_S`).
     """
 
-    def __init__(self, u: np.ndarray, t0: float, dt: float = 90.0):
+    def __init__(self, u: np.ndarray, t0: float, dt: float = SUBSTEP_S):
         u = np.asarray(u, float)
         if u.ndim != 2:
             raise ValueError(f"u must have shape (buildings, sub-steps), got {u.shape}")
@@ -218,7 +277,7 @@ class SignalController(_Stateless):
         i = (float(t) - self.t0) / self.dt
         j = int(round(i))
         if abs(i - j) > 1e-6 or not 0 <= j < self.u.shape[1]:
-            raise ValueError(f"SignalController has no sample for t={t} (t0={self.t0}, dt={self.dt}, "
+            raise ValueError(f"SignalLaw has no sample for t={t} (t0={self.t0}, dt={self.dt}, "
                              f"{self.u.shape[1]} samples)")
         return self.u[:, j]
 

@@ -1,4 +1,5 @@
-"""Training of the generalized models (SPEC §5, paper §2.3.2).
+"""Training of the generalized models (paper §2.3.2, Appendix A; see the book's Methods page,
+*Generalized models*).
 
 Adam on the MSE of the normalised horizon temperatures; validation on winter B after every epoch;
 the checkpoint with the best validation loss is kept; early stopping after ``patience`` epochs
@@ -11,21 +12,29 @@ available (``device="auto"``) with no code change.
 network: every member sees exactly the batches, initialisation and Adam updates it would see
 alone (Adam is elementwise), so the results equal :func:`train`'s to float rounding, at about
 half the cost per model on a CPU where small matrix products are overhead-bound.
+
+Both run their epochs through :class:`EpochLoop` (resume from a checkpoint, time, checkpoint after
+every epoch, progress bar, ``stop_after``) and select each model with :class:`EarlyStopping` (its
+log, best validation loss, epoch and weights, and the stopping rule).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import torch
 
+from vexcite import progress as progress_bars
 from vexcite.datasets import StackedWindows
 from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ModelSettings, Predictor, build_model
 
-__all__ = ["TrainSettings", "TrainResult", "train", "train_stacked", "evaluate", "resolve_device"]
+__all__ = ["TrainSettings", "TrainResult", "Member", "train", "train_stacked", "evaluate", "resolve_device",
+           "EarlyStopping", "EpochLoop"]
 
 
 @dataclass(frozen=True)
@@ -78,14 +87,32 @@ class TrainSettings:
 
 @dataclass
 class TrainResult:
+    """A trained model and how it was trained."""
+
+    #: the model at its best epoch, in evaluation mode
     model: Predictor
+    #: one entry per epoch: ``epoch``, ``train_loss``, ``val_loss`` (MSE in normalised units),
+    #: ``val_mae``, ``val_mae_1h`` [K], ``seconds`` [s]
     log: list[dict]
+    #: epoch (0-based) and validation loss (normalised MSE) of the best epoch
     best_epoch: int
     best_val: float
+    #: training time [s] (for a stacked member: the group's time divided by the members)
     seconds: float
 
 
+class Member(NamedTuple):
+    """One model of :func:`train_stacked`: its data and settings."""
+
+    #: training windows (:class:`vexcite.datasets.WindowDataset`)
+    train: object
+    #: validation windows
+    val: object
+    settings: TrainSettings
+
+
 def resolve_device(device: str) -> torch.device:
+    """The torch device of ``device``: "auto" (CUDA if available), "cpu" or "cuda"."""
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if device == "cuda" and not torch.cuda.is_available():
@@ -110,9 +137,101 @@ def _save_checkpoint(checkpoint, blob: dict) -> None:
         atomic_write(checkpoint, lambda p: torch.save(blob, p))
 
 
+@dataclass
+class EarlyStopping:
+    """Model selection and early stopping of one model (paper §2.3.2).
+
+    The weights of the epoch with the best validation loss are kept; training stops after
+    ``epochs`` epochs, or after ``patience`` epochs without improvement once there is a best epoch.
+    """
+
+    #: maximum number of epochs
+    epochs: int
+    #: epochs without improvement before stopping
+    patience: int
+    #: one entry per epoch (see :class:`TrainResult`)
+    log: list[dict] = field(default_factory=list)
+    best_val: float = float("inf")
+    #: -1 before the first finite validation loss
+    best_epoch: int = -1
+    #: weights of the best epoch
+    best_state: dict | None = None
+
+    def keep_training(self, epoch: int) -> bool:
+        """Whether to train epoch ``epoch`` (0-based)."""
+        return epoch < self.epochs and (epoch - self.best_epoch - 1 < self.patience or self.best_epoch < 0)
+
+    def record(self, epoch: int, train_loss: float, val: dict, seconds: float, state: Callable[[], dict]) -> None:
+        """Log an epoch (``val`` from :func:`evaluate`); keep ``state()`` if it is the best so far."""
+        self.log.append({"epoch": epoch, "train_loss": train_loss, "val_loss": val["mse"], "val_mae": val["mae"],
+                         "val_mae_1h": val["mae_1h"], "seconds": seconds})
+        if val["mse"] < self.best_val:
+            self.best_val, self.best_epoch = val["mse"], epoch
+            self.best_state = state()
+
+
+class EpochLoop:
+    """The epochs of one training run: resumed, timed, checkpointed, shown as a progress bar.
+
+    ``checkpoint`` (path or None) is read if it was written for ``key`` (settings, data sizes);
+    ``resumed`` then holds its contents, from which the caller restores its model, optimiser and
+    selection. ``start_epoch`` is this call's first epoch, ``elapsed`` the training time so far [s];
+    ``total``, ``desc`` and ``progress`` set the progress bar (:func:`vexcite.progress.bar`);
+    ``stop_after`` stops after this many epochs of this call (to test resuming).
+    """
+
+    def __init__(self, checkpoint, key: dict, device, *, total: int, desc: str, progress: bool,
+                 stop_after: int | None):
+        self.checkpoint, self.key = checkpoint, key
+        self.resumed = _load_checkpoint(checkpoint, key, device)
+        self.start_epoch = 0 if self.resumed is None else self.resumed["epoch"] + 1
+        self.elapsed = 0.0 if self.resumed is None else self.resumed["elapsed"]
+        self.total, self.desc, self.progress, self.stop_after = total, desc, progress, stop_after
+        self._bar = None
+        self._t0 = 0.0
+
+    def epochs(self, keep_going: Callable[[int], bool]) -> Iterator[int]:
+        """The epochs to train, from ``start_epoch`` while ``keep_going(epoch)``; the body of each
+        calls :meth:`lap` after validation and :meth:`end_epoch` last."""
+        if self.progress:
+            self._bar = progress_bars.bar(total=self.total, initial=self.start_epoch, desc=self.desc, unit="epoch")
+        epoch, done_here = self.start_epoch, 0
+        try:
+            while keep_going(epoch):
+                self._t0 = time.perf_counter()
+                yield epoch
+                epoch += 1
+                done_here += 1
+                if self.stop_after is not None and done_here >= self.stop_after:
+                    break
+        finally:
+            if self._bar is not None:
+                self._bar.close()
+
+    def lap(self) -> float:
+        """Seconds since the epoch began (added to ``elapsed``)."""
+        dt = time.perf_counter() - self._t0
+        self.elapsed += dt
+        return dt
+
+    def end_epoch(self, epoch: int, state: dict, **postfix) -> None:
+        """Write the checkpoint (``state`` with the key, the epoch and the time) and advance the bar."""
+        _save_checkpoint(self.checkpoint, {"key": self.key, **state, "epoch": epoch, "elapsed": self.elapsed})
+        if self._bar is not None:
+            self._bar.update(1)
+            self._bar.set_postfix(**postfix)
+
+
 @torch.no_grad()
 def evaluate(model: Predictor, dataset, batch_size: int = 512) -> dict:
-    """Validation metrics: MSE in the network's normalised units and MAE [K] per horizon step."""
+    """Validation metrics of ``model`` on ``dataset``.
+
+    Returns
+    -------
+    dict
+        ``mse``: MSE in the network's normalised units; ``mae``: MAE [K] over the horizon;
+        ``mae_1h``: MAE [K] of the 1 h-ahead (4th) step; ``mae_by_step``: MAE [K] per horizon step.
+    """
     device = next(model.parameters()).device
     model.eval()
     se, n = 0.0, 0
@@ -122,7 +241,7 @@ def evaluate(model: Predictor, dataset, batch_size: int = 512) -> dict:
         out = model.forward_normalised(b["lookback"], b["future_weather"], b["future_u"])
         tgt = model.normalised_target(b["target"], b["lookback"])
         se += float(((out - tgt) ** 2).sum())
-        T_hat = model._denorm(out, b["lookback"][:, -1, 0])
+        T_hat = model.output_to_temperature(out, b["lookback"][:, -1, 0])
         e = (T_hat - b["target"]).abs().sum(0)
         ae = e if ae is None else ae + e
         n += out.shape[0]
@@ -134,36 +253,60 @@ def evaluate(model: Predictor, dataset, batch_size: int = 512) -> dict:
 def train(settings: ModelSettings, train_ds, val_ds, ts: TrainSettings = TrainSettings(), *,
           checkpoint: Path | None = None, progress: bool = True, desc: str = "",
           stop_after: int | None = None) -> TrainResult:
-    """Train a fresh model of ``settings`` on ``train_ds``, selecting on ``val_ds``.
+    """Train a fresh model of ``settings`` on ``train_ds``, selecting on ``val_ds`` (paper §2.3.2).
 
-    ``train_ds``/``val_ds`` are :class:`vexcite.datasets.WindowDataset` objects; their stride is
-    their own (``ts.stride`` applies when the experiment builds them). ``checkpoint``: a path for
-    the resumable state; if it exists and matches the settings, training continues from it.
-    ``stop_after``: stop after this many epochs of this call (to test resuming).
+    Parameters
+    ----------
+    settings : ModelSettings
+        Architecture (paper Appendix A).
+    train_ds, val_ds : vexcite.datasets.WindowDataset
+        Training (winter A) and validation (winter B) windows; their stride is their own
+        (``ts.stride`` applies when the experiment builds them).
+    ts : TrainSettings
+        Batch size, learning rate, epochs, patience, seed, device and the options beyond the paper.
+    checkpoint : path or None
+        File of the resumable state, written after every epoch; if it exists and matches the
+        settings and data sizes, training continues from it.
+    progress : bool
+        Show a progress bar over the epochs.
+    desc : str
+        Label of the progress bar (default the architecture).
+    stop_after : int or None
+        Stop after this many epochs of this call (to test resuming).
+
+    Returns
+    -------
+    TrainResult
+        The model at its best epoch (in evaluation mode), the log, the best epoch and validation
+        loss, and the training time [s].
+
+    Raises
+    ------
+    RuntimeError
+        If ``ts.device`` is "cuda" and CUDA is not available.
+
+    Notes
+    -----
+    Adam on the MSE of the normalised horizon temperatures T_1..T_H; each epoch's shuffle is
+    seeded from ``(ts.seed, epoch)``; validation after every epoch; the weights of the best
+    validation loss are kept and training stops after ``ts.patience`` epochs without improvement
+    (:class:`EarlyStopping`).
     """
     device = resolve_device(ts.device)
     torch.manual_seed(ts.seed)
     model = build_model(settings, train_ds.normalization).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=ts.lr)
-    log: list[dict] = []
-    best_state, best_val, best_epoch, start_epoch, elapsed = None, float("inf"), -1, 0, 0.0
+    stop = EarlyStopping(ts.epochs, ts.patience)
     key = {"model": settings.to_dict(), "train": ts.to_dict(), "n_train": len(train_ds), "n_val": len(val_ds)}
-    ck = _load_checkpoint(checkpoint, key, device)
+    loop = EpochLoop(checkpoint, key, device, total=ts.epochs, desc=desc or settings.arch, progress=progress,
+                     stop_after=stop_after)
+    ck = loop.resumed
     if ck is not None:
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
-        log, best_val, best_epoch = ck["log"], ck["best_val"], ck["best_epoch"]
-        best_state = ck["best_state"]
-        start_epoch, elapsed = ck["epoch"] + 1, ck["elapsed"]
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=ts.epochs, initial=start_epoch, desc=desc or settings.arch, unit="epoch")
-    done_here = 0
-    epoch = start_epoch
-    while epoch < ts.epochs and (epoch - best_epoch - 1 < ts.patience or best_epoch < 0):
-        t0 = time.perf_counter()
+        stop.log, stop.best_val, stop.best_epoch = ck["log"], ck["best_val"], ck["best_epoch"]
+        stop.best_state = ck["best_state"]
+    for epoch in loop.epochs(stop.keep_training):
         model.train()
         tot, n = 0.0, 0
         for b in train_ds.loader(ts.batch_size, shuffle=True, seed=ts.seed * 100_003 + epoch):
@@ -176,28 +319,16 @@ def train(settings: ModelSettings, train_ds, val_ds, ts: TrainSettings = TrainSe
             tot += float(loss.detach()) * out.shape[0]
             n += out.shape[0]
         val = evaluate(model, val_ds)
-        dt = time.perf_counter() - t0
-        elapsed += dt
-        log.append({"epoch": epoch, "train_loss": tot / n, "val_loss": val["mse"], "val_mae": val["mae"],
-                    "val_mae_1h": val["mae_1h"], "seconds": dt})
-        if val["mse"] < best_val:
-            best_val, best_epoch = val["mse"], epoch
-            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-        _save_checkpoint(checkpoint, {"key": key, "model": model.state_dict(), "opt": opt.state_dict(),
-                                      "log": log, "best_val": best_val, "best_epoch": best_epoch,
-                                      "best_state": best_state, "epoch": epoch, "elapsed": elapsed})
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(train=f"{tot / n:.4f}", val=f"{val['mse']:.4f}", best=best_epoch)
-        epoch += 1
-        done_here += 1
-        if stop_after is not None and done_here >= stop_after:
-            break
-    if bar is not None:
-        bar.close()
-    model.load_state_dict(best_state)
+        dt = loop.lap()
+        stop.record(epoch, tot / n, val, dt, lambda: {k: v.detach().clone() for k, v in model.state_dict().items()})
+        loop.end_epoch(epoch, {"model": model.state_dict(), "opt": opt.state_dict(), "log": stop.log,
+                               "best_val": stop.best_val, "best_epoch": stop.best_epoch,
+                               "best_state": stop.best_state},
+                       train=f"{tot / n:.4f}", val=f"{val['mse']:.4f}", best=stop.best_epoch)
+    model.load_state_dict(stop.best_state)
     model.eval()
-    return TrainResult(model=model, log=log, best_epoch=best_epoch, best_val=best_val, seconds=elapsed)
+    return TrainResult(model=model, log=stop.log, best_epoch=stop.best_epoch, best_val=stop.best_val,
+                       seconds=loop.elapsed)
 
 
 @torch.no_grad()
@@ -237,21 +368,50 @@ def _horizon_weights(tau: float, H: int, device) -> torch.Tensor | None:
 def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, *, checkpoint: Path | None = None,
                   progress: bool = True, desc: str = "", stop_after: int | None = None,
                   init: list | None = None) -> list[TrainResult]:
-    """Train several MLPs together; ``members``: a list of ``(train_ds, val_ds, ts)``.
+    """Train several MLPs together as one batched network (paper §2.3.2).
 
-    ``settings``: the model settings of every member, or one per member (they may differ in
-    ``causal`` only). Each member is what training it alone would produce (same initialisation
-    from ``ts.seed``, same shuffles, same Adam steps, its own early stopping and best epoch; for a
-    member without the options beyond the paper, exactly :func:`train`'s result to float rounding).
-    Members must share ``batch_size``, ``lr`` and ``device`` and have training (and validation)
-    sets of equal length, so that their batches line up; ``input_noise``, ``horizon_tau`` and
-    ``acausal_penalty`` are per member (see :class:`TrainSettings`; the random draws of a member
-    come from its own generator, seeded by its seed and the epoch, so they do not depend on the
-    group). A stopped member keeps being updated with the others but its result is fixed at its
-    best epoch. ``TrainResult.seconds`` is the group's time divided by the number of members.
-    Resumable from ``checkpoint`` like :func:`train`. ``init``: one trained
-    :class:`MLPPredictor` per member to start from (fine-tuning; the member keeps that model's
-    normalisation) instead of a fresh initialisation.
+    Each member is what training it alone would produce: same initialisation from its
+    ``ts.seed``, same shuffles, same Adam steps, its own early stopping and best epoch; for a
+    member without the options beyond the paper, exactly :func:`train`'s result to float rounding.
+
+    Parameters
+    ----------
+    settings : ModelSettings or list of ModelSettings
+        The model settings of every member, or one per member (they may differ in ``causal`` only).
+    members : list of Member or of (train_ds, val_ds, TrainSettings)
+        The members' data and settings. Members must share ``batch_size``, ``lr`` and ``device``
+        and have training (and validation) sets of equal length, so that their batches line up;
+        ``epochs``, ``patience``, ``seed``, ``input_noise``, ``horizon_tau`` and
+        ``acausal_penalty`` are per member.
+    checkpoint : path or None
+        File of the resumable state, as for :func:`train`.
+    progress : bool
+        Show a progress bar over the epochs.
+    desc : str
+        Label of the progress bar (default "<M> MLPs").
+    stop_after : int or None
+        Stop after this many epochs of this call (to test resuming).
+    init : list of MLPPredictor or None
+        One trained model per member to start from (fine-tuning; the member keeps that model's
+        normalisation) instead of a fresh initialisation.
+
+    Returns
+    -------
+    list of TrainResult
+        One per member, in order; ``seconds`` [s] is the group's time divided by the number of
+        members.
+
+    Raises
+    ------
+    ValueError
+        If the members do not line up (settings, shared optimiser settings, set lengths, ``init``).
+
+    Notes
+    -----
+    Adam is elementwise, so one optimiser over the stacked weights updates every member as its own
+    would. The random draws of a member (input noise, the acausal penalty's splits) come from its
+    own generator, seeded by its seed and the epoch, so they do not depend on the group. A stopped
+    member keeps being updated with the others but its result is fixed at its best epoch.
     """
     import dataclasses
 
@@ -259,6 +419,7 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
 
     if not members:
         raise ValueError("members must be a non-empty list of (train_ds, val_ds, TrainSettings)")
+    members = [Member(*m) for m in members]
     M = len(members)
     sets = list(settings) if isinstance(settings, (list, tuple)) else [settings] * M
     if len(sets) != M:
@@ -268,23 +429,24 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
             raise ValueError(f"train_stacked trains MLPs only, got arch {s_.arch!r}; use train()")
         if dataclasses.replace(s_, causal=False) != dataclasses.replace(sets[0], causal=False):
             raise ValueError("stacked members' model settings may differ in 'causal' only")
-    tss = [m[2] for m in members]
+    tss = [m.settings for m in members]
     for name in ("batch_size", "lr", "device"):
         vals = {getattr(t, name) for t in tss}
         if len(vals) > 1:
             raise ValueError(f"stacked members must share {name}; got {sorted(map(str, vals))}")
-    for j, what in ((0, "training"), (1, "validation")):
-        lens = {len(m[j]) for m in members}
+    for what in ("train", "val"):
+        lens = {len(getattr(m, what)) for m in members}
         if len(lens) > 1:
-            raise ValueError(f"stacked members need {what} sets of equal length; got {sorted(lens)}")
+            raise ValueError(f"stacked members need {'training' if what == 'train' else 'validation'} sets "
+                             f"of equal length; got {sorted(lens)}")
     device = resolve_device(tss[0].device)
     nets = []
     if init is not None and len(init) != len(members):
         raise ValueError(f"init must give one model per member ({len(members)}), got {len(init)}")
-    for i, (tr, _, ts) in enumerate(members):
-        torch.manual_seed(ts.seed)
+    for i, m in enumerate(members):
+        torch.manual_seed(m.settings.seed)
         if init is None:
-            nets.append(build_model(sets[i], tr.normalization))
+            nets.append(build_model(sets[i], m.train.normalization))
         else:
             if init[i].settings != sets[i]:
                 raise ValueError(f"init model {i} has other settings than {sets[i]}")
@@ -293,15 +455,11 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
             nets.append(net_i)
     net = StackedMLP(nets, trainable=True).to(device)
     opt = torch.optim.Adam(net.parameters(), lr=tss[0].lr)
-    logs: list[list[dict]] = [[] for _ in range(M)]
-    best_val = [float("inf")] * M
-    best_epoch = [-1] * M
-    best_state: list[dict | None] = [None] * M
+    stops = [EarlyStopping(t.epochs, t.patience) for t in tss]
     active = [True] * M
-    start_epoch, elapsed = 0, 0.0
     same = all(s_ == sets[0] for s_ in sets)
     key = {"model": sets[0].to_dict() if same else [s_.to_dict() for s_ in sets], "train": [t.to_dict() for t in tss],
-           "n_train": [len(m[0]) for m in members], "n_val": [len(m[1]) for m in members], "stacked": M}
+           "n_train": [len(m.train) for m in members], "n_val": [len(m.val) for m in members], "stacked": M}
     if init is not None:
         import hashlib
 
@@ -310,110 +468,113 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
             for v in m.state_dict().values():
                 h.update(v.detach().cpu().numpy().tobytes())
         key["init"] = h.hexdigest()
-    H = sets[0].horizon
-    noise = [float(t.input_noise) for t in tss]
-    noisy = [i for i in range(M) if noise[i]]
-    hw = None
-    if any(t.horizon_tau for t in tss):
-        hw = torch.stack([_horizon_weights(t.horizon_tau, H, device) if t.horizon_tau else torch.ones(H, device=device)
-                          for t in tss])[:, None, :]  # (M, 1, H)
-    lam = torch.tensor([float(t.acausal_penalty) for t in tss], device=device)
-    penalised = [i for i, t in enumerate(tss) if t.acausal_penalty]
-    gens = {i: torch.Generator(device="cpu") for i in range(M) if noise[i] or i in penalised}
-    ck = _load_checkpoint(checkpoint, key, device)
+    step = _StackedEpoch(net, opt, members, sets[0].horizon, device)
+    n_epochs = max(t.epochs for t in tss)
+    loop = EpochLoop(checkpoint, key, device, total=n_epochs, desc=desc or f"{M} MLPs", progress=progress,
+                     stop_after=stop_after)
+    ck = loop.resumed
     if ck is not None:
         net.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
-        logs, best_val, best_epoch, best_state = ck["logs"], ck["best_val"], ck["best_epoch"], ck["best_state"]
-        active, start_epoch, elapsed = ck["active"], ck["epoch"] + 1, ck["elapsed"]
-    n_epochs = max(t.epochs for t in tss)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=n_epochs, initial=start_epoch, desc=desc or f"{M} MLPs", unit="epoch")
-    epoch, done_here = start_epoch, 0
+        for m, st in enumerate(stops):
+            st.log, st.best_val, st.best_epoch = ck["logs"][m], ck["best_val"][m], ck["best_epoch"][m]
+            st.best_state = ck["best_state"][m]
+        active = ck["active"]
     params = dict(net.named_parameters())
-    fetch = StackedWindows([m[0] for m in members])
-    jH = torch.arange(H, device=device)
-    while any(active) and epoch < n_epochs:
-        t0 = time.perf_counter()
-        tot = torch.zeros(M, dtype=torch.float64)
-        n = 0
-        samplers = [tr.batch_sampler(ts.batch_size, shuffle=True, seed=ts.seed * 100_003 + epoch)
-                    for tr, _, ts in members]
-        for i, g in gens.items():
-            g.manual_seed(tss[i].seed * 7919 + epoch)
-        for idx in zip(*samplers):
-            b = _to(fetch(idx), device)
-            k = len(idx[0])
-            tgt = net.normalised_target(b["target"], b["lookback"])
-            lb, fw, u = b["lookback"], b["future_weather"], b["future_u"]
-            if noisy:  # the batch is a fresh gather: noise goes in place into the member's rows
-                lb3, fw3 = lb.view(M, k, *lb.shape[1:]), fw.view(M, k, *fw.shape[1:])
-                for i in noisy:
-                    std = net.std[i]
-                    lb3[i] += noise[i] * std * torch.randn(lb3[i].shape, generator=gens[i]).to(device)
-                    fw3[i] += noise[i] * std[1:4] * torch.randn(fw3[i].shape, generator=gens[i]).to(device)
-            h0 = net.context_normalised(lb, fw)
-            out = net.head_normalised(h0, u)
-            se = ((out - tgt) ** 2).reshape(M, k, H)
-            if hw is not None:
-                se = se * hw
-            per = se.mean((1, 2))
-            loss = per
-            if penalised:
-                # replace each window's plan after a random split m by another window's plan;
-                # the predictions up to m must not move (a physical model's do not). Only the
-                # penalised members run the u-dependent layers a second time (same context part).
-                P_ = len(penalised)
-                sel = torch.tensor(penalised, device=device)
-                u3 = u.reshape(M, k, H)[sel]
-                split = torch.stack([torch.randint(0, H - 1, (k,), generator=gens[i]) for i in penalised]).to(device)
-                perm = torch.stack([torch.randperm(k, generator=gens[i]) for i in penalised]).to(device)
-                alt = torch.gather(u3, 1, perm[:, :, None].expand(P_, k, H))
-                u2 = torch.where(jH > split[:, :, None], alt, u3).reshape(P_ * k, H)
-                out2 = net.head_normalised(h0[sel], u2, members=sel)
-                d2 = ((out2.reshape(P_, k, H) - out.reshape(M, k, H)[sel]) ** 2) * (jH <= split[:, :, None])
-                pen_m = torch.zeros(M, device=device, dtype=per.dtype).index_add(0, sel, d2.mean((1, 2)))
-                loss = per + lam * pen_m
-            opt.zero_grad(set_to_none=True)
-            loss.sum().backward()
-            opt.step()
-            net.apply_masks_()
-            tot += per.detach().double().cpu() * k
-            n += k
-        vals = _evaluate_stacked(net, [m[1] for m in members])
-        dt = time.perf_counter() - t0
-        elapsed += dt
-        for m in range(M):
+    for epoch in loop.epochs(lambda e: any(active) and e < n_epochs):
+        tot, n = step.train(epoch)
+        vals = _evaluate_stacked(net, [m.val for m in members])
+        dt = loop.lap()
+        for m, st in enumerate(stops):
             if not active[m]:
                 continue
-            v = vals[m]
-            logs[m].append({"epoch": epoch, "train_loss": float(tot[m]) / n, "val_loss": v["mse"],
-                            "val_mae": v["mae"], "val_mae_1h": v["mae_1h"], "seconds": dt / M})
-            if v["mse"] < best_val[m]:
-                best_val[m], best_epoch[m] = v["mse"], epoch
-                best_state[m] = {k: p.detach()[m].clone() for k, p in params.items()}
-            if epoch + 1 >= tss[m].epochs or epoch - best_epoch[m] >= tss[m].patience:
-                active[m] = False
-        _save_checkpoint(checkpoint, {"key": key, "model": net.state_dict(), "opt": opt.state_dict(),
-                                      "logs": logs, "best_val": best_val, "best_epoch": best_epoch,
-                                      "best_state": best_state, "active": active, "epoch": epoch,
-                                      "elapsed": elapsed})
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(active=sum(active), val=f"{min(v['mse'] for v in vals):.4f}")
-        epoch += 1
-        done_here += 1
-        if stop_after is not None and done_here >= stop_after:
-            break
-    if bar is not None:
-        bar.close()
+            st.record(epoch, float(tot[m]) / n, vals[m], dt / M,
+                      lambda: {k: p.detach()[m].clone() for k, p in params.items()})
+            active[m] = st.keep_training(epoch + 1)
+        loop.end_epoch(epoch, {"model": net.state_dict(), "opt": opt.state_dict(), "logs": [st.log for st in stops],
+                               "best_val": [st.best_val for st in stops],
+                               "best_epoch": [st.best_epoch for st in stops],
+                               "best_state": [st.best_state for st in stops], "active": active},
+                       active=sum(active), val=f"{min(v['mse'] for v in vals):.4f}")
     with torch.no_grad():
         for m in range(M):
             for k, p in params.items():
-                p[m].copy_(best_state[m][k])
+                p[m].copy_(stops[m].best_state[k])
     models = net.unstack()
-    return [TrainResult(model=models[m], log=logs[m], best_epoch=best_epoch[m], best_val=best_val[m],
-                        seconds=elapsed / M) for m in range(M)]
+    return [TrainResult(model=models[m], log=stops[m].log, best_epoch=stops[m].best_epoch,
+                        best_val=stops[m].best_val, seconds=loop.elapsed / M) for m in range(M)]
+
+
+class _StackedEpoch:
+    """One training epoch of :func:`train_stacked`: every member's batches, losses and Adam steps."""
+
+    def __init__(self, net, opt, members: list[Member], H: int, device):
+        tss = [m.settings for m in members]
+        M = len(members)
+        self.net, self.opt, self.members, self.tss, self.H, self.device = net, opt, members, tss, H, device
+        self.noise = [float(t.input_noise) for t in tss]
+        self.noisy = [i for i in range(M) if self.noise[i]]
+        self.hw = None
+        if any(t.horizon_tau for t in tss):
+            self.hw = torch.stack([_horizon_weights(t.horizon_tau, H, device) if t.horizon_tau
+                                   else torch.ones(H, device=device) for t in tss])[:, None, :]  # (M, 1, H)
+        self.lam = torch.tensor([float(t.acausal_penalty) for t in tss], device=device)
+        self.penalised = [i for i, t in enumerate(tss) if t.acausal_penalty]
+        self.gens = {i: torch.Generator(device="cpu") for i in range(M) if self.noise[i] or i in self.penalised}
+        self.fetch = StackedWindows([m.train for m in members])
+        self.jH = torch.arange(H, device=device)
+
+    def train(self, epoch: int) -> tuple[torch.Tensor, int]:
+        """Train one epoch; returns the members' summed training losses (M,) and the windows per member."""
+        net, M, H, device = self.net, len(self.members), self.H, self.device
+        tot = torch.zeros(M, dtype=torch.float64)
+        n = 0
+        samplers = [m.train.batch_sampler(m.settings.batch_size, shuffle=True, seed=m.settings.seed * 100_003 + epoch)
+                    for m in self.members]
+        for i, g in self.gens.items():
+            g.manual_seed(self.tss[i].seed * 7919 + epoch)
+        for idx in zip(*samplers):
+            b = _to(self.fetch(idx), device)
+            k = len(idx[0])
+            tgt = net.normalised_target(b["target"], b["lookback"])
+            lb, fw, u = b["lookback"], b["future_weather"], b["future_u"]
+            if self.noisy:  # the batch is a fresh gather: noise goes in place into the member's rows
+                lb3, fw3 = lb.view(M, k, *lb.shape[1:]), fw.view(M, k, *fw.shape[1:])
+                for i in self.noisy:
+                    std = net.std[i]
+                    lb3[i] += self.noise[i] * std * torch.randn(lb3[i].shape, generator=self.gens[i]).to(device)
+                    fw3[i] += self.noise[i] * std[1:4] * torch.randn(fw3[i].shape, generator=self.gens[i]).to(device)
+            h0 = net.context_normalised(lb, fw)
+            out = net.head_normalised(h0, u)
+            se = ((out - tgt) ** 2).reshape(M, k, H)
+            if self.hw is not None:
+                se = se * self.hw
+            per = se.mean((1, 2))
+            loss = per
+            if self.penalised:
+                loss = per + self.lam * self._acausal_penalty(h0, u, out, k, per.dtype)
+            self.opt.zero_grad(set_to_none=True)
+            loss.sum().backward()
+            self.opt.step()
+            net.apply_masks_()
+            tot += per.detach().double().cpu() * k
+            n += k
+        return tot, n
+
+    def _acausal_penalty(self, h0, u, out, k: int, dtype) -> torch.Tensor:
+        """Per member (M,): the squared change of the predictions up to a random split when the plan
+        after it is replaced by another window's (0 for members without the penalty)."""
+        # replace each window's plan after a random split m by another window's plan;
+        # the predictions up to m must not move (a physical model's do not). Only the
+        # penalised members run the u-dependent layers a second time (same context part).
+        net, M, H, device, penalised = self.net, len(self.members), self.H, self.device, self.penalised
+        P_ = len(penalised)
+        sel = torch.tensor(penalised, device=device)
+        u3 = u.reshape(M, k, H)[sel]
+        split = torch.stack([torch.randint(0, H - 1, (k,), generator=self.gens[i]) for i in penalised]).to(device)
+        perm = torch.stack([torch.randperm(k, generator=self.gens[i]) for i in penalised]).to(device)
+        alt = torch.gather(u3, 1, perm[:, :, None].expand(P_, k, H))
+        u2 = torch.where(self.jH > split[:, :, None], alt, u3).reshape(P_ * k, H)
+        out2 = net.head_normalised(h0[sel], u2, members=sel)
+        d2 = ((out2.reshape(P_, k, H) - out.reshape(M, k, H)[sel]) ** 2) * (self.jH <= split[:, :, None])
+        return torch.zeros(M, device=device, dtype=dtype).index_add(0, sel, d2.mean((1, 2)))

@@ -1,4 +1,6 @@
-"""The predictor interface every generalized model implements (SPEC §5).
+"""The predictor interface every generalized model implements (paper §2.3.2).
+
+See the book's Methods page, *Generalized models*.
 
 A predictor maps (lookback window, future weather, future heating signal) to the indoor temperature
 over the horizon, in physical units:
@@ -105,7 +107,9 @@ class Predictor(nn.Module):
     def _norm_u(self, u):
         return (u - self.mean[4]) / self.std[4]
 
-    def _denorm(self, out, T_last):
+    def output_to_temperature(self, out, T_last):
+        """The network's output ``out`` (B, H) in its own units (see ``output``) as T_hat (B, H) [degC];
+        ``T_last`` (B,) [degC] is the last measured temperature (the base of a residual output)."""
         if self.settings.output == "absolute":
             return out * self.std[0] + self.mean[0]
         return T_last[:, None] + out * self.std[0]
@@ -148,7 +152,7 @@ class Predictor(nn.Module):
         """
         self._check(u=u, nan=False)
         out = self._predict(context, self._norm_u(u))
-        return self._denorm(out, context["T_last"])
+        return self.output_to_temperature(out, context["T_last"])
 
     def forward(self, lookback, future_weather, u):
         self._check(u=u)

@@ -14,6 +14,8 @@ from torch import nn
 
 from vexcite.models.base import ModelSettings, Predictor
 
+__all__ = ["LSTMPredictor"]
+
 
 class LSTMPredictor(Predictor):
     def __init__(self, settings: ModelSettings, normalization):

@@ -21,6 +21,8 @@ from torch import nn
 
 from vexcite.models.base import FEATURES, ModelSettings, Predictor
 
+__all__ = ["MLPPredictor", "StackedMLP", "EnsembleMLP", "StackedPredictor", "causal_masks"]
+
 
 def causal_masks(hidden: int, horizon: int, layers: int) -> list[torch.Tensor]:
     """Masks (out, in) of the u layer, the hidden layers and the output layer of a causal MLP."""

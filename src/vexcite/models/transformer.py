@@ -22,6 +22,8 @@ from torch import nn
 
 from vexcite.models.base import ModelSettings, Predictor
 
+__all__ = ["TransformerPredictor", "sinusoidal_encoding"]
+
 
 def sinusoidal_encoding(n: int, d: int) -> torch.Tensor:
     pos = torch.arange(n, dtype=torch.float32)[:, None]

@@ -1,4 +1,4 @@
-"""Gradient-based MPC through a frozen neural predictor (paper §2.3.3, SPEC §6).
+"""Gradient-based MPC through a frozen neural predictor (paper §2.3.3; see the book's Methods page, *MPC*).
 
 All buildings of an experiment are optimised together as one (B, H) tensor of the *physical*
 heating signal u in [0, 1] (so a step size means the same for every model): ``encode`` once per MPC
@@ -11,6 +11,9 @@ protocol: Adam, lr 0.05, 200 iterations, float32.
 The gradient comes from autograd for any predictor; MLPs (single or stacked) provide
 ``predict_vjp``, a written-out forward/backward of the input gradient, which the optimiser uses
 when ``gradient="auto"`` (the same numbers to float rounding, up to 2x faster for small batches).
+So :meth:`GradientMPC.plan` has three gradient paths (autograd; the written-out vector-Jacobian
+product; an ensemble's scenarios, below) and one update step (:class:`AdamStep`, or
+:class:`SGDStep`).
 
 Two options beyond the paper, per row (so that one batch can mix them):
 
@@ -31,25 +34,29 @@ import math
 import time
 from dataclasses import asdict, dataclass
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import numpy as np
 import torch
 
 from vexcite.mpc.objective import Weights, cost_and_grads_torch, cost_torch
 
-__all__ = ["GradientSettings", "GradientMPC"]
+__all__ = ["GradientSettings", "GradientMPC", "AdamStep", "SGDStep"]
 
 
 @dataclass(frozen=True)
 class GradientSettings:
-    """Settings of the gradient MPC (paper defaults)."""
+    """Settings of the gradient MPC (paper defaults, paper §2.3.3)."""
 
+    #: optimiser steps per MPC step
     iterations: int = 200
+    #: step size [-] (in units of the physical u)
     lr: float = 0.05
     #: "adam" or "sgd"
     optimizer: str = "adam"
     #: "shift" (previous plan shifted; zeros first) or "zeros" or "half"
     init: str = "shift"
+    #: "float32" (the paper's) or "float64"
     dtype: str = "float32"
     #: "auto" (the model's written-out ``predict_vjp`` where it has one, else autograd) or "autograd"
     gradient: str = "auto"
@@ -71,11 +78,49 @@ class GradientSettings:
 
 
 class GradientMPC:
-    """Batched gradient MPC on any predictor of :mod:`vexcite.models` (or any object with
-    ``encode(lookback, future_weather)`` and ``predict(context, u)``)."""
+    """Batched gradient MPC on any predictor of :mod:`vexcite.models` (paper §2.3.3).
+
+    Parameters
+    ----------
+    predictor : Predictor
+        A predictor of :mod:`vexcite.models`, or any object with ``encode(lookback,
+        future_weather)`` and ``predict(context, u)`` returning the air temperature [degC] at the end
+        of each horizon interval (torch, differentiable in u). Its weights are frozen and it is put
+        in evaluation mode, on ``device`` and in ``settings.dtype``.
+    weights : Weights
+        Objective weights (comfort w0, heating w1, smoothness w2; paper: 1, 1, 10).
+    settings : GradientSettings
+        Optimiser, step size, iterations, initialisation, dtype, gradient path.
+    horizon : int
+        Horizon H [15-min steps] (48: 12 h).
+    device : str or None
+        Torch device (default: the predictor's).
+    row_weights, trust_rows : array (B, 3) or None
+        Initial values of the attributes of the same names (below).
+
+    Attributes
+    ----------
+    row_weights : array (B, 3) or None
+        Objective weights (w0, w1, w2) per row (see :meth:`plan`).
+    trust_rows : array (B, 3) or None
+        Trust region (weight, lo, hi) per row on the plan's horizon mean (see the module docstring).
+    n_fallback : int
+        Rows that fell back to the shifted previous plan so far.
+
+    Raises
+    ------
+    ValueError
+        If an ensemble with scenarios is asked for without ``gradient="auto"``.
+
+    Notes
+    -----
+    Every call of :meth:`plan` minimises the objective of paper §2.2 (:mod:`vexcite.mpc.objective`)
+    over the plans of all rows at once, starting from the previous plan shifted by one step (see
+    the module docstring); :meth:`reset` forgets the previous plan.
+    """
 
     def __init__(self, predictor, weights: Weights = Weights(), settings: GradientSettings = GradientSettings(),
-                 horizon: int = 48, device: str | None = None):
+                 horizon: int = 48, device: str | None = None, row_weights=None, trust_rows=None):
         self.model = predictor
         self.w = weights
         self.s = settings
@@ -103,14 +148,16 @@ class GradientMPC:
         self.n_fallback = 0
         self.history: list | None = None
         #: optional (B, 3) per-row objective weights (see ``plan``)
-        self.row_weights = None
+        self.row_weights = row_weights
         #: optional (B, 3) per-row trust region (weight, lo, hi) on the plan's horizon mean
-        self.trust_rows = None
+        self.trust_rows = trust_rows
 
     def reset(self) -> None:
+        """Forget the previous plan (the next plan starts as at the first step)."""
         self._prev = None
 
     def initial_plan(self, n: int) -> np.ndarray:
+        """The starting plans (n, H) of the next :meth:`plan` (``settings.init``)."""
         if self.s.init == "zeros" or (self.s.init == "shift" and self._prev is None):
             return np.zeros((n, self.H))
         if self.s.init == "half":
@@ -120,13 +167,49 @@ class GradientMPC:
 
     def plan(self, lookback, future_weather, T_low, T_up, u_prev, *, iterations: int | None = None,
              record: bool = False, row_weights=None) -> tuple[np.ndarray, dict]:
-        """Optimise the plans of all buildings; returns (plans (B, H) in [0, 1], info).
+        """Optimise the plans of all buildings at one MPC step.
 
-        ``lookback`` (B, lb, 5), ``future_weather`` (B, H, 3) physical units (numpy or torch);
-        ``T_low``/``T_up`` (H,) or (B, H) band at the horizon's end instants; ``u_prev`` (B,).
-        A non-finite prediction or cost makes that building fall back to the shifted previous
-        plan (counted in ``info["fallback"]`` and ``self.n_fallback``). ``row_weights`` (B, 3):
-        objective weights (w0, w1, w2) per row instead of the controller's (weight sweeps in one batch).
+        Parameters
+        ----------
+        lookback : array (B, lb, 5)
+            T [degC], T_out [degC], Q_dir [W/m2], Q_dif [W/m2], u [-] of the last ``lb`` intervals
+            (numpy or torch, physical units).
+        future_weather : array (B, H, 3)
+            T_out [degC], Q_dir, Q_dif [W/m2] of the horizon's intervals (the forecast).
+        T_low, T_up : array (H,) or (B, H)
+            Comfort band at the horizon's end instants [degC].
+        u_prev : array (B,)
+            Last applied heating signal [-].
+        iterations : int or None
+            Optimiser steps (default ``settings.iterations``).
+        record : bool
+            Keep the best cost per row after every iterate in ``info["curve"]``.
+        row_weights : array (B, 3) or None
+            Objective weights (w0, w1, w2) per row instead of the controller's (weight sweeps in one
+            batch); default the ``row_weights`` attribute.
+
+        Returns
+        -------
+        plan : ndarray (B, H)
+            The best plan seen per row [-], in [0, 1].
+        info : dict
+            ``cost`` (B,) the objective of the plan; ``fallback`` (B,) bool; ``T_hat`` (B, H) [degC]
+            the prediction under the plan; ``seconds`` [s]; ``curve`` (iterations + 1, B) with
+            ``record``.
+
+        Raises
+        ------
+        ValueError
+            If the band has ``T_low > T_up`` somewhere.
+
+        Notes
+        -----
+        The objective is that of paper §2.2 (:mod:`vexcite.mpc.objective`), optimised over the
+        physical u as paper §2.3.3 describes (see the book's Methods page, *MPC*): ``iterations``
+        steps of Adam (or SGD), each followed by the projection onto [0, 1]; every iterate, the last
+        included, is evaluated and the best kept. A non-finite prediction or cost makes that
+        building fall back to the shifted previous plan (counted in ``info["fallback"]`` and
+        ``self.n_fallback``).
         """
         t0 = time.perf_counter()
         dev, dt = self.device, self.dtype
@@ -144,54 +227,23 @@ class GradientMPC:
             wts = SimpleNamespace(w0=rw[:, 0:1], w1=rw[:, 1:2], w2=rw[:, 2:3])
         else:
             wts = self.w
-        init = self.initial_plan(B)
-        u = torch.tensor(init, dtype=dt, device=dev)
+        tr = None
+        if self.trust_rows is not None:
+            tr = torch.as_tensor(np.asarray(self.trust_rows, float).reshape(B, 3), dtype=dt, device=dev)
+        u = torch.tensor(self.initial_plan(B), dtype=dt, device=dev)
         n_it = self.s.iterations if iterations is None else int(iterations)
         best_u = u.clone()
         best_c = torch.full((B,), float("inf"), dtype=dt, device=dev)
         curve = [] if record else None
-        # Adam written out (identical update to torch.optim.Adam with default betas/eps and no
-        # weight decay): it saves the optimizer's per-step Python overhead, which dominates for
-        # small models
-        b1, b2, eps, lr = 0.9, 0.999, 1e-8, self.s.lr
-        m1 = torch.zeros_like(u)
-        m2 = torch.zeros_like(u)
+        update = AdamStep(u, self.s.lr) if self.s.optimizer == "adam" else SGDStep(self.s.lr)
         vm = self._vjp_model
-        tr = None
-        if self.trust_rows is not None:
-            tr = torch.as_tensor(np.asarray(self.trust_rows, float).reshape(B, 3), dtype=dt, device=dev)
-        scen = vm is not None and getattr(vm, "has_scenarios", False)
         with torch.no_grad():
             ctx = (vm or self.model).encode(lb, fw)
+        problem = _Problem(ctx, up, lo, hi, wts, tr)
+        objective = self._objective_path()
         for it in range(n_it + 1):
             last = it == n_it
-            if scen:
-                c, g = vm.scenario_cost_and_grad(
-                    ctx, u, lambda T, E: cost_and_grads_torch(T, E(u), E(up), E(lo), E(hi), _expand_weights(wts, E)),
-                    need_grad=not last)
-            elif vm is not None:
-                T_hat, vjp = vm.predict_vjp(ctx, u)
-                c, g_T, g_u = cost_and_grads_torch(T_hat, u, up, lo, hi, wts)
-                if not last:
-                    g = g_u + vjp(g_T)
-            else:
-                u.requires_grad_(True)
-                T_hat = self.model.predict(ctx, u)
-                c = cost_torch(T_hat, u, up, lo, hi, wts)
-                if tr is not None:
-                    c = c + _trust_penalty(u, tr)[0]
-                finite = torch.isfinite(c)
-                if not last:
-                    (g,) = torch.autograd.grad(torch.where(finite, c, torch.zeros_like(c)).sum(), u)
-            if vm is not None:
-                if tr is not None:
-                    pen, g_pen = _trust_penalty(u, tr)
-                    c = c + pen
-                    if not last:
-                        g = g + g_pen
-                finite = torch.isfinite(c)
-                if not last:
-                    g = torch.where(finite[:, None], g, 0.0)
+            c, finite, g = objective(problem, u, need_grad=not last)
             with torch.no_grad():
                 u = u.detach()
                 better = finite & (c.detach() < best_c)
@@ -202,14 +254,7 @@ class GradientMPC:
                 if last:
                     break  # the last iterate was evaluated; no further step
                 g = torch.nan_to_num(g, nan=0.0, posinf=0.0, neginf=0.0)
-                if self.s.optimizer == "adam":
-                    t = it + 1
-                    m1.mul_(b1).add_(g, alpha=1 - b1)
-                    m2.mul_(b2).addcmul_(g, g, value=1 - b2)
-                    denom = (m2.sqrt() / math.sqrt(1 - b2**t)).add_(eps)
-                    u = u.addcdiv(m1, denom, value=-lr / (1 - b1**t))
-                else:
-                    u = u - lr * g
+                u = update(u, g, it + 1)
                 u = u.clamp_(0.0, 1.0)
         plan = best_u.cpu().numpy().astype(float)
         failed = ~np.isfinite(best_c.cpu().numpy())
@@ -227,6 +272,107 @@ class GradientMPC:
         if record:
             info["curve"] = np.array(curve)
         return plan, info
+
+    # ----- the gradient paths: objective per row, where it is finite, and its gradient in u -------
+    def _objective_path(self):
+        """The gradient path of this predictor (see the module docstring)."""
+        vm = self._vjp_model
+        if vm is not None and getattr(vm, "has_scenarios", False):
+            return self._scenario_objective
+        if vm is not None:
+            return self._vjp_objective
+        return self._autograd_objective
+
+    def _scenario_objective(self, p: _Problem, u, need_grad: bool):
+        """An ensemble's members as scenarios (written out): (cost (B,), finite (B,), gradient or None)."""
+        c, g = self._vjp_model.scenario_cost_and_grad(
+            p.ctx, u, lambda T, E: cost_and_grads_torch(T, E(u), E(p.up), E(p.lo), E(p.hi), _expand_weights(p.wts, E)),
+            need_grad=need_grad)
+        return _with_trust_region(c, g, u, p.tr, need_grad)
+
+    def _vjp_objective(self, p: _Problem, u, need_grad: bool):
+        """The model's written-out vector-Jacobian product: (cost (B,), finite (B,), gradient or None)."""
+        T_hat, vjp = self._vjp_model.predict_vjp(p.ctx, u)
+        c, g_T, g_u = cost_and_grads_torch(T_hat, u, p.up, p.lo, p.hi, p.wts)
+        g = g_u + vjp(g_T) if need_grad else None
+        return _with_trust_region(c, g, u, p.tr, need_grad)
+
+    def _autograd_objective(self, p: _Problem, u, need_grad: bool):
+        """Autograd through ``predict``: (cost (B,), finite (B,), gradient or None)."""
+        u.requires_grad_(True)
+        T_hat = self.model.predict(p.ctx, u)
+        c = cost_torch(T_hat, u, p.up, p.lo, p.hi, p.wts)
+        if p.tr is not None:
+            c = c + _trust_penalty(u, p.tr)[0]
+        finite = torch.isfinite(c)
+        g = None
+        if need_grad:
+            (g,) = torch.autograd.grad(torch.where(finite, c, torch.zeros_like(c)).sum(), u)
+        return c, finite, g
+
+
+class _Problem(NamedTuple):
+    """The tensors of one ``plan`` call that every iterate's objective reads."""
+
+    ctx: dict
+    up: torch.Tensor
+    lo: torch.Tensor
+    hi: torch.Tensor
+    wts: object
+    tr: torch.Tensor | None
+
+
+class AdamStep:
+    """One step of Adam on the plans, written out.
+
+    The same update as ``torch.optim.Adam`` with default betas and eps and no weight decay; written
+    out, it saves the optimiser's per-step Python overhead, which dominates for small models.
+
+    Parameters
+    ----------
+    u : Tensor (B, H)
+        The initial plans (for the shape, dtype and device of the moments).
+    lr : float
+        Step size [-] (in units of u).
+    """
+
+    b1, b2, eps = 0.9, 0.999, 1e-8
+
+    def __init__(self, u: torch.Tensor, lr: float):
+        self.lr = lr
+        self.m1 = torch.zeros_like(u)
+        self.m2 = torch.zeros_like(u)
+
+    def __call__(self, u: torch.Tensor, g: torch.Tensor, t: int) -> torch.Tensor:
+        """The plans after step ``t`` (1, 2, ...) with the gradient ``g``."""
+        b1, b2 = self.b1, self.b2
+        self.m1.mul_(b1).add_(g, alpha=1 - b1)
+        self.m2.mul_(b2).addcmul_(g, g, value=1 - b2)
+        denom = (self.m2.sqrt() / math.sqrt(1 - b2**t)).add_(self.eps)
+        return u.addcdiv(self.m1, denom, value=-self.lr / (1 - b1**t))
+
+
+class SGDStep:
+    """One step of plain gradient descent on the plans (``u - lr g``)."""
+
+    def __init__(self, lr: float):
+        self.lr = lr
+
+    def __call__(self, u: torch.Tensor, g: torch.Tensor, t: int) -> torch.Tensor:
+        return u - self.lr * g
+
+
+def _with_trust_region(c, g, u, tr, need_grad: bool):
+    """Add the trust-region penalty (written-out paths), then zero the gradient of non-finite rows."""
+    if tr is not None:
+        pen, g_pen = _trust_penalty(u, tr)
+        c = c + pen
+        if need_grad:
+            g = g + g_pen
+    finite = torch.isfinite(c)
+    if need_grad:
+        g = torch.where(finite[:, None], g, 0.0)
+    return c, finite, g
 
 
 def _expand_weights(wts, E):

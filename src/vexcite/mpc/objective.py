@@ -1,4 +1,4 @@
-"""The MPC objective of the paper (§2.2, SPEC §6) and its settings.
+"""The MPC objective of the paper (paper §2.2; see the book's Methods page, *MPC*) and its weights.
 
 Over the horizon k = 0..H-1:
 
@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from vexcite.control import comfort_band_seconds
+from vexcite.weather import STEP_S
 
 __all__ = ["Weights", "horizon_band", "cost_numpy", "cost_torch", "cost_and_grads_torch"]
 
@@ -36,8 +37,9 @@ class Weights:
         return asdict(self)
 
 
-def horizon_band(t_now: float, horizon: int, step: float = 900.0, band=comfort_band_seconds):
-    """Band (T_low, T_up), each (H,), at the end instants t_now + (k+1) step of the horizon."""
+def horizon_band(t_now: float, horizon: int, step: float = STEP_S, band=comfort_band_seconds):
+    """Band (T_low, T_up) [degC], each (H,), at the end instants ``t_now + (k+1) step`` of the horizon
+    (``t_now`` [s since 1970-01-01 local standard time], ``step`` [s]; Table 2 of the paper)."""
     t = t_now + step * (np.arange(horizon) + 1.0)
     lo, hi = band(t)
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)

@@ -1,4 +1,5 @@
-"""MPC with an affine predictor as one convex QP for all buildings, solved by OSQP (SPEC §6).
+"""MPC with an affine predictor as one convex QP for all buildings, solved by OSQP (paper §2.4;
+see the book's Methods page, *MPC*).
 
 For a predictor that is affine in the future heating signal, ``T_hat = G u + c`` (the online linear
 model, or the plant's own model for the oracle), the objective of :mod:`vexcite.mpc.objective` is

@@ -3,7 +3,9 @@
 - :mod:`vexcite.sim.model`: thermal network -> 11-state linear model, exact discretisation for
   inputs linear in time over the step.
 - :mod:`vexcite.sim.simulator`: :class:`Simulator` (N buildings together, 15-min steps, 90 s
-  sub-steps for controllers, state save/restore) and :func:`simulate`.
+  sub-steps for control laws, state save/restore) and :func:`simulate`; :mod:`vexcite.sim.checks`:
+  the checks of their inputs (buildings, heating signal) that the FMU runner shares.
+- :mod:`vexcite.sim.plant`: the plant of a closed loop (the built-in simulator or a building FMU).
 - :mod:`vexcite.sim.fmu`: :class:`~vexcite.sim.fmu.FMUBuilding` (any FMI 2.0 co-simulation FMU
   through fmpy behind the same interface; the BuilDa mapping) and
   :func:`~vexcite.sim.fmu.export_fmu` (this model as an FMU, with pythonfmu). Imported on demand.

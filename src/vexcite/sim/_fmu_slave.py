@@ -26,8 +26,13 @@ import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-STEP = 900.0
-YEAR_STEPS = 35040
+from vexcite.weather import STEP_S
+
+__all__ = ["VexciteBuilding"]
+
+#: the 15-min interval of the weather and the model [s], and the intervals of a (non-leap) weather year
+STEP = float(STEP_S)
+YEAR_STEPS = 365 * 86400 // STEP_S
 
 
 class VexciteBuilding(Fmi2Slave):

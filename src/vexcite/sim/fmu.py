@@ -45,7 +45,8 @@ from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
 from vexcite.sim.fmu_mapping import (BUILDA, READABLE, VEXCITE, FMUMapping, builda_parameters, building_spec,
                                      check_profile_file, vexcite_parameters, write_zero_profile)
-from vexcite.sim.simulator import SimulationResult, _as_buildings, _check_u, _check_u_array
+from vexcite.sim.checks import as_buildings, check_u, check_u_array
+from vexcite.sim.simulator import SimulationResult
 from vexcite.weather import STEP_S, year_positions
 
 __all__ = ["FMUError", "FMUMapping", "BUILDA", "VEXCITE", "builda_parameters", "vexcite_parameters",
@@ -166,6 +167,25 @@ class FMUBuilding:
         zero table (no occupants, windows closed). Each file is checked before the FMU reads it.
     log : bool
         Show the FMU's log (FMI logging on, and what the FMU prints while it starts). Off by default.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the FMU (or a weather file) does not exist.
+    FMUError
+        If the file is not an FMI 2.0 co-simulation FMU, lacks a variable of the mapping, has the
+        control or a read variable with the wrong causality, cannot start, or starts at another
+        temperature than ``T0`` that the mapping cannot set.
+    ValueError
+        If ``substeps``, ``n``, the period, the weather or ``profiles`` do not fit.
+
+    Notes
+    -----
+    FMU time is seconds since 1 January 00:00 of a non-leap year (the weather year repeats); the
+    control laws get epoch seconds, as with the built-in simulator. Each 15-min step is one
+    ``fmi2DoStep`` with u held, or ``substeps`` of them for a control law; temperatures the FMU
+    gives in K are converted to degC. The log of :meth:`run` is a
+    :class:`~vexcite.sim.SimulationResult`, as the simulator's.
     """
 
     def __init__(self, fmu, buildings=None, weather=None, start="2025-01-01", end="2025-01-08", *,
@@ -186,12 +206,13 @@ class FMUBuilding:
             self.buildings = None
             self._n = int(n)
         else:
-            self.buildings = _as_buildings(buildings)
+            self.buildings = as_buildings(buildings)
             self._n = len(self.buildings)
         if not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         self.substeps = int(substeps)
-        self.index = pd.date_range(pd.Timestamp(start), pd.Timestamp(end), freq="15min", inclusive="left")
+        self.index = pd.date_range(pd.Timestamp(start), pd.Timestamp(end), freq=pd.Timedelta(seconds=STEP_S),
+                                   inclusive="left")
         if len(self.index) == 0:
             raise ValueError(f"the period [start, end) is empty: start={start}, end={end}")
         self.start = self.index[0]
@@ -426,7 +447,7 @@ class FMUBuilding:
     def step(self, u) -> np.ndarray:
         """Advance one 15-min step with u held over it; returns T at the end (N,)."""
         self._check_k()
-        u = _check_u(u, self._n)
+        u = check_u(u, self._n)
         for inst, v in zip(self._inst, u):
             inst.setReal(self._vr_u, [float(v)])
         self._do(self._fmu_time(self.k), STEP_S)
@@ -435,13 +456,14 @@ class FMUBuilding:
         return self.T
 
     def step_controller(self, controller) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One 15-min step with ``controller(T, t)`` acting every sub-step (as the simulator's)."""
+        """One 15-min step with the control law ``controller(T, t)`` acting every sub-step (as the
+        simulator's); returns (T at the end (N,) [degC], mean u (N,), mean u^2 (N,))."""
         self._check_k()
         S, dt = self.substeps, STEP_S / self.substeps
         U = np.zeros((S, self._n))
         for s in range(S):
             u = np.asarray(controller(self._T, self._t_epoch0 + self.k * STEP_S + s * dt), float)
-            U[s] = _check_u(u, self._n)
+            U[s] = check_u(u, self._n)
             for inst, v in zip(self._inst, U[s]):
                 inst.setReal(self._vr_u, [float(v)])
             self._do(self._fmu_time(self.k, s), dt)
@@ -459,7 +481,7 @@ class FMUBuilding:
         T, U, U2 = (np.zeros((self._n, n_steps)) for _ in range(3))
         W = np.full((self._n, n_steps, 4), np.nan)
         cols = [("T_out", "Q_dir", "Q_dif", "Q_glo").index(k) for k in self._wkeys]
-        u_arr = None if callable(control) else _check_u_array(control, self._n, n_steps)
+        u_arr = None if callable(control) else check_u_array(control, self._n, n_steps)
         for i in range(n_steps):
             if cols:
                 W[:, i, cols] = self._read_weather()

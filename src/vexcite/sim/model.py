@@ -1,4 +1,5 @@
-"""The VDI 6007-1 FourElements thermal network as a batched linear state-space model (SPEC §2b).
+"""The VDI 6007-1 FourElements thermal network as a batched linear state-space model (paper §2.1;
+see the book's Methods page, *The building model*).
 
 One building is a thermal network of 18 nodes: the air node, the capacities of the four elements
 (exterior walls, roof, floor, interior mass) and the massless nodes (the five indoor surfaces and
@@ -51,7 +52,8 @@ N_STATES = len(STATES)
 N_INPUTS = len(INPUTS)
 N_EXO = N_INPUTS - 1  # inputs other than u
 
-# convective coefficients indoors [W/(m2 K)] and radiative exchange coefficient (SPEC §2b)
+# convective coefficients indoors [W/(m2 K)] and radiative exchange coefficient (the reference
+# model's, see the book's Methods page, *The building model*)
 H_CONV = {"wall": 2.5, "win": 2.5, "int": 2.5, "floor": 0.7, "roof": 5.0}
 H_RAD = 5.0
 H_OUT_WALL = 20.0 + 5.0  # outdoor convection + radiation, walls and roof

@@ -19,8 +19,8 @@ physics. The heating signal u is held over each (sub-)step, as the FMU holds its
 communication step. Holding the weather at its interval means instead (zero-order hold) leaves
 about 0.01-0.015 K RMSE against the FMU over a winter; with the linear part it is about 0.001 K.
 
-Logging convention (SPEC §1): row k of a log is the interval ``[t_k, t_k + 15 min)`` labelled by its
-start ``t_k``; ``T`` is the indoor air temperature at the *end* of the interval, ``u`` the mean
+Logging convention (see the book's Methods page, *Time and units*): row k of a log is the interval
+``[t_k, t_k + 15 min)`` labelled by its start ``t_k``; ``T`` is the indoor air temperature at the *end* of the interval, ``u`` the mean
 heating signal over it, ``T_out``, ``Q_dir``, ``Q_dif`` the weather interval means.
 """
 
@@ -31,30 +31,17 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from vexcite.buildings import Building, buildings_from_frame
+from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
+from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
-from vexcite.weather import STEP_S, _cor_g_coeffs, facade_irradiance, interval_slopes, year_positions
+from vexcite.weather import STEP_S, cor_g_coefficients, facade_irradiance, interval_slopes, year_positions
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
 
 ABS_WALL = 0.6  # short-wave absorptance of the exterior walls (equivalent outdoor temperature)
 ABS_ROOF = 0.4
 H_EQ = 25.0  # outdoor heat-transfer coefficient of the equivalent temperature [W/(m2K)]
-
-
-def _as_buildings(buildings) -> list[Building]:
-    if isinstance(buildings, pd.DataFrame):
-        return buildings_from_frame(buildings)
-    if isinstance(buildings, Building):
-        return [buildings]
-    out = list(buildings)
-    if not out:
-        raise ValueError("buildings must contain at least one Building")
-    for b in out:
-        if not isinstance(b, Building):
-            raise TypeError(f"buildings must be Building objects or a population DataFrame, got {type(b).__name__}")
-    return out
 
 
 def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
@@ -98,10 +85,10 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
     linear in the weather's node values, so the linear parts follow from the same formulas applied
     to the linear parts of T_out, GHI and the facade irradiance (T_ground's is 0).
     """
-    buildings = _as_buildings(buildings)
+    buildings = as_buildings(buildings)
     frames = resolve_weather(buildings, weather)
     start, end = pd.Timestamp(start), pd.Timestamp(end)
-    index = pd.date_range(start, end, freq="15min", inclusive="left")
+    index = pd.date_range(start, end, freq=pd.Timedelta(seconds=STEP_S), inclusive="left")
     if len(index) == 0:
         raise ValueError(f"the period [start, end) is empty: start={start}, end={end}")
     K = len(index)
@@ -111,7 +98,7 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
     logged = {k: np.zeros((N, K)) for k in ("T_out", "Q_dir", "Q_dif", "Q_glo")}
     # rows of the weather year each interval maps to (the year repeats)
     pos = year_positions(index)
-    c0d, c1d = _cor_g_coeffs(None)
+    c0d, c1d = cor_g_coefficients(None)
     U_win = np.array([b.U_window for b in buildings])
     corg_d = c0d + c1d * U_win  # CorG of the diffuse part (N,)
     wf = np.array([b.A_wall_facade / b.A_wall for b in buildings])  # (N, 4)
@@ -154,7 +141,8 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
 
 @dataclass
 class SimulationResult:
-    """15-min log of a simulation (SPEC §1); arrays are (N buildings, K intervals).
+    """15-min log of a simulation (see the book's Methods page, *Time and units*); arrays are
+    (N buildings, K intervals).
 
     ``index`` holds the interval starts; ``T[:, k]`` is the air temperature at ``index[k] + 15 min``.
     ``x_end`` is the state at the end (N, 11).
@@ -188,23 +176,39 @@ class SimulationResult:
 
 
 class Simulator:
-    """Advance N buildings together over a period, 15 min per step.
+    """Advance N buildings together over a period, 15 min per step (paper §2.1).
 
     Parameters
     ----------
     buildings : list of Building or population DataFrame
+        The buildings (one row of every array each).
     weather : weather frame, ``{city: frame}`` or list of frames (one per building)
-        Year frames of :mod:`vexcite.weather`; the year repeats, so a December warm-up before a
-        January start reads the same year's December.
+        Year frames of :mod:`vexcite.weather` (``T_out`` [degC], ``Q_dir``, ``Q_dif``, ``Q_glo``
+        [W/m2]); the year repeats, so a December warm-up before a January start reads the same
+        year's December.
     start, end : timestamp-like
-        Period of the simulator; ``end`` exclusive. Steps are 15 min.
+        Period of the simulator, local standard time; ``end`` exclusive. Steps are 15 min
+        (:data:`vexcite.weather.STEP_S` = 900 s).
     substeps : int
-        Sub-steps per 15-min step for controllers with a finer step (10 gives BuilDa's 90 s).
+        Sub-steps per 15-min step for control laws with a finer step (10 gives BuilDa's 90 s).
     T0 : float
-        Initial temperature of every state [degC] (20 at the start of the warm-up, SPEC §2b).
+        Initial temperature of every state [degC] (20 at the start of the warm-up).
     solar_model : {"reference", "pvlib"}
         Solar position: the reference simulator's simplified formulas (default; BuilDa's FMU uses
         them, so its indoor temperature is matched to about 0.001 K) or pvlib's NREL SPA.
+
+    Raises
+    ------
+    ValueError
+        If ``substeps`` is not an integer >= 1, ``T0`` is not finite, the period is empty, or the
+        weather lacks a building's city; see also :func:`vexcite.sim.checks.as_buildings`.
+
+    Notes
+    -----
+    The state-space model is the VDI 6007-1 FourElements network of :mod:`vexcite.sim.model`,
+    discretised exactly for inputs linear within each (sub-)step (see the module docstring and the
+    book's Methods page, *The building model*): ``x+ = Ad x + Bd [w, u] + Bd1 s`` with ``w`` the
+    interval means and ``s`` the linear parts of the exogenous inputs, u held.
 
     Attributes
     ----------
@@ -219,7 +223,7 @@ class Simulator:
 
     def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0,
                  solar_model: str = "reference"):
-        self.buildings = _as_buildings(buildings)
+        self.buildings = as_buildings(buildings)
         if not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         self.substeps = int(substeps)
@@ -322,7 +326,7 @@ class Simulator:
         k = (t - self.start) / pd.Timedelta(seconds=STEP_S)
         if k != int(k) or not 0 <= k <= self.n_steps:
             raise ValueError(f"time {t} is not a 15-min step of the simulator's period "
-                             f"[{self.start}, {self.index[-1] + pd.Timedelta(minutes=15)}]")
+                             f"[{self.start}, {self.index[-1] + pd.Timedelta(seconds=STEP_S)}]")
         return int(k)
 
     def _check_k(self, n: int = 1) -> None:
@@ -334,7 +338,7 @@ class Simulator:
     def step(self, u) -> np.ndarray:
         """Advance one 15-min step with u held over it; returns T at the end of the step (N,)."""
         self._check_k()
-        u = _check_u(u, self.n)
+        u = check_u(u, self.n)
         e = np.matmul(self.w[:, self.k, None, :], self._BwT)[:, 0, :]
         self.x = np.matmul(self.x[:, None, :], self._AdT)[:, 0, :] + e + self._bu * u[:, None]
         self.k += 1
@@ -388,7 +392,7 @@ class Simulator:
             for i in range(n_steps):
                 T[:, i], U[:, i], U2[:, i] = self.step_controller(control)
         else:
-            u = _check_u_array(control, self.n, n_steps)
+            u = check_u_array(control, self.n, n_steps)
             for i in range(n_steps):
                 T[:, i] = self.step(u[:, i])
             U, U2 = u, u * u
@@ -398,54 +402,55 @@ class Simulator:
                                 Q_dif=self.weather["Q_dif"][:, sl], x_end=self.x.copy(), u2=U2)
 
 
-def _describe(a: np.ndarray) -> str:
-    fin = a[np.isfinite(a)]
-    rng = f"range [{fin.min():.4g}, {fin.max():.4g}]" if fin.size else "no finite values"
-    bad = a.size - fin.size
-    return rng + (f" and {bad} non-finite value(s)" if bad else "")
-
-
-def _check_u(u, n: int) -> np.ndarray:
-    a = np.asarray(u, dtype=float)
-    if a.ndim == 0:
-        a = np.full(n, float(a))
-    if a.shape != (n,):
-        raise ValueError(f"u must be a scalar or have shape ({n},) (one value per building), got {a.shape}")
-    if not np.all(np.isfinite(a)) or a.min() < 0.0 or a.max() > 1.0:
-        raise ValueError(f"u must be finite and lie in [0, 1]; got {_describe(a)}")
-    return a
-
-
-def _check_u_array(control, n: int, k: int) -> np.ndarray:
-    a = np.asarray(control, dtype=float)
-    if a.ndim == 0 or (a.ndim == 1 and a.shape[0] == k):
-        a = np.broadcast_to(a, (n, k))
-    if a.shape != (n, k):
-        raise ValueError(f"control must be a number or an array of shape ({n}, {k}) (buildings x 15-min "
-                         f"steps) or ({k},), got {a.shape}")
-    if not np.all(np.isfinite(a)) or a.min() < 0.0 or a.max() > 1.0:
-        raise ValueError(f"control values must be finite and lie in [0, 1]; got {_describe(a)}")
-    return np.ascontiguousarray(a)
-
-
 def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0: float = 20.0,
              warmup=None, warmup_control=None, solar_model: str = "reference") -> SimulationResult:
-    """Simulate buildings from ``start`` to ``end`` (exclusive) and return the 15-min log.
+    """Simulate buildings from ``start`` to ``end`` (exclusive) and return the 15-min log (paper §2.1).
 
     Parameters
     ----------
     buildings : list of Building or population DataFrame
+        The buildings, simulated together.
     weather : weather frame, ``{city: frame}`` or list of frames
-    control : array (N, K) or (K,) of u in [0, 1], or a controller ``(T, t) -> u``
-        K is the number of 15-min steps in ``[start, end)``. A controller is called every sub-step
-        (``substeps`` per 15 min; 10 gives the 90 s of BuilDa's P and PI controllers) with the air
-        temperature (N,) and the sub-step start time [s since 1970-01-01, local standard time].
+        Weather years of :mod:`vexcite.weather` (``T_out`` [degC], irradiance [W/m2]).
+    control : float, array (N, K) or (K,) of u in [0, 1], or a control law ``(T, t) -> u``
+        The heating signal [-] (a fraction of each building's nominal power), held over each 15-min
+        step; K is the number of 15-min steps in ``[start, end)``. A control law
+        (:class:`vexcite.control.ControlLaw`) is called every sub-step (``substeps`` per 15 min; 10
+        gives the 90 s of BuilDa's P and PI laws) with the air temperature (N,) [degC] and the
+        sub-step start time [s since 1970-01-01, local standard time].
     start, end : timestamp-like
+        The logged period, local standard time.
+    substeps : int
+        Sub-steps per 15-min step of a control law.
+    T0 : float
+        Initial temperature of every state [degC].
     warmup : timedelta-like or None
         If given, the simulation starts ``warmup`` before ``start`` (all states at ``T0``) and the
-        warm-up is simulated but not returned (SPEC §1: 14 days).
-    warmup_control : control for the warm-up (default: ``control`` if it is a controller, else
-        free float u = 0).
+        warm-up is simulated but not returned (the source data use 14 days; see the book's Methods
+        page, *Source data*).
+    warmup_control : control for the warm-up
+        Default: ``control`` if it is a control law, else free float u = 0.
+    solar_model : {"reference", "pvlib"}
+        Solar position (see :class:`Simulator`).
+
+    Returns
+    -------
+    SimulationResult
+        The 15-min log of ``[start, end)``: ``T`` [degC] at the end of each interval, ``u`` [-] and
+        ``u2`` its interval means of u and u^2, the weather interval means ``T_out`` [degC],
+        ``Q_dir``, ``Q_dif`` [W/m2], and the final state.
+
+    Raises
+    ------
+    ValueError
+        If ``control`` has the wrong shape or values outside [0, 1], a control law returns u outside
+        [0, 1], or an argument of :class:`Simulator` is invalid.
+
+    Notes
+    -----
+    Each step is integrated exactly for the heating signal held and the weather inputs linear
+    within the interval (see the module docstring and the book's Methods page, *The building
+    model*).
     """
     start, end = pd.Timestamp(start), pd.Timestamp(end)
     s0 = start - pd.Timedelta(warmup) if warmup is not None else start
