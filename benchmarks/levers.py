@@ -20,7 +20,7 @@ import time
 import torch
 
 from vexcite import experiment as ex
-from vexcite.training import TrainSettings, train_stacked
+from vexcite.training import train_stacked
 
 
 def _members(p, batches: int):
@@ -31,11 +31,11 @@ def _members(p, batches: int):
     for tc, seeds in ex.lever_training_seeds(p).items():
         if tc == ex.PAPER_TRAINING:
             continue
-        tr, va = ex._lever_data(p, tc, cache, n_train=n_tr, n_val=512)
+        tr, va = ex.lever_windows(p, tc, cache, n_train=n_tr, n_val=512)
         for s in seeds:
-            ts = TrainSettings(**{**plan.train.to_dict(), "seed": s, "epochs": 1, "input_noise": tc[3],
-                                  "horizon_tau": tc[4], "acausal_penalty": tc[5], "device": "cpu"})
-            settings.append(dataclasses.replace(plan.model, causal=tc[2]))
+            ts = dataclasses.replace(plan.train, seed=s, epochs=1, input_noise=tc.input_noise,
+                                     horizon_tau=tc.horizon_tau, acausal_penalty=tc.acausal_penalty, device="cpu")
+            settings.append(dataclasses.replace(plan.model, causal=tc.causal))
             members.append((tr, va, ts))
     return settings, members, n_tr
 
@@ -47,7 +47,7 @@ def main() -> None:
     a = ap.parse_args()
     p = ex.get_profile(a.profile)
     short, long_ = _members(p, a.batches), _members(p, 2 * a.batches)
-    per_epoch = ex._lever_geometry(p, ex.PAPER_TRAINING)["n_train"] / short[2]
+    per_epoch = ex.lever_geometry(p, ex.PAPER_TRAINING).n_train / short[2]
     settings = short[0]
     print(f"profile {p.name}: {len(settings)} lever MLPs, {a.batches} batches of "
           f"{short[1][0][2].batch_size} timed (as the difference of {2 * a.batches} and {a.batches}); "

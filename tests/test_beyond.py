@@ -10,8 +10,8 @@ from vexcite.buildings import buildings_from_frame, target_population
 from vexcite.datasets import (DatasetSettings, StackedWindows, WindowDataset, generate_source_data, mix_datasets,
                               plan_mean_range)
 from vexcite.diagnostics import causal_sensitivity, plant_step_response, response_test
-from vexcite.experiment import Lever
-from vexcite.models import EnsembleMLP, ModelSettings, build_model, stack_models
+from vexcite.experiment import PAPER_TRAINING, Lever
+from vexcite.models import EnsembleMLP, ModelSettings, build_model
 from vexcite.mpc import GradientMPC, GradientSettings, cost_torch
 from vexcite.mpc.plant import PlantModel
 from vexcite.sim import Simulator
@@ -231,19 +231,20 @@ def test_trust_region_keeps_the_plan_mean_in_its_band(data):
     lo, hi = np.full(48, 15.0), np.full(48, 16.0)  # a band far below: the MPC wants u = 0
     free = GradientMPC(m, settings=GradientSettings(iterations=60))
     u0, _ = free.plan(b["lookback"], b["future_weather"], lo, hi, np.zeros(4))
-    tr = GradientMPC(m, settings=GradientSettings(iterations=60))
-    tr.trust_rows = np.tile([1000.0, 0.6, 0.8], (4, 1))
+    tr = GradientMPC(m, settings=GradientSettings(iterations=60), trust_rows=np.tile([1000.0, 0.6, 0.8], (4, 1)))
     u1, _ = tr.plan(b["lookback"], b["future_weather"], lo, hi, np.zeros(4))
     assert u0.mean(1).max() < 0.45 and np.all(u1.mean(1) > 0.57)
     # the autograd path gives the same plans
-    ag = GradientMPC(m, settings=GradientSettings(iterations=60, gradient="autograd"))
-    ag.trust_rows = tr.trust_rows
+    ag = GradientMPC(m, settings=GradientSettings(iterations=60, gradient="autograd"), trust_rows=tr.trust_rows)
     u2, _ = ag.plan(b["lookback"], b["future_weather"], lo, hi, np.zeros(4))
     np.testing.assert_allclose(u2, u1, atol=1e-4)
 
 
 def test_levers_are_checked():
     assert Lever("x").paper_faithful and not Lever("x", causal=True).paper_faithful
+    assert Lever("x").training == PAPER_TRAINING and Lever("x", input_noise=0.1).training.input_noise == 0.1
+    assert Lever("x", data="mix", causal=True).training.file_stem == "mix-causal"
+    assert "name" not in Lever("x").settings() and "seeds" not in Lever("x", seeds=2).settings()
     for bad, msg in ((dict(data="chaos"), "data must be"), (dict(winters="C"), "winters"),
                      (dict(scenarios=True), "scenarios needs ensemble"), (dict(finetune=True, causal=True), "finetune"),
                      (dict(ensemble=True, seeds=1), "seeds"), (dict(trust=-1.0), "trust")):

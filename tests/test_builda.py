@@ -12,7 +12,7 @@ from vexcite.builda import builda_fmu, builda_folder, builda_weather_files
 from vexcite.buildings import Building
 from vexcite.evaluation import costs
 from vexcite.excitation import ramp
-from vexcite.mpc.loop import LoopSettings, OracleMPC, PIControl, run_closed_loop
+from vexcite.mpc.loop import LoopSettings, OracleMPC, PIBaseline, run_closed_loop
 from vexcite.sim import Simulator
 from vexcite.sim.fmu import BUILDA, FMUBuilding, FMUError
 from vexcite.sim.plant import FMUPlant
@@ -67,7 +67,7 @@ def test_two_months_agree_with_the_builtin_simulator(files, weather, control):
     assert np.abs(x_fmu - sim.x).max() < 0.01  # the capacities too
 
 
-@pytest.mark.parametrize("controller", [PIControl, OracleMPC])
+@pytest.mark.parametrize("controller", [PIBaseline, OracleMPC])
 def test_closed_loop_costs_agree_on_both_plants(weather, controller):
     """2 targets x 3 days of January after a December warm-up: total cost within 1 %."""
     s = LoopSettings(warmup_start="2024-12-15", start="2025-01-01", end="2025-01-04")
@@ -104,7 +104,7 @@ def test_bad_input_is_named(files, tmp_path):
     # generated weather names no file the FMU could read: said, not silently replaced
     s = LoopSettings(warmup_start="2024-12-15", start="2025-01-01", end="2025-01-02")
     with pytest.raises(FMUError, match="names no file it came from"):
-        run_closed_loop([A], {"Munich": synthetic_weather("Munich", 2, 0)}, PIControl(), s,
+        run_closed_loop([A], {"Munich": synthetic_weather("Munich", 2, 0)}, PIBaseline(), s,
                         plant=FMUPlant(fmu))
     with pytest.raises(FileNotFoundError, match="FMU file not found"):
         FMUPlant(tmp_path / "no.fmu")

@@ -13,7 +13,7 @@ def store(tmp_path, monkeypatch):
     return tmp_path
 
 
-def test_profiles_and_errors():
+def test_profiles_and_errors(monkeypatch):
     assert set(ex.PROFILES) == {"smoke", "quick", "paper"}
     assert ex.get_profile("paper").reductions == ()
     assert all(ex.get_profile(n).reductions for n in ("smoke", "quick"))
@@ -25,8 +25,48 @@ def test_profiles_and_errors():
     p = ex.get_profile("smoke")
     import dataclasses
     q = dataclasses.replace(p, weather_check_years=7)
-    assert p.key("dataset", "n_sources") == q.key("dataset", "n_sources")
-    assert p.key() != q.key()
+    assert ex.artifact_key(p.settings("dataset", "n_sources")) == ex.artifact_key(q.settings("dataset", "n_sources"))
+    assert ex.artifact_key(p.settings()) != ex.artifact_key(q.settings())
+    with pytest.raises(ValueError, match="no settings"):
+        p.settings("n_source")
+    # every key holds the physics revision
+    import vexcite.sim
+    k = ex.artifact_key(p.settings("dataset"))
+    monkeypatch.setattr(ex.store, "PHYSICS_REVISION", vexcite.sim.PHYSICS_REVISION + 1)
+    assert ex.artifact_key(p.settings("dataset")) != k
+
+
+def test_cached_computes_once_saves_atomically_and_never_overwrites(tmp_path):
+    """``cached``: compute only where the file is missing, nothing half-written on an error, a
+    corrupt file raises through the loader; ``cached_together`` computes the missing ones in one go."""
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return "value"
+
+    f = tmp_path / "a.txt"
+    save = lambda v, p: p.write_text(v)  # noqa: E731
+    assert ex.cached(f, compute, save, lambda p: p.read_text()) == "value"
+    assert ex.cached(f, compute, save, lambda p: p.read_text()) == "value" and len(calls) == 1
+
+    def broken(v, p):
+        p.write_text("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        ex.cached(tmp_path / "b.txt", compute, broken, lambda p: p.read_text())
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.txt"]
+    batches = []
+
+    def together(missing):
+        batches.append(list(missing))
+        return {k: k.upper() for k in missing}
+
+    paths = {k: tmp_path / f"{k}.txt" for k in ("a", "x", "y")}
+    got = ex.cached_together(paths, together, save, lambda k, p: p.read_text())
+    assert got == {"a": "value", "x": "X", "y": "Y"} and batches == [["x", "y"]]
+    assert ex.cached_together(paths, together, save, lambda k, p: p.read_text()) == got and len(batches) == 1
 
 
 def test_cached_stage_recomputes_nothing_and_rejects_corrupt_files(store):
@@ -44,10 +84,15 @@ def test_cached_stage_recomputes_nothing_and_rejects_corrupt_files(store):
 
 def test_closed_loop_stage_is_cached_and_unknown_controller_raises(store):
     r1 = ex.closed_loop("smoke", "pi", progress=False)
-    r2 = ex.closed_loop("smoke", "pi", progress=False)
+    r2 = ex.closed_loop("smoke", ex.BaselineSpec("pi"), progress=False)
     np.testing.assert_array_equal(r1.T, r2.T)
+    assert len(list((store / "smoke" / "loops").glob("*.npz"))) == 1
     with pytest.raises(ValueError, match="unknown controller"):
         ex.closed_loop("smoke", "bang-bang", progress=False)
+    with pytest.raises(ValueError, match="scheme must be"):
+        ex.NeuralMPCSpec("chaos", "mlp", 0)
+    with pytest.raises(TypeError, match="controller must be"):
+        ex.closed_loop("smoke", ("mpc", "ramp"), progress=False)
     f = next((store / "smoke" / "loops").glob("pi-*.npz"))
     f.write_bytes(b"not a result")
     with pytest.raises(ValueError, match="corrupt or foreign"):
@@ -102,8 +147,10 @@ def test_typical_year_weather_as_a_profile_setting(tmp_path, monkeypatch):
 
     for c in CITIES:
         write_mos(synthetic_hourly(c, 7, 3), tmp_path / f"{c}.mos", city=c)
+    from vexcite.io import settings_dict
+
     base = ex.get_profile("smoke")
-    assert "weather_dir" not in ex.settings_dict(base) or base.weather_dir is None
+    assert "weather_dir" not in settings_dict(base) or base.weather_dir is None
     monkeypatch.setenv(ex.WEATHER_DIR_ENV, str(tmp_path))
     p = ex.get_profile("smoke")
     assert p.weather_dir == str(tmp_path.resolve()) and p.name == "smoke"
@@ -112,11 +159,12 @@ def test_typical_year_weather_as_a_profile_setting(tmp_path, monkeypatch):
     assert a["Berlin"].attrs["source"] == str(tmp_path / "Berlin.mos")
     assert t["Munich"].equals(ex.typical_year_weather(str(tmp_path), ["Munich"])["Munich"])
     assert not t["Munich"].equals(ex.target_weather(base)["Munich"])
-    assert p.key("n_targets", "loop") != base.key("n_targets", "loop")  # never mixed with generated weather
+    key = lambda q, *f: ex.artifact_key(q.settings(*f))  # noqa: E731
+    assert key(p, "n_targets", "loop") != key(base, "n_targets", "loop")  # never mixed with generated weather
     assert "typical-year weather" in ex.banner(p) and "generated weather" in ex.banner(base)
-    before = p.key("loop")
+    before = key(p, "loop")
     write_mos(synthetic_hourly("Munich", 8, 3), tmp_path / "Munich.mos", city="Munich")
-    assert p.key("loop") != before  # other files, other results
+    assert key(p, "loop") != before  # other files, other results
     (tmp_path / "Munich.mos").unlink()
     with pytest.raises(FileNotFoundError, match="no weather file for Munich"):
         ex.target_weather(dataclasses.replace(base, weather_dir=str(tmp_path)))

@@ -1,6 +1,7 @@
-"""Evaluation (paper §2.4, SPEC §7): costs per building, prediction MAE, relative improvements.
+"""Evaluation (paper §2.4; see the book's Methods page, *Evaluation*): costs per building,
+prediction MAE, relative improvements, and the per-target rows of the chapters' tables.
 
-Cost accounting (checked against the paper's baselines, SPEC §7):
+Cost accounting (checked against the paper's baselines):
 
 - discomfort = sum over the 15-min sample instants t at the ends of the period's intervals of
   ``eps_t^2``, with ``eps_t = max(0, T_low(t) - T(t), T(t) - T_up(t))``;
@@ -16,11 +17,45 @@ import pandas as pd
 
 from vexcite.mpc.objective import Weights
 
-__all__ = ["costs", "relative_improvement", "bootstrap_ci", "prediction_mae", "prediction_bias", "prediction_errors"]
+__all__ = ["costs", "COST_COLUMNS", "cost_rows", "comfort_violations", "relative_improvement", "bootstrap_ci",
+           "prediction_mae", "prediction_bias", "prediction_errors", "torch_predict_fn"]
+
+#: the cost columns of the per-target rows (:func:`cost_rows`), in the tables' order
+COST_COLUMNS = ("total", "discomfort", "heating")
 
 
 def costs(T, u2, T_low, T_up, weights: Weights = Weights(), ids=None) -> pd.DataFrame:
-    """Per-building costs over a period. ``T``, ``u2`` (N, K); ``T_low``/``T_up`` (K,) or (N, K)."""
+    """Per-building costs over a period (paper §2.4).
+
+    Parameters
+    ----------
+    T : array_like, shape (N, K)
+        Indoor air temperature of N buildings at the K sample instants (the ends of the period's
+        15-min intervals) [degC].
+    u2 : array_like, shape (N, K)
+        Mean of the squared heating signal u^2 over each interval [-] (u in [0, 1]).
+    T_low, T_up : array_like, shape (K,) or (N, K)
+        Comfort band at the same instants [degC] (Table 2 of the paper).
+    weights : Weights
+        Objective weights; ``w0`` weighs the discomfort, ``w1`` the heating activity (paper: 1, 1).
+    ids : sequence, optional
+        Building ids (the index of the result; default 0..N-1).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per building (index ``id``) with the columns
+
+        - ``discomfort``: sum over the instants of ``max(0, T_low - T, T - T_up)^2`` [K^2];
+        - ``heating``: sum over the intervals of the mean of u^2 [-] (a full interval at u = 1 adds 1);
+        - ``total``: ``w0 * discomfort + w1 * heating`` [-];
+        - ``normalized``: ``total / max(w0, w1)`` [-].
+
+    Raises
+    ------
+    ValueError
+        If ``T`` and ``u2`` differ in shape, or the band has ``T_low > T_up`` somewhere.
+    """
     T = np.asarray(T, float)
     u2 = np.asarray(u2, float)
     if T.shape != u2.shape:
@@ -36,6 +71,44 @@ def costs(T, u2, T_low, T_up, weights: Weights = Weights(), ids=None) -> pd.Data
     return pd.DataFrame({"discomfort": d, "heating": h, "total": total,
                          "normalized": total / max(weights.w0, weights.w1)},
                         index=pd.Index(ids if ids is not None else range(len(T)), name="id"))
+
+
+def comfort_violations(T, T_low, T_up) -> tuple[np.ndarray, np.ndarray]:
+    """The two sides of the discomfort per building: (too cold, too warm), each the sum over the
+    instants of the squared distance below ``T_low`` / above ``T_up`` [K^2]; shapes as in :func:`costs`."""
+    T = np.asarray(T, float)
+    cold = (np.maximum(0.0, np.asarray(T_low) - T) ** 2).sum(1)
+    warm = (np.maximum(0.0, T - np.asarray(T_up)) ** 2).sum(1)
+    return cold, warm
+
+
+def cost_rows(result, weights: Weights = Weights(), *, labels: dict | None = None, columns=COST_COLUMNS,
+              extra: dict | None = None) -> list[dict]:
+    """One table row per target of a closed-loop result: ``labels``, the target's id, its costs.
+
+    Parameters
+    ----------
+    result : vexcite.mpc.loop.LoopResult
+        The run (its ``T``, ``u2``, ``T_low``, ``T_up`` and ``ids``).
+    weights : Weights
+        Weights of the costs (see :func:`costs`).
+    labels : dict, optional
+        Columns before ``target`` that name the run (e.g. architecture, scheme, seed).
+    columns : sequence of str
+        The cost columns of :func:`costs` to include, in this order.
+    extra : dict, optional
+        Columns after the costs: a value of shape (N,) gives each target its own entry (e.g. an
+        MAE per target), any other value is repeated on every row.
+
+    Returns
+    -------
+    list of dict
+        One dict per target, in the order of ``result.ids``.
+    """
+    c = costs(result.T, result.u2, result.T_low, result.T_up, weights)
+    labels, extra = labels or {}, extra or {}
+    return [{**labels, "target": result.ids[i], **{k: c[k].iloc[i] for k in columns},
+             **{k: (v[i] if np.ndim(v) else v) for k, v in extra.items()}} for i in range(len(result.ids))]
 
 
 def relative_improvement(cost_benchmark: float, cost_model: float) -> float:

@@ -23,9 +23,9 @@ import numpy as np
 import pandas as pd
 
 from vexcite.builda import builda_fmu, builda_weather_files
-from vexcite.evaluation import costs
-from vexcite.experiment import (Profile, asdict_safe, beyond_plan, get_profile, lever_configurations,
-                                lever_controller, lever_key, load_loop_or_none, loop_path, populations)
+from vexcite.evaluation import cost_rows
+from vexcite.experiment import (BaselineSpec, CopyJob, Profile, batched_loops, beyond_plan, cached_loop, config_label,
+                                get_profile, lever_configurations, lever_controller, loop_path, populations)
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
@@ -35,7 +35,7 @@ __all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_loops", 
 #: the two plants, in the order of the tables
 PLANT_LABELS = ("built-in simulator", "reference FMU")
 #: baseline controllers and their labels
-BASELINES = {"pi": "PI controller", "oracle": "Oracle MPC (true plant)", "linear": "Linear MPC (online ARX)"}
+BASELINES = {k: BaselineSpec(k).label for k in ("pi", "oracle", "linear")}
 
 
 def _sha(path: Path) -> str:
@@ -57,7 +57,8 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
 
     The neural configurations of one plant run as one MPC batch (one copy of the targets each).
     """
-    from vexcite.mpc.loop import LinearMPC, OracleMPC, PIControl, run_closed_loop, save_loop, split_copies
+    from vexcite.mpc.loop import run_closed_loop
+    from vexcite.progress import stage
 
     p = get_profile(profile)
     _, tgt = populations(p)
@@ -69,31 +70,23 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     out = {}
     for label, plant in _plants().items():
         key = ["reference", label, files, fmu_sha if label == PLANT_LABELS[1] else None]
-        for name, make in (("pi", PIControl), ("oracle", lambda: OracleMPC(p.loop.weights)),
-                           ("linear", lambda: LinearMPC(p.loop.weights))):
-            path = loop_path(p, f"reference:{name}", key)
-            hit = load_loop_or_none(path)
-            if hit is None:
-                save_loop(run_closed_loop(tgt, W, make(), p.loop, progress=progress, plant=plant), path)
-                hit = load_loop_or_none(path)
-            out[(label, BASELINES[name])] = hit
-        todo = []
-        for lv, cfg, group, trust in configs:
-            ctrl_label = lv.name if cfg == "ensemble" else f"{lv.name} (seed {cfg})"
-            path = loop_path(p, f"reference:{cfg}", [*key, lever_key(lv), [g.path.name for g in group],
-                                                      asdict_safe(plan), list(trust[1:]) if lv.trust else None])
-            hit = load_loop_or_none(path)
-            if hit is None:
-                todo.append((ctrl_label, lv, [g.model for g in group], trust, path))
-            else:
-                out[(label, ctrl_label)] = hit
-        if todo:
-            ctrl = lever_controller(p, [(t[1], t[2], t[3]) for t in todo],
-                                    name=f"zero-shot MPC ({len(todo)} configurations)")
-            res = run_closed_loop(tgt, W, ctrl, p.loop, progress=progress, copies=len(todo), plant=plant)
-            for t, part in zip(todo, split_copies(res, len(todo), names=[t[0] for t in todo])):
-                save_loop(part, t[4])
-                out[(label, t[0])] = load_loop_or_none(t[4])
+        for kind in BASELINES:
+            spec = BaselineSpec(kind)
+
+            def run(spec=spec, plant=plant, label=label):
+                with stage(f"chapter 11: {spec.label} on the {label}"):
+                    return run_closed_loop(tgt, W, spec.build(p.loop.weights), p.loop, progress=progress, plant=plant)
+
+            out[(label, spec.label)] = cached_loop(loop_path(p, f"reference-{kind}", key), run)
+        names = [c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})" for c in configs]
+        jobs = [CopyJob(loop_path(p, f"reference-{config_label(c.seed)}", *key, c.lever.settings(),
+                                  [m.path.name for m in c.members], plan,
+                                  [c.trust.lo, c.trust.hi] if c.lever.trust else None), name, c)
+                for name, c in zip(names, configs)]
+        runs = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"zero-shot MPC ({len(cs)} configurations)"),
+                             tgt, lambda: W, p.loop, progress=progress, plant=plant,
+                             what=f"chapter 11: zero-shot MPCs on the {label}")
+        out.update({(label, name): r for name, r in zip(names, runs)})
     return out
 
 
@@ -102,10 +95,7 @@ def reference_costs(profile: str | Profile, progress: bool = True) -> pd.DataFra
     p = get_profile(profile)
     rows = []
     for (plant, ctrl), r in reference_loops(p, progress=progress).items():
-        c = costs(r.T, r.u2, r.T_low, r.T_up, p.loop.weights)
-        rows.extend({"controller": ctrl, "plant": plant, "target": r.ids[i], "total": float(c.total.iloc[i]),
-                     "discomfort": float(c.discomfort.iloc[i]), "heating": float(c.heating.iloc[i])}
-                    for i in range(len(r.ids)))
+        rows += cost_rows(r, p.loop.weights, labels={"controller": ctrl, "plant": plant})
     return pd.DataFrame(rows)
 
 

@@ -1,0 +1,34 @@
+"""Profiles, the artifact store and the stage functions the chapters call.
+
+This is the only part of the library that knows about profiles and files on disk. Its modules, in
+the order of the data flow:
+
+- :mod:`~vexcite.experiment.profiles`: the profiles (``smoke``, ``quick``, ``paper``) and their
+  frozen settings: training and MPC plans, the appendix runs, chapter 10's levers, chapter 11;
+- :mod:`~vexcite.experiment.weather_files`: typical-year weather files of a profile's ``weather_dir``;
+- :mod:`~vexcite.experiment.store`: the artifact folder, :func:`artifact_key` (the one key rule)
+  and :func:`cached` (load if present, else compute, save atomically, reload);
+- :mod:`~vexcite.experiment.controllers`: typed specs of the controllers a closed loop runs;
+- :mod:`~vexcite.experiment.stages_models`: chapters 1-3 (populations, weather, source datasets,
+  the generalized models);
+- :mod:`~vexcite.experiment.stages_loops`: chapters 4-9 (closed loops, the zero-shot evaluation,
+  the appendix runs);
+- :mod:`~vexcite.experiment.beyond` and :mod:`~vexcite.experiment.beyond_tables`: chapter 10.
+
+Every public name of these modules is available here: ``from vexcite import experiment as ex``,
+then ``ex.closed_loop(P, "pi")``.
+"""
+
+from vexcite.experiment import (beyond, beyond_tables, controllers, profiles, stages_loops, stages_models, store,
+                                weather_files)
+from vexcite.experiment.beyond import *  # noqa: F401,F403
+from vexcite.experiment.beyond_tables import *  # noqa: F401,F403
+from vexcite.experiment.controllers import *  # noqa: F401,F403
+from vexcite.experiment.profiles import *  # noqa: F401,F403
+from vexcite.experiment.stages_loops import *  # noqa: F401,F403
+from vexcite.experiment.stages_models import *  # noqa: F401,F403
+from vexcite.experiment.store import *  # noqa: F401,F403
+from vexcite.experiment.weather_files import *  # noqa: F401,F403
+
+__all__ = [*profiles.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
+           *stages_loops.__all__, *beyond.__all__, *beyond_tables.__all__]

@@ -1,0 +1,168 @@
+"""Chapter 10's tables: the levers' costs and diagnostics, and the architecture comparison."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+
+from vexcite.experiment.beyond import (config_label, finetuned_models, lever_loops, lever_models, lever_seeds,
+                                       transformer_levers)
+from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.profiles import PAPER_TRAINING, Profile, get_profile
+from vexcite.experiment.stages_loops import closed_loop, loop_signature, neural_loops
+from vexcite.experiment.stages_models import populations
+from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
+from vexcite.progress import stage
+
+__all__ = ["DiagnosticWindows", "diagnostic_windows", "diagnose", "beyond_evaluation", "architecture_evaluation"]
+
+
+class DiagnosticWindows(NamedTuple):
+    """Chapter 10's diagnostic windows: ``per_target`` per target (target-major rows)."""
+
+    #: (N * C, 96, 5) lookbacks [physical units]
+    lookback: object
+    #: (N * C, 48, 3) the weather that followed
+    future_weather: object
+    #: (N * C, 48) the plant's true 12-h response of each window's building [K]
+    true_response: np.ndarray
+    n_targets: int
+    per_target: int
+
+
+def diagnostic_windows(p: Profile) -> DiagnosticWindows:
+    """8 windows per target in the last week of December (PI run), with the plant's true 12-h
+    response of each window's building."""
+    import torch
+
+    from vexcite.buildings import buildings_from_frame
+    from vexcite.diagnostics import plant_step_response
+
+    _, tgt = populations(p)
+    true = plant_step_response(buildings_from_frame(tgt))
+    r0 = closed_loop(p, "pi", progress=False)
+    feats = np.stack([r0.history[c] for c in ("T", "T_out", "Q_dir", "Q_dif", "u")], axis=2)
+    ks = np.linspace(r0.k0 - 7 * 96, r0.k0 - 48, 8).astype(int)
+    lb = torch.tensor(np.stack([feats[:, k - 96:k] for k in ks], axis=1), dtype=torch.float32)  # (N, 8, 96, 5)
+    fw = torch.tensor(np.stack([feats[:, k:k + 48, 1:4] for k in ks], axis=1), dtype=torch.float32)
+    N, C = lb.shape[:2]
+    return DiagnosticWindows(lb.reshape(N * C, 96, 5), fw.reshape(N * C, 48, 3), np.repeat(true, C, axis=0), N, C)
+
+
+def diagnose(m, lb, fw, true_rows, r) -> dict:
+    """Diagnostics of predictor ``m`` on the windows (``lb``, ``fw``, ``true_rows``) and on its own
+    closed-loop log ``r``: mean acausal sensitivity, gain of u_0 on T_1, the predicted and true
+    12-h responses [K], the mean and smallest 15-min bias per target [K]."""
+    import torch
+
+    from vexcite.diagnostics import causal_sensitivity, response_test
+    from vexcite.evaluation import prediction_bias, torch_predict_fn
+
+    rt = response_test(m, lb, fw, true_rows)
+    cs = causal_sensitivity(m, lb, fw, torch.full((lb.shape[0], fw.shape[1]), 0.5))
+    f = torch_predict_fn(m, batch=10**9)
+    bias = prediction_bias(f, r.history, r.k0, r.k0 + len(r.index), step=1)
+    return {"acausal_sensitivity": cs["acausal_mean"], "gain_0": cs["gain_0"], "response_12h": rt["predicted_12h"],
+            "true_12h": rt["true_12h"], "bias_15min": float(np.mean(bias)), "bias_15min_min": float(np.min(bias))}
+
+
+def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Chapter 10's tables: per (configuration, seed, target) costs, and per configuration the
+    diagnostics (acausal sensitivity, 12-h response against the plant, 15-min bias on its own MPC
+    log). Baselines (oracle, linear, PI) and the chapter-4 MLP-ramp at the full protocol are rows
+    of the cost table too (seed -1: a baseline or an ensemble). Cached as CSV keyed by the loops
+    they read."""
+    from vexcite.evaluation import comfort_violations, cost_rows
+    from vexcite.models import EnsembleMLP, stack_models
+
+    p = get_profile(profile)
+    loops = lever_loops(p, progress=progress)
+    base = {c: closed_loop(p, c, progress=progress) for c in ("oracle", "linear", "pi")}
+    ramp200 = neural_loops(p, "mlp", schemes=["ramp"], progress=progress)
+    key = artifact_key("v2", sorted([n, config_label(c), *loop_signature(r)] for n, runs in loops.items()
+                                    for c, r in runs.items()))
+    w = p.loop.weights
+
+    def rows_of(config, kind, seed, r):
+        cold, warm = comfort_violations(r.T, r.T_low, r.T_up)
+        return cost_rows(r, w, labels={"config": config, "kind": kind, "seed": seed},
+                         extra={"too_cold": cold, "too_warm": warm})
+
+    def compute(_missing) -> dict:
+        with stage("chapter 10: costs and diagnostics of the levers"):
+            rows = []
+            for name, r in base.items():
+                rows += rows_of(BaselineSpec(name).label, "baseline", -1, r)
+            for (_, seed), r in ramp200.items():
+                rows += rows_of(f"MLP - Ramp, {p.mpc.mlp.gradient.iterations} iterations (chapter 4)", "paper", seed, r)
+            for lv in p.beyond.levers:
+                for seed, r in loops[lv.name].items():
+                    rows += rows_of(lv.name, "target data" if lv.finetune else "zero-shot",
+                                    -1 if seed is None else int(seed), r)
+            win = diagnostic_windows(p)
+            models = lever_models(p, progress=progress)
+            fts: dict = {}
+            diag = []
+            for lv in p.beyond.levers:
+                for seed, r in loops[lv.name].items():
+                    if lv.finetune:
+                        if not fts:
+                            fts.update(finetuned_models(p, progress=progress))
+                        m = stack_models(fts[seed])  # one model per target, C windows each (target-major rows)
+                    else:
+                        per = models[lv.training]
+                        m = EnsembleMLP([[per[s].model for s in (lever_seeds(p, lv) if seed is None else [seed])]])
+                    diag.append({"config": lv.name, "seed": -1 if seed is None else int(seed),
+                                 **diagnose(m, win.lookback, win.future_weather, win.true_response, r)})
+        return {"costs": pd.DataFrame(rows), "diagnostics": pd.DataFrame(diag)}
+
+    d = artifact_dir(p)
+    out = cached_together({"costs": d / f"beyond_costs-{key}.csv", "diagnostics": d / f"beyond_diagnostics-{key}.csv"},
+                          compute, write_table, lambda _, path: read_table(path))
+    return out["costs"], out["diagnostics"]
+
+
+def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """Chapter 10's architecture table: the LSTM as it is, the paper-faithful and the causal
+    Transformer, and for reference the paper-faithful and causal MLP (their January loops cut to
+    the same targets and days), per seed: MPC cost on the Transformer plan's targets and period
+    and the diagnostics. Cached as CSV keyed by the loops."""
+    from vexcite.evaluation import costs
+
+    p = get_profile(profile)
+    tl = transformer_levers(p, progress=progress)
+    if not tl.loops:
+        return pd.DataFrame()
+    ref = next(iter(next(iter(tl.loops.values())).values()))
+    n_t, n_k = len(ref.ids), len(ref.index)
+    loops = lever_loops(p, progress=progress)
+    lm = lever_models(p, progress=progress)
+    # (config, {seed: LoopResult}, {seed: model}) of every row
+    entries = [(name, runs, tl.models[name]) for name, runs in tl.loops.items()]
+    mlp = {"MLP - Ramp (paper-faithful)": PAPER_TRAINING, "causal MLP": next(
+        (lv.training for lv in p.beyond.levers if lv.name == "causal MLP"), None)}
+    for name, tc in mlp.items():
+        if tc is not None and name in loops:
+            entries.append((name + " (January loop, same targets and days)", loops[name],
+                            {seed: lm[tc][int(seed)].model for seed in loops[name]}))
+    key = artifact_key(sorted([n, config_label(c), *loop_signature(r, n_t, n_k)] for n, rr, _ in entries
+                              for c, r in rr.items()))
+
+    def compute() -> pd.DataFrame:
+        win = diagnostic_windows(p)
+        sub = slice(0, win.per_target * min(win.n_targets, 4))  # the first 4 targets' windows: a Transformer's
+        rows = []                                                # Jacobian is costly
+        with stage("chapter 10: the architecture comparison"):
+            for name, rr, ms in entries:
+                for seed, r in rr.items():
+                    cut = lambda a: np.asarray(a)[:n_t, :n_k] if np.ndim(a) == 2 else np.asarray(a)[:n_k]  # noqa: E731
+                    c = costs(cut(r.T), cut(r.u2), cut(r.T_low), cut(r.T_up), p.loop.weights)
+                    dg = diagnose(ms[seed], win.lookback[sub], win.future_weather[sub], win.true_response[sub], r)
+                    rows.append({"config": name, "seed": int(seed), "targets": n_t, "steps": n_k,
+                                 "total": float(c.total.mean()), "discomfort": float(c.discomfort.mean()),
+                                 "heating": float(c.heating.mean()), **dg})
+        return pd.DataFrame(rows)
+
+    return cached(artifact_dir(p) / f"beyond_architectures-{key}.csv", compute, write_table, read_table)

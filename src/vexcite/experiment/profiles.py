@@ -1,0 +1,443 @@
+"""Profiles: every setting an experiment depends on, as frozen dataclasses.
+
+Three profiles are defined (:data:`PROFILES`):
+
+- ``smoke``: tiny and fast, for CI (it checks that everything runs, not the paper's numbers);
+- ``quick``: the default book, on 2 CPU cores, with documented reductions;
+- ``paper``: the paper's full protocol.
+
+A stage keys its artifacts by the part of the profile it depends on (:meth:`Profile.settings`,
+hashed by :func:`vexcite.experiment.store.artifact_key`), so changing a setting recomputes exactly
+the stages that depend on it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vexcite.datasets import DatasetSettings
+from vexcite.excitation import SCHEMES
+from vexcite.experiment.weather_files import weather_fingerprint
+from vexcite.io import optional_field, settings_dict
+from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings
+from vexcite.mpc.gradient import GradientSettings
+from vexcite.mpc.loop import LoopSettings
+from vexcite.training import TrainSettings
+
+__all__ = ["ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "LEVER_DATA", "TrainingConfig",
+           "PAPER_TRAINING", "Lever", "default_levers", "BeyondPlan", "ReferencePlan", "Profile", "PROFILES",
+           "WEATHER_DIR_ENV", "get_profile", "banner"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Plans of chapters 3-9
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ArchPlan:
+    """How one architecture is trained in a profile."""
+
+    #: the architecture's settings
+    model: ModelSettings
+    #: the training settings (the seed is set per model from ``seeds``)
+    train: TrainSettings
+    #: seeds of the models trained per scheme
+    seeds: tuple[int, ...] = (0,)
+
+
+def paper_plan(arch: str, **train) -> ArchPlan:
+    """The paper's plan of ``arch`` (Appendix A: settings, batch size, learning rate) with the
+    training settings ``train`` (and ``seeds``, default (0,))."""
+    s, bs, lr = PAPER_SETTINGS[arch]
+    seeds = train.pop("seeds", (0,))
+    return ArchPlan(s, TrainSettings(batch_size=bs, lr=lr, **train), tuple(seeds))
+
+
+@dataclass(frozen=True)
+class TrainingPlan:
+    """The training plan of the 12 generalized models (4 schemes x 3 architectures)."""
+
+    mlp: ArchPlan = field(default_factory=lambda: paper_plan("mlp", epochs=100, patience=10, seeds=(0, 1, 2, 3, 4)))
+    lstm: ArchPlan = field(default_factory=lambda: paper_plan("lstm", epochs=100, patience=10, seeds=(0, 1, 2, 3, 4)))
+    transformer: ArchPlan = field(default_factory=lambda: paper_plan("transformer", epochs=100, patience=10,
+                                                                     seeds=(0, 1, 2, 3, 4)))
+
+    def get(self, arch: str) -> ArchPlan:
+        """The plan of architecture ``arch`` ("mlp", "lstm" or "transformer")."""
+        if arch not in ARCHS:
+            raise ValueError(f"arch must be one of {list(ARCHS)}, got {arch!r}")
+        return getattr(self, arch)
+
+
+def _smoke_plan() -> TrainingPlan:
+    tiny = TrainSettings(batch_size=64, lr=3e-3, epochs=2, patience=2, stride=48, val_stride=96)
+    return TrainingPlan(
+        mlp=ArchPlan(ModelSettings("mlp", hidden=16, layers=2), tiny),
+        lstm=ArchPlan(ModelSettings("lstm", hidden=16, layers=1), tiny),
+        transformer=ArchPlan(ModelSettings("transformer", hidden=16, layers=1, heads=2), tiny),
+    )
+
+
+def _quick_plan() -> TrainingPlan:
+    return TrainingPlan(
+        mlp=paper_plan("mlp", epochs=16, patience=4, stride=4, val_stride=8, seeds=(0, 1, 2)),
+        lstm=paper_plan("lstm", epochs=2, patience=2, stride=768, val_stride=1536, seeds=(0, 1, 2)),
+        transformer=paper_plan("transformer", epochs=2, patience=2, stride=768, val_stride=1536, seeds=(0, 1, 2)),
+    )
+
+
+@dataclass(frozen=True)
+class NeuralMPCPlan:
+    """How the neural MPC of one architecture runs in a profile (reductions for slow models)."""
+
+    #: the gradient MPC's optimiser
+    gradient: GradientSettings = field(default_factory=GradientSettings)
+    #: evaluate on the first ``n_targets`` targets only (None: all)
+    n_targets: int | None = None
+    #: end of the evaluation period (None: the loop's end)
+    end: str | None = None
+
+
+@dataclass(frozen=True)
+class MPCPlan:
+    """The neural-MPC plan of each architecture."""
+
+    mlp: NeuralMPCPlan = field(default_factory=NeuralMPCPlan)
+    lstm: NeuralMPCPlan = field(default_factory=NeuralMPCPlan)
+    transformer: NeuralMPCPlan = field(default_factory=NeuralMPCPlan)
+
+    def get(self, arch: str) -> NeuralMPCPlan:
+        """The plan of architecture ``arch``."""
+        return getattr(self, arch)
+
+
+@dataclass(frozen=True)
+class AppendixPlan:
+    """Appendix experiments: the weight sweep (B) and the ten-week run (E)."""
+
+    #: the weight pairs (w0, w1) of the sweep (w2 = 10 fixed)
+    weight_pairs: tuple[tuple[float, float], ...] = ((1, 1), (10, 1), (100, 1), (1, 10), (1, 100))
+    #: end of the weight sweep's period (None: the loop's end, i.e. all of January)
+    sweep_end: str | None = None
+    #: end of the ten-week run
+    tenweek_end: str = "2025-03-12"
+    #: seed of the MLP-ramp both experiments use
+    mlp_seed: int = 0
+    #: optimiser of the MLP MPC in both experiments (None: the profile's MLP plan)
+    gradient: GradientSettings | None = None
+
+
+# ---------------------------------------------------------------------------------------------
+# Chapter 10: levers
+# ---------------------------------------------------------------------------------------------
+#: the data a lever's MLP can be trained on besides one scheme's dataset
+LEVER_DATA = ("mix", "grid")
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """What a lever changes in the training of its MLPs (all at default: the paper-faithful MLP-ramp)."""
+
+    #: source data: a scheme, "mix" (all four schemes' datasets) or "grid" (the whole source grid)
+    data: str = "ramp"
+    #: "A" (train on winter A, validate on B) or "AB" (train on both, validate on a third winter)
+    winters: str = "A"
+    #: autoregressive weight masks (T_hat_k depends on u_0..u_k only)
+    causal: bool = False
+    #: training option of :class:`vexcite.training.TrainSettings` (noise on the inputs)
+    input_noise: float = 0.0
+    #: training option: horizon-weighted loss with weights exp(-k / horizon_tau) [steps]
+    horizon_tau: float = 0.0
+    #: training option: weight of the penalty on acausal sensitivity
+    acausal_penalty: float = 0.0
+
+    @property
+    def paper_faithful(self) -> bool:
+        """Whether this is the paper's training (the chapter-3 MLP-ramp)."""
+        return self == PAPER_TRAINING
+
+    @property
+    def file_stem(self) -> str:
+        """The part of a model file's name that shows the configuration, e.g. ``mix-causal``."""
+        return (f"{self.data}{'-AB' if self.winters == 'AB' else ''}{'-causal' if self.causal else ''}"
+                f"{f'-noise{self.input_noise:g}' if self.input_noise else ''}"
+                f"{f'-tau{self.horizon_tau:g}' if self.horizon_tau else ''}"
+                f"{f'-pen{self.acausal_penalty:g}' if self.acausal_penalty else ''}")
+
+
+#: the paper's training configuration
+PAPER_TRAINING = TrainingConfig()
+
+
+@dataclass(frozen=True)
+class Lever:
+    """One configuration of the "beyond the paper" chapter: a generalized MLP built and used with
+    some levers switched on (all off: the paper-faithful MLP-ramp).
+
+    Training levers change the model (and so its file); MPC levers only how it is used. Every
+    training configuration gets the paper-faithful one's number of training and validation
+    windows (taken evenly from its larger data), so a data lever changes what the model sees, not
+    how much it trains.
+    """
+
+    #: the configuration's name in the chapter's tables
+    name: str
+    #: source data: a scheme, "mix" (all four schemes' datasets together) or "grid" (the ramp
+    #: scheme on every building of the 450-point source grid instead of the 64 drawn)
+    data: str = "ramp"
+    #: "A" (the paper: train on winter A, validate on B) or "AB" (train on both winters, validate
+    #: on a third winter of the same sources)
+    winters: str = "A"
+    #: causal MLPs (see :class:`TrainingConfig`)
+    causal: bool = False
+    #: training options (see :class:`TrainingConfig`)
+    input_noise: float = 0.0
+    horizon_tau: float = 0.0
+    acausal_penalty: float = 0.0
+    #: MPC through the mean of the seeds' models instead of each seed's model
+    ensemble: bool = False
+    #: with ``ensemble``: the MPC objective is the mean of the members' objectives (the spread counts)
+    scenarios: bool = False
+    #: weight of the MPC trust region on the plan's horizon mean (0: none); its band is the
+    #: ``BeyondPlan.trust_quantiles`` of the horizon means of u in the model's training data
+    trust: float = 0.0
+    #: fine-tune the seed's paper-faithful model on each target's own December data (not zero-shot)
+    finetune: bool = False
+    #: use the first ``seeds`` seeds of the profile's MLP plan (None: all)
+    seeds: int | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"lever name must be a non-empty string, got {self.name!r}")
+        if self.data not in SCHEMES + LEVER_DATA:
+            raise ValueError(f"lever {self.name!r}: data must be one of {list(SCHEMES + LEVER_DATA)}, got {self.data!r}")
+        if self.winters not in ("A", "AB"):
+            raise ValueError(f"lever {self.name!r}: winters must be 'A' or 'AB', got {self.winters!r}")
+        for k in ("input_noise", "horizon_tau", "acausal_penalty", "trust"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and v >= 0):
+                raise ValueError(f"lever {self.name!r}: {k} must be a number >= 0, got {v!r}")
+        if self.scenarios and not self.ensemble:
+            raise ValueError(f"lever {self.name!r}: scenarios needs ensemble=True")
+        if self.finetune and (self.training != PAPER_TRAINING or self.ensemble or self.trust):
+            raise ValueError(f"lever {self.name!r}: finetune starts from the paper-faithful models; "
+                             "it combines with no other lever")
+        if self.seeds is not None and (not isinstance(self.seeds, int) or self.seeds < (2 if self.ensemble else 1)):
+            raise ValueError(f"lever {self.name!r}: seeds must be None or an integer >= "
+                             f"{2 if self.ensemble else 1}, got {self.seeds!r}")
+
+    @property
+    def training(self) -> TrainingConfig:
+        """The training configuration of the lever's MLPs."""
+        return TrainingConfig(self.data, self.winters, bool(self.causal), float(self.input_noise),
+                              float(self.horizon_tau), float(self.acausal_penalty))
+
+    @property
+    def paper_faithful(self) -> bool:
+        """Whether the lever's MLPs are the paper's (the chapter-3 MLP-ramp)."""
+        return self.training == PAPER_TRAINING
+
+    def settings(self) -> dict:
+        """The settings its results depend on (not its name nor its seeds), as a plain dict."""
+        d = settings_dict(self)
+        d.pop("name")
+        d.pop("seeds", None)
+        return d
+
+
+def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None = None) -> tuple[Lever, ...]:
+    """Chapter 10's levers; ``screen_seeds`` seeds (None: all) for those without an ensemble,
+    ``ensemble_seeds`` members (None: all seeds) for the ensembles."""
+    n, e = screen_seeds, ensemble_seeds
+    return (
+        Lever("MLP - Ramp (paper-faithful)", seeds=n),
+        Lever("causal MLP", causal=True, seeds=n),
+        Lever("mixed schemes", data="mix", seeds=n),
+        Lever("causal, mixed schemes", data="mix", causal=True, seeds=n),
+        Lever("450 sources (the whole grid)", data="grid", seeds=n),
+        Lever("both winters", winters="AB", seeds=n),
+        Lever("input noise", input_noise=0.1, seeds=n),
+        Lever("horizon-weighted loss", horizon_tau=12.0, seeds=n),
+        Lever("acausal-sensitivity penalty", acausal_penalty=10.0, seeds=n),
+        Lever("trust region on the plan", trust=100.0, seeds=n),
+        Lever("ensemble of the seeds", ensemble=True, seeds=e),
+        Lever("ensemble, spread in the objective", ensemble=True, scenarios=True, seeds=e),
+        Lever("causal ensemble", causal=True, ensemble=True, seeds=e),
+        Lever("causal ensemble, spread in the objective", causal=True, ensemble=True, scenarios=True, seeds=e),
+        Lever("causal, mixed schemes: ensemble, spread in the objective", data="mix", causal=True, ensemble=True,
+              scenarios=True, seeds=e),
+        Lever("fine-tuned on the target's December", finetune=True, seeds=n),
+    )
+
+
+@dataclass(frozen=True)
+class BeyondPlan:
+    """Chapter 10: the levers, evaluated on the headline's targets and period."""
+
+    #: the configurations compared
+    levers: tuple[Lever, ...] = field(default_factory=default_levers)
+    #: optimiser of every lever's MPC, the paper-faithful control row included (None: the MLP plan)
+    gradient: GradientSettings | None = None
+    #: fine-tuning: epochs and learning rate on a target's December (1-24 train, 25-31 validation)
+    finetune_epochs: int = 20
+    finetune_lr: float = 3e-4
+    finetune_split: str = "2024-12-25"
+    #: trust region band: these quantiles of the horizon means of u in the training data
+    trust_quantiles: tuple[float, float] = (0.01, 0.99)
+    #: weather years of the sources' extra winters (the first validates the "both winters" lever)
+    extra_weather_years: tuple[int, int] = (3, 4)
+    #: the causal-Transformer comparison (trained and run with the profile's Transformer plans)
+    transformer: bool = True
+    #: seeds of the causal Transformer: the first n of the Transformer plan's (None: all)
+    transformer_seeds: int | None = None
+
+
+@dataclass(frozen=True)
+class ReferencePlan:
+    """Chapter 11: the paper's own simulator (the reference FMU) as the plant, beside the built-in one."""
+
+    #: chapter 10's zero-shot configurations run on both plants (with chapter 10's MPC plan), beside
+    #: PI, the oracle MPC and the linear MPC
+    levers: tuple[str, ...] = ("MLP - Ramp (paper-faithful)",
+                               "causal, mixed schemes: ensemble, spread in the objective")
+    #: targets whose trajectories are drawn on both plants
+    trajectory_targets: int = 2
+    #: buildings off both grids (drawn within Table 1's ranges) for the open-loop check of the mapping
+    check_buildings: int = 4
+
+
+# ---------------------------------------------------------------------------------------------
+# The profile
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Profile:
+    """Settings of one experiment profile (defaults: the paper's protocol, see the book's Methods
+    page, *Time and units*, *The building model*, *Weather* and *Source data*)."""
+
+    #: the profile's name (its artifact folder)
+    name: str
+    #: number of source buildings drawn from the 450-point grid, and the seed of the draw
+    n_sources: int = 64
+    source_seed: int = 0
+    #: number of target buildings drawn from the 144-point grid, and the seed of the draw
+    n_targets: int = 32
+    target_seed: int = 1
+    #: base seed of the weather generator; the weather-year indices of winter A (training),
+    #: winter B (validation) and the target year
+    weather_seed: int = 0
+    source_weather_years: tuple[int, int] = (0, 1)
+    target_weather_year: int = 2
+    #: source-data generation (paper §2.3.1-§2.3.2; the book's Methods page, *Excitation signals*
+    #: and *Source data*)
+    dataset: DatasetSettings = DatasetSettings()
+    #: training of the generalized models (paper §2.3.2, Appendix A; Methods, *Generalized models*)
+    training: TrainingPlan = field(default_factory=TrainingPlan)
+    #: the closed loop on the targets (period, weights) and the neural MPC per architecture
+    loop: LoopSettings = field(default_factory=LoopSettings)
+    mpc: MPCPlan = field(default_factory=MPCPlan)
+    appendix: AppendixPlan = field(default_factory=AppendixPlan)
+    #: chapter 10, beyond the paper
+    beyond: BeyondPlan = field(default_factory=BeyondPlan)
+    #: chapter 1: generated years averaged when comparing the generator with the city figures
+    weather_check_years: int = 20
+    #: chapter 1: buildings shown in the January trajectories
+    demo_buildings: int = 4
+    #: reductions against the paper's protocol, listed on the reproducibility page
+    reductions: tuple[str, ...] = field(default=())
+    #: a folder of typical-year weather files (``<City>.mos`` or ``<City>.epw``, e.g. a BuilDa
+    #: clone's ``resources/weatherFiles``) used instead of the generator for sources (both winters:
+    #: the same typical year, as in the paper) and targets; None: generated weather. The run option
+    #: ``vexcite run --weather-dir DIR`` (environment variable ``VEXCITE_WEATHER_DIR``) sets it.
+    weather_dir: str | None = optional_field(None)
+    #: chapter 11, the paper's own simulator in the loop
+    reference: ReferencePlan = field(default_factory=ReferencePlan)
+
+    def to_dict(self) -> dict:
+        """Every setting, as a plain dict."""
+        return dataclasses.asdict(self)
+
+    def settings(self, *fields: str) -> dict:
+        """The named settings (all but ``name`` if none) as a plain dict: what a stage depends on.
+
+        With ``weather_dir`` set, the dict also holds the content hashes of its weather files
+        (``weather_files``), so results on real weather never mix with those on generated
+        weather, nor with other files. Hash it with :func:`vexcite.experiment.store.artifact_key`.
+        """
+        unknown = [f for f in fields if f not in {g.name for g in dataclasses.fields(self)}]
+        if unknown:
+            raise ValueError(f"Profile has no settings {unknown}")
+        names = fields or sorted(f.name for f in dataclasses.fields(self))
+        d = {k: settings_dict(getattr(self, k)) for k in names if k not in ("name", "weather_dir")}
+        if self.weather_dir is not None:
+            d["weather_files"] = weather_fingerprint(self.weather_dir)
+        return d
+
+
+PROFILES: dict[str, Profile] = {
+    "smoke": Profile("smoke", n_sources=8, n_targets=4, weather_check_years=2, demo_buildings=2,
+                     training=_smoke_plan(),
+                     loop=LoopSettings(warmup_start="2024-12-15", end="2025-01-03"),
+                     mpc=MPCPlan(*(NeuralMPCPlan(GradientSettings(iterations=10)) for _ in range(3))),
+                     appendix=AppendixPlan(tenweek_end="2025-01-08"),
+                     beyond=BeyondPlan(finetune_epochs=2),
+                     reductions=("8 source buildings instead of 64",
+                                 "weather check over 2 generated years instead of 20",
+                                 "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed",
+                                 "4 targets, closed loop 1-2 January after a 17-day warm-up, "
+                                 "10 optimiser iterations", "'ten weeks' are one week")),
+    "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
+                     mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02"),
+                                 transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2,
+                                                           end="2025-01-02")),
+                     appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
+                     beyond=BeyondPlan(levers=default_levers(screen_seeds=1, ensemble_seeds=2),
+                                       gradient=GradientSettings(iterations=25), transformer_seeds=1),
+                     reductions=("weather check over 10 generated years instead of 20",
+                                 "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
+                                 "3 seeds instead of 5",
+                                 "LSTMs and Transformers: every 768th training window (every 1536th for "
+                                 "validation), at most 2 epochs, 3 seeds instead of 5",
+                                 "LSTM and Transformer MPC: 10 warm-started iterations instead of 200, "
+                                 "the first 2 targets, 1 January only",
+                                 "weight sweep (Appendix B) over 1-14 January; weight sweep and ten-week run "
+                                 "(Appendix E): 50 warm-started MLP iterations instead of 200",
+                                 "chapter 10 (beyond the paper): every lever's MPC, and its paper-faithful "
+                                 "control row, at 25 warm-started iterations; levers without an ensemble, "
+                                 "the fine-tuning and the causal Transformer with seed 0 only, ensembles of "
+                                 "seeds 0 and 1")),
+    "paper": Profile("paper"),
+}
+
+
+#: environment variable of the run option ``--weather-dir`` (see ``Profile.weather_dir``)
+WEATHER_DIR_ENV = "VEXCITE_WEATHER_DIR"
+
+
+def get_profile(profile: str | Profile) -> Profile:
+    """The :class:`Profile` called ``profile`` (or ``profile`` itself); clear error otherwise.
+
+    A named profile takes its ``weather_dir`` from the environment variable ``VEXCITE_WEATHER_DIR``
+    where that is set (the run option ``vexcite run --weather-dir``).
+    """
+    if isinstance(profile, Profile):
+        return profile
+    if not isinstance(profile, str):
+        raise TypeError(f"profile must be a string naming one of {sorted(PROFILES)}, got "
+                        f"{type(profile).__name__} {profile!r}")
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; choose one of {sorted(PROFILES)}")
+    folder = os.environ.get(WEATHER_DIR_ENV, "").strip()
+    if folder:
+        return dataclasses.replace(PROFILES[profile], weather_dir=str(Path(folder).expanduser().resolve()))
+    return PROFILES[profile]
+
+
+def banner(profile: str | Profile) -> str:
+    """One Markdown line naming the profile and its reductions (the top of every chapter)."""
+    p = get_profile(profile)
+    weather = (f"typical-year weather files from `{p.weather_dir}` (one year for both source winters and the "
+               "targets, as in the paper)" if p.weather_dir else "generated weather")
+    return (f"**Profile `{p.name}`**, {weather} — reductions against the paper's protocol: "
+            + ("; ".join(p.reductions) if p.reductions else "none"))

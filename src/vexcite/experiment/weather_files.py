@@ -1,0 +1,53 @@
+"""Typical-year weather files of a profile's ``weather_dir`` (``<City>.mos`` or ``<City>.epw``).
+
+A profile with ``weather_dir`` set reads its sources' and targets' weather from such a folder (e.g.
+a BuilDa clone's ``resources/weatherFiles``) instead of generating it; the content hashes of the
+files (:func:`weather_fingerprint`) then enter every artifact key, so results on real weather never
+mix with those on generated weather, nor with other files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import pandas as pd
+
+from vexcite.weather import read_epw, read_mos
+
+__all__ = ["weather_file", "weather_fingerprint", "typical_year_weather"]
+
+
+def weather_file(folder: str, city: str) -> Path:
+    """The typical-year file of ``city`` in ``folder`` (``.mos`` preferred over ``.epw``).
+
+    Raises
+    ------
+    FileNotFoundError
+        ``folder`` is not a folder, or it holds no file for ``city``.
+    """
+    d = Path(folder)
+    if not d.is_dir():
+        raise FileNotFoundError(f"weather_dir={folder!r} is not a folder (it must hold <City>.mos or <City>.epw "
+                                "typical-year files)")
+    for suffix in (".mos", ".epw"):
+        if (d / f"{city}{suffix}").is_file():
+            return d / f"{city}{suffix}"
+    raise FileNotFoundError(f"weather_dir={folder!r} has no weather file for {city} ({city}.mos or {city}.epw)")
+
+
+def weather_fingerprint(folder: str) -> dict[str, str]:
+    """``{city: sha256 of its file}`` for every city of the source and target grids in ``folder``."""
+    from vexcite.buildings import SOURCE_GRID, TARGET_GRID
+
+    cities = sorted(set(SOURCE_GRID["city"]) | set(TARGET_GRID["city"]))
+    return {c: hashlib.sha256(weather_file(folder, c).read_bytes()).hexdigest()[:16] for c in cities}
+
+
+def typical_year_weather(folder: str, cities) -> dict[str, pd.DataFrame]:
+    """``{city: weather frame}`` read from the typical-year files in ``folder`` (.mos or .epw)."""
+    out = {}
+    for c in cities:
+        f = weather_file(folder, c)
+        out[c] = (read_mos if f.suffix == ".mos" else read_epw)(f, city=c)
+    return out
