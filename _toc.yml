@@ -18,4 +18,5 @@ parts:
       - file: notebooks/11_reference_simulator
   - caption: About this book
     chapters:
+      - file: book/methods
       - file: notebooks/99_reproducibility

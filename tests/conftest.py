@@ -7,13 +7,13 @@ from vexcite.weather import synthetic_weather
 
 @pytest.fixture(scope="session")
 def bldg_A():
-    """Reference building A of SPEC §2b."""
+    """Reference building A (the book's Methods page, *The building model*)."""
     return Building(U_wall=0.25, c_wall=150, f_win=0.16, A_ground=100, city="Munich", id="A")
 
 
 @pytest.fixture(scope="session")
 def bldg_C():
-    """Reference building C of SPEC §2b."""
+    """Reference building C (the book's Methods page, *The building model*)."""
     return Building(U_wall=0.55, c_wall=280, f_win=0.19, A_ground=70, city="Amsterdam", id="C")
 
 

@@ -1,4 +1,4 @@
-"""Source-data generation, storage and windowing (SPEC §4)."""
+"""Source-data generation, storage and windowing (paper §2.3.2; the book's Methods page, *Source data*)."""
 
 import numpy as np
 import pandas as pd

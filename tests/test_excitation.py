@@ -1,4 +1,5 @@
-"""Each excitation signal on its defining properties (SPEC §3)."""
+"""Each excitation signal on its defining properties (paper §2.3.1; the book's Methods page,
+*Excitation signals*)."""
 
 import numpy as np
 import pytest

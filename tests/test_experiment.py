@@ -168,3 +168,13 @@ def test_typical_year_weather_as_a_profile_setting(tmp_path, monkeypatch):
     (tmp_path / "Munich.mos").unlink()
     with pytest.raises(FileNotFoundError, match="no weather file for Munich"):
         ex.target_weather(dataclasses.replace(base, weather_dir=str(tmp_path)))
+
+
+def test_banner_is_one_line_with_the_reductions_behind_a_toggle():
+    import html
+
+    p = ex.get_profile("quick")
+    first, _, rest = ex.banner(p).partition("\n")
+    assert "Profile `quick`" in first and f"{len(p.reductions)} reductions" in first and "<" not in first
+    assert rest.strip().startswith("<details>") and rest.strip().endswith("</details>")
+    assert all(html.escape(r) in rest for r in p.reductions)

@@ -1,13 +1,14 @@
 """Buildings of the study: parameters, geometry, the source/target grids and nominal power.
 
-A :class:`Building` holds the four parameters the paper varies (Table 1: ``U_wall``, ``c_wall``,
-``f_win``, ``A_ground``) plus its weather city, and exposes every derived quantity of the
-single-zone VDI 6007-1 "FourElements" model that BuilDa uses (SPEC §2b): geometry, element areas,
-RC parameters and the nominal heating power. Every other default of §2b is a field, so a user can
-build buildings outside the paper's grid.
+A :class:`Building` holds the four parameters the paper varies (paper §2.1, Table 1: ``U_wall``,
+``c_wall``, ``f_win``, ``A_ground``) plus its weather city, and exposes every derived quantity of
+the single-zone VDI 6007-1 "FourElements" model that BuilDa uses (see the book's Methods page,
+*The building model*): geometry, element areas, RC parameters and the nominal heating power. Every
+other constant of that model is a field, so a user can build buildings outside the paper's grid.
 
-Populations are pandas DataFrames, one row per building with an ``id`` column; :func:`buildings_from_frame`
-turns such a table back into :class:`Building` objects.
+Populations are pandas DataFrames, one row per building with an ``id`` column
+(:func:`source_population`, :func:`target_population`); :func:`buildings_from_frame` turns such a
+table back into :class:`Building` objects and :func:`population_frame` makes one from them.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ __all__ = [
     "Building",
     "SOURCE_GRID",
     "TARGET_GRID",
+    "FACADES",
+    "FACADE_AZIMUTH",
     "grid_frame",
     "source_population",
     "target_population",
@@ -33,7 +36,8 @@ __all__ = [
     "population_frame",
 ]
 
-#: Parameter grid of the source buildings (Table 1). 5 x 3 x 2 x 3 x 5 = 450 buildings.
+#: Parameter grid of the source buildings (paper Table 1; ``U_wall`` [W/(m2 K)], ``c_wall``
+#: [kJ/(m2 K)], ``f_win`` [-], ``A_ground`` [m2], weather city). 5 x 3 x 2 x 3 x 5 = 450 buildings.
 SOURCE_GRID: dict[str, tuple] = {
     "U_wall": (0.1, 0.4, 0.7, 1.0, 1.3),
     "c_wall": (30.0, 165.0, 300.0),
@@ -41,7 +45,8 @@ SOURCE_GRID: dict[str, tuple] = {
     "A_ground": (60.0, 90.0, 120.0),
     "city": ("Belgrade", "Prague", "Berlin", "London", "Zurich"),
 }
-#: Parameter grid of the target buildings (Table 1). 4 x 3 x 2 x 2 x 3 = 144 buildings.
+#: Parameter grid of the target buildings (paper Table 1, units as :data:`SOURCE_GRID`).
+#: 4 x 3 x 2 x 2 x 3 = 144 buildings.
 TARGET_GRID: dict[str, tuple] = {
     "U_wall": (0.25, 0.55, 0.85, 1.15),
     "c_wall": (40.0, 150.0, 280.0),
@@ -50,11 +55,13 @@ TARGET_GRID: dict[str, tuple] = {
     "city": ("Munich", "Amsterdam", "Bratislava"),
 }
 
-#: Facade order used everywhere in the package (pvlib azimuths 180, 270, 0, 90 deg).
+#: Facade order used everywhere in the package.
 FACADES = ("S", "W", "N", "E")
+#: Azimuth of each facade [deg clockwise from north] (pvlib's convention).
 FACADE_AZIMUTH = {"S": 180.0, "W": 270.0, "N": 0.0, "E": 90.0}
 
-# Roof and floor constructions of BuilDa (SPEC §2b); split fractions are normalised below.
+# Roof and floor constructions of BuilDa (the book's Methods page, *The building model*): capacity
+# and resistance shares inside to outside, normalised in Building.rc_parameters.
 _ROOF_C_SPLIT = (22440.0, 58800.0, 0.001)
 _ROOF_R_SPLIT = (1.1085, 1.1085, 0.1, 0.0001)
 _FLOOR_C_SPLIT = (478800.0, 5040.0, 0.001)
@@ -74,36 +81,80 @@ def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
 
 @dataclass(frozen=True)
 class Building:
-    """One single-zone building of BuilDa's VDI 6007-1 FourElements family (SPEC §2, §2b).
+    """One single-zone building of BuilDa's VDI 6007-1 FourElements family.
+
+    The four parameters of paper §2.1 (Table 1) and the city come first; every other field is a
+    constant of BuilDa's construction with its default (see the book's Methods page, *The building
+    model*). The dataclass is frozen and validated on construction: a value outside its range
+    raises ``ValueError`` (``TypeError`` for a non-number) naming the field and the range.
 
     Parameters
     ----------
     U_wall : float
-        Exterior-wall U-value [W/(m2 K)], > 0. The roof uses the same value and the window
-        ``U_win = 1 + U_wall`` unless ``U_win`` is given.
+        Exterior-wall U-value [W/(m2 K)], > 0 and small enough that every element keeps a positive
+        conduction resistance (see Notes; with the default window, < 4.45). The roof uses the same
+        value. Table 1: 0.1-1.3.
     c_wall : float
-        Area-specific heat capacity of the exterior wall [kJ/(m2 K)], > 0 (Table 1 units).
+        Area-specific heat capacity of the exterior wall [kJ/(m2 K)], > 0 (Table 1: 30-300).
     f_win : float
-        Window-to-facade area ratio [-], in (0, 1).
+        Window-to-facade area ratio [-], in the open interval (0, 1) (Table 1: 0.15-0.2).
     A_ground : float
-        Ground (footprint) area [m2], > 0. The footprint is square.
+        Ground (footprint) area [m2], > 0; the footprint is square (Table 1: 60-120).
     city : str
         Weather city, one of :data:`vexcite.weather.CITIES`; sets the design temperature.
     id : str
-        Free label, carried into populations and logs.
+        Free label, carried into populations and logs (default ``""``).
     U_win : float or None
-        Window U-value [W/(m2 K)]; ``None`` means ``1 + U_wall`` (paper, Table 1).
+        Window U-value [W/(m2 K)], > 0 and below ``1 / (Rsi_wall + Rse_win)`` (about 5.45);
+        ``None`` (default) means ``1 + U_wall`` (paper §2.1).
     n_floors : int
-        Number of storeys (2).
+        Number of storeys, an integer >= 1 (2).
     floor_height : float
-        Storey height [m] (3.04).
+        Storey height [m], > 0 (3.04).
     air_change_rate : float
-        Ventilation air changes per hour [1/h] (0.3).
+        Ventilation air changes per hour [1/h], >= 0 (0.3).
     g_win : float
-        Solar energy transmittance of the glazing at normal incidence [-] (0.7).
+        Solar energy transmittance of the glazing at normal incidence [-], in [0, 1] (0.7).
     design_temperature : float or None
-        Outdoor design temperature theta_e [degC] for the nominal power; ``None`` takes the city's
-        (the minimum hourly dry-bulb of its typical year).
+        Outdoor design temperature theta_e [degC] of the nominal power; ``None`` (default) takes
+        the city's, the lowest hourly dry-bulb of its typical weather year.
+    Rsi_wall : float
+        Inner surface resistance of exterior walls, windows and interior walls [m2 K/W] (0.1333).
+    Rse_wall : float
+        Outer surface resistance of the exterior wall [m2 K/W] (0.04).
+    Rsi_roof : float
+        Inner surface resistance of the roof [m2 K/W] (0.1).
+    Rse_roof : float
+        Outer surface resistance of the roof [m2 K/W] (0.04).
+    c_roof : float
+        Area-specific heat capacity of the roof [J/(m2 K)] (81240).
+    U_floor : float
+        U-value of the ground floor [W/(m2 K)] (0.514).
+    Rsi_floor : float
+        Inner surface resistance of the floor [m2 K/W] (0.1754); its outer one is 0.
+    c_floor : float
+        Area-specific heat capacity of the floor [J/(m2 K)] (483840).
+    T_ground : float
+        Ground temperature below the floor [degC], constant (9.85).
+    U_int : float
+        U-value of an interior wall seen from one side [W/(m2 K)] (1.0); the interior mass has
+        ``R = (1 / (2 U_int) - Rsi_wall) / (A_int + 2 A_floor (n_floors - 1))``.
+    Rse_win : float
+        Outer surface resistance of the windows [m2 K/W] (0.05).
+
+    Notes
+    -----
+    Every element must keep a positive conduction resistance, ``1 / U > Rsi + Rse``: the exterior
+    wall ``U_wall < 1 / (Rsi_wall + Rse_wall)`` (about 5.77), the roof ``U_wall < 1 / (Rsi_roof +
+    Rse_roof)`` (about 7.14) and the window ``U_win < 1 / (Rsi_wall + Rse_win)`` (about 5.45); a
+    U-value too high for that raises ``ValueError`` with the bound. The construction constants are not
+    range-checked beyond that.
+
+    Examples
+    --------
+    >>> b = Building(U_wall=0.25, c_wall=150, f_win=0.16, A_ground=100, city="Munich", id="A")
+    >>> round(b.P_nom)
+    8416
     """
 
     U_wall: float
@@ -119,7 +170,7 @@ class Building:
     g_win: float = 0.7
     design_temperature: float | None = None
 
-    # constants of BuilDa's construction (SPEC §2b); fields so that they are visible and settable
+    # constants of BuilDa's construction (see the docstring); fields so that they are visible and settable
     Rsi_wall: float = field(default=0.1333, repr=False)
     Rse_wall: float = field(default=0.04, repr=False)
     Rsi_roof: float = field(default=0.1, repr=False)
@@ -166,7 +217,7 @@ class Building:
         if not isinstance(self.id, str):
             object.__setattr__(self, "id", str(self.id))
 
-    # ----- geometry (SPEC §2b) -------------------------------------------------------------
+    # ----- geometry (the book's Methods page, *The building model*) ---------------------------
     @property
     def U_window(self) -> float:
         """Window U-value [W/(m2 K)]: ``U_win`` if given, else ``1 + U_wall``."""
@@ -242,10 +293,12 @@ class Building:
 
     @property
     def P_nom(self) -> float:
-        """Nominal (maximum) heating power [W] (SPEC §2b, after DIN EN 12831).
+        """Nominal (maximum) heating power [W], the heater's power at ``u = 1``.
 
+        Sized from the envelope's design heat loss (paper §2.1, after DIN EN 12831):
         ``P_nom = (22 - theta_e) [U_wall A_wall + U_win A_win + 0.6 U_floor A_f + U_wall A_roof
-        + 0.3 V 0.34]``.
+        + 0.3 V 0.34]`` with ``theta_e`` [degC] (:attr:`theta_e`), U-values [W/(m2 K)], areas
+        [m2] and the air volume ``V`` [m3].
         """
         H = (
             self.U_wall * self.A_wall
@@ -256,13 +309,23 @@ class Building:
         )
         return (22.0 - self.theta_e) * H
 
-    # ----- RC parameters (SPEC §2b) ------------------------------------------------------
+    # ----- RC parameters (the book's Methods page, *The building model*) ----------------------
     def rc_parameters(self) -> dict[str, np.ndarray | float]:
         """RC chains of the four elements, inside to outside.
 
-        Returns a dict with ``R_ext`` (4 resistances [K/W]: R1, R2, R3, R_rem), ``C_ext`` (3 [J/K]),
-        the same for ``roof`` and ``floor``, ``R_int``/``C_int`` (3 each, adiabatic centre) and
-        ``R_win`` [K/W].
+        Each element of U-value ``U`` [W/(m2 K)], surface resistances ``Rsi``, ``Rse`` [m2 K/W],
+        specific capacity ``c`` [J/(m2 K)] and area ``A`` [m2] has ``R_tot = (1/U - Rsi - Rse) / A``
+        and ``C_tot = c A``, split in BuilDa's shares (equal parts for the exterior wall and the
+        interior mass).
+
+        Returns
+        -------
+        dict
+            ``R_ext`` (4 resistances [K/W]: R1, R2, R3 and the remaining resistance to the outside),
+            ``C_ext`` (3 capacities [J/K]); ``R_roof``/``C_roof`` and ``R_floor``/``C_floor`` the
+            same (their third capacity is tiny and treated as massless by the model);
+            ``R_int``/``C_int`` (3 each, adiabatic at the centre); ``R_win`` [K/W] (float), the
+            windows' conduction resistance without the outdoor film.
         """
         def chain(U, Rsi, Rse, c, area, c_split, r_split):
             R_tot = (1.0 / U - Rsi - Rse) / area
@@ -291,11 +354,29 @@ class Building:
         }
 
     def replace(self, **changes) -> "Building":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed, validated again.
+
+        Parameters
+        ----------
+        **changes
+            Field values, as for the constructor (units and ranges there).
+
+        Returns
+        -------
+        Building
+        """
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """The paper's parameters plus id and derived P_nom, for population tables."""
+        """One row of a population table.
+
+        Returns
+        -------
+        dict
+            ``id``, ``U_wall`` [W/(m2 K)], ``c_wall`` [kJ/(m2 K)], ``f_win`` [-], ``A_ground``
+            [m2], ``city``, ``U_win`` [W/(m2 K)] (the window's, default ``1 + U_wall``),
+            ``theta_e`` [degC] and ``P_nom`` [W].
+        """
         return {
             "id": self.id,
             "U_wall": self.U_wall,
@@ -313,7 +394,19 @@ _REQUIRED = ("U_wall", "c_wall", "f_win", "A_ground", "city")
 
 
 def grid_frame(grid: dict[str, tuple]) -> pd.DataFrame:
-    """Full factorial grid of building parameters as a DataFrame (one row per combination)."""
+    """Full factorial grid of building parameters, one row per combination.
+
+    Parameters
+    ----------
+    grid : dict of str to tuple
+        Values of each parameter, e.g. :data:`SOURCE_GRID` or :data:`TARGET_GRID`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One column per key of ``grid`` (in its order), ``prod(len(v))`` rows in
+        :func:`itertools.product` order; the row number is a building's ``grid_index``.
+    """
     rows = list(itertools.product(*grid.values()))
     return pd.DataFrame(rows, columns=list(grid.keys()))
 
@@ -331,23 +424,59 @@ def _sample(grid: dict[str, tuple], n: int, seed: int, prefix: str) -> pd.DataFr
 
 
 def source_population(n: int = 64, seed: int = 0) -> pd.DataFrame:
-    """``n`` source buildings drawn without replacement from the 450-point source grid (Table 1).
+    """Source buildings drawn without replacement from the 450-point source grid (paper Table 1).
 
-    Returns a DataFrame with ``id`` (``S000``...), the Table-1 parameters, ``U_win``, ``theta_e``,
-    ``P_nom`` and ``grid_index`` (row of :func:`grid_frame` of :data:`SOURCE_GRID`).
+    Parameters
+    ----------
+    n : int
+        Number of buildings, in [1, 450] (the paper: 64).
+    seed : int
+        Seed of the draw (default 0).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per building, in grid order: ``id`` (``S000``, ``S001``, ...), the columns of
+        :meth:`Building.to_dict` (``U_wall`` [W/(m2 K)], ``c_wall`` [kJ/(m2 K)], ``f_win`` [-],
+        ``A_ground`` [m2], ``city``, ``U_win`` [W/(m2 K)], ``theta_e`` [degC], ``P_nom`` [W]) and
+        ``grid_index`` (row of :func:`grid_frame` of :data:`SOURCE_GRID`).
     """
     return _sample(SOURCE_GRID, n, seed, "S")
 
 
 def target_population(n: int = 32, seed: int = 1) -> pd.DataFrame:
-    """``n`` target buildings drawn without replacement from the 144-point target grid (Table 1)."""
+    """Target buildings drawn without replacement from the 144-point target grid (paper Table 1).
+
+    Parameters
+    ----------
+    n : int
+        Number of buildings, in [1, 144] (the paper: 32).
+    seed : int
+        Seed of the draw (default 1).
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`source_population`, with ids ``T000``, ``T001``, ... and ``grid_index`` into
+        :data:`TARGET_GRID`.
+    """
     return _sample(TARGET_GRID, n, seed, "T")
 
 
 def buildings_from_frame(df: pd.DataFrame) -> list[Building]:
     """Turn a population table back into :class:`Building` objects (validated).
 
-    The table needs the columns ``U_wall, c_wall, f_win, A_ground, city``; ``id`` is optional.
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Needs the columns ``U_wall`` [W/(m2 K)], ``c_wall`` [kJ/(m2 K)], ``f_win`` [-],
+        ``A_ground`` [m2] and ``city``; ``id`` is optional (default ``B000``, ``B001``, ...).
+        Other columns (``U_win``, ``P_nom``, ...) are ignored: every other field takes its default.
+
+    Returns
+    -------
+    list of Building
+        One per row, in row order.
     """
     if not isinstance(df, pd.DataFrame):
         raise TypeError(f"population must be a pandas DataFrame, got {type(df).__name__}")
@@ -363,5 +492,15 @@ def buildings_from_frame(df: pd.DataFrame) -> list[Building]:
 
 
 def population_frame(buildings: list[Building]) -> pd.DataFrame:
-    """Population table (one row per building) from a list of :class:`Building`."""
+    """Population table from buildings.
+
+    Parameters
+    ----------
+    buildings : list of Building
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per building, the columns of :meth:`Building.to_dict`.
+    """
     return pd.DataFrame([b.to_dict() for b in buildings])

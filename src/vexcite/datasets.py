@@ -1,11 +1,14 @@
-"""Source datasets (SPEC §4, paper §2.3.2): generation, storage and windowing.
+"""Source datasets (paper §2.3.2): generation, storage and windowing.
+
+See the book's Methods page, *Source data*, for the protocol and the choices the paper leaves open.
 
 Generation
     :func:`generate_source_data` simulates a source population over two winters (A: training,
     B: validation; different weather years; 1 Jan - 31 Mar, each after a 14-day warm-up that is
     simulated but not kept) under one excitation scheme, for all buildings and both winters in one
-    batch. The result is a *tidy table*: one row per building, winter and 15-min step with the
-    logged series (``T``, ``u``, ``T_out``, ``Q_dir``, ``Q_dif``) and the building's properties.
+    batch. The signal of building row ``i`` in winter ``w`` is drawn from :func:`signal_rng`. The
+    result is a *tidy table*: one row per building, winter and 15-min step with the logged series
+    (``T``, ``u``, ``T_out``, ``Q_dir``, ``Q_dif``) and the building's properties.
 
 Storage
     :func:`save_dataset` writes the table as Parquet (columnar, zstd) atomically, with its settings,
@@ -31,17 +34,25 @@ import numpy as np
 import pandas as pd
 
 from vexcite.buildings import buildings_from_frame
-from vexcite.control import PController, SignalController, epoch_seconds
+from vexcite.control import PLaw, SignalLaw, epoch_seconds
 from vexcite.excitation import SCHEMES, check_scheme, prbs, ramp, random_walk, standard_schedules
 from vexcite.io import atomic_write
+from vexcite.progress import bar
+from vexcite.weather import STEP_S
 
-__all__ = ["DatasetSettings", "generate_source_data", "save_dataset", "load_dataset",
+__all__ = ["DatasetSettings", "signal_rng", "generate_source_data", "save_dataset", "load_dataset",
            "normalization_stats", "WindowDataset", "LOOKBACK_FEATURES", "FUTURE_FEATURES",
-           "DatasetError", "SERIES", "mix_datasets", "StackedWindows", "plan_mean_range"]
+           "DatasetError", "SERIES", "PROPERTY_COLUMNS", "mix_datasets", "StackedWindows",
+           "plan_mean_range"]
 
+#: Logged series of a dataset: T [degC] (end of the interval), u [-] (interval mean), T_out [degC],
+#: Q_dir, Q_dif [W/m2] (interval means)
 SERIES = ("T", "u", "T_out", "Q_dir", "Q_dif")
+#: Columns of a window's lookback, in order
 LOOKBACK_FEATURES = ("T", "T_out", "Q_dir", "Q_dif", "u")
+#: Columns of a window's known future weather (perfect forecast), in order
 FUTURE_FEATURES = ("T_out", "Q_dir", "Q_dif")
+#: Building properties repeated on every row of a dataset (units as :meth:`Building.to_dict`)
 PROPERTY_COLUMNS = ("U_wall", "c_wall", "f_win", "A_ground", "city", "P_nom")
 FORMAT_VERSION = 1
 
@@ -52,7 +63,24 @@ class DatasetError(ValueError):
 
 @dataclass(frozen=True)
 class DatasetSettings:
-    """Settings of source-data generation (SPEC §3, §4)."""
+    """Settings of source-data generation (paper §2.3.1, §2.3.2).
+
+    See the book's Methods page, *Excitation signals* and *Source data*.
+
+    Attributes
+    ----------
+    start, end : str
+        First kept day and the day after the last kept day of each winter, local standard time
+        (default 1 January to 31 March 00:00: 89 days).
+    warmup_days : int
+        Warm-up simulated before ``start`` under the scheme's signal and discarded [days] (14).
+    seed : int
+        Base seed of the excitation signals and schedules (0).
+    substeps : int
+        Controller sub-steps per 15 min (10 = BuilDa's 90 s).
+    prbs_combiner : {"xor", "or", "and"}
+        How the two PRBS are combined (see :data:`vexcite.excitation.COMBINERS`).
+    """
 
     #: first kept day and the day after the last kept day of each winter (89 days)
     start: str = "2025-01-01"
@@ -67,10 +95,30 @@ class DatasetSettings:
     prbs_combiner: str = "xor"
 
     def to_dict(self) -> dict:
+        """The settings as a plain dict (stored in dataset files and compared on load)."""
         return asdict(self)
 
 
-def _rng(settings: DatasetSettings, scheme: str, row: int, winter: int) -> np.random.Generator:
+def signal_rng(settings: DatasetSettings, scheme: str, row: int, winter: int) -> np.random.Generator:
+    """The random generator of one source building's excitation signal in one winter.
+
+    Parameters
+    ----------
+    settings : DatasetSettings
+        Its ``seed`` is the base seed.
+    scheme : str
+        One of :data:`vexcite.excitation.SCHEMES` (the PRBS, ramp and random-walk signals use it).
+    row : int
+        Row of the building in the population table (0-based).
+    winter : int
+        0 for winter A (training), 1 for winter B (validation).
+
+    Returns
+    -------
+    numpy.random.Generator
+        ``numpy.random.default_rng([seed, SCHEMES.index(scheme), row, winter])``: regenerates
+        exactly the signal :func:`generate_source_data` applied.
+    """
     return np.random.default_rng([settings.seed, SCHEMES.index(scheme), row, winter])
 
 
@@ -91,10 +139,35 @@ def generate_source_data(population: pd.DataFrame, weather_A, weather_B,
                          progress: bool = False) -> dict[str, pd.DataFrame]:
     """Simulate the population over winters A and B under each scheme; one tidy table per scheme.
 
-    ``weather_A``/``weather_B``: ``{city: weather frame}`` of the two winters. All buildings and
-    both winters advance together in one :class:`vexcite.sim.Simulator` (2N rows), reused for every
-    scheme. Standard operation uses each building's schedule in both winters; every other signal
-    is drawn per building and winter from ``(seed, scheme, row, winter)``.
+    All buildings and both winters advance together in one :class:`vexcite.sim.Simulator` (2N
+    rows), reused for every scheme; each run starts ``settings.warmup_days`` before
+    ``settings.start`` with every state at 20 degC, under the scheme's own signal, and keeps
+    ``[start, end)``. Standard operation uses each building's schedule in both winters; every other
+    signal is drawn per building and winter from :func:`signal_rng`.
+
+    Parameters
+    ----------
+    population : pandas.DataFrame
+        Source buildings (:func:`vexcite.buildings.source_population`); needs unique ``id`` and the
+        columns ``U_wall``, ``c_wall``, ``f_win``, ``A_ground``, ``city``.
+    weather_A, weather_B : dict of str to pandas.DataFrame
+        ``{city: weather frame}`` of winter A (training) and winter B (validation).
+    schemes : str or sequence of str
+        Schemes to simulate (default all four, :data:`vexcite.excitation.SCHEMES`).
+    settings : DatasetSettings
+        Period, warm-up, seed, controller sub-steps and PRBS combiner.
+    progress : bool
+        Show a progress bar over the schemes.
+
+    Returns
+    -------
+    dict of str to pandas.DataFrame
+        Per scheme, one row per building, winter and 15-min step of ``[start, end)``: ``id``,
+        ``winter`` (``"A"``/``"B"``), ``time`` (interval start), the :data:`SERIES` (``T`` [degC]
+        at the end of the interval, ``u`` [-] its mean, ``T_out`` [degC], ``Q_dir``, ``Q_dif``
+        [W/m2]), the :data:`PROPERTY_COLUMNS` and, for standard operation, ``day_setpoint``
+        [degC] and ``night_setback`` [K]. ``attrs`` hold the scheme, settings, number of buildings
+        and steps per series.
     """
     from vexcite.sim import Simulator
 
@@ -112,11 +185,7 @@ def generate_source_data(population: pd.DataFrame, weather_A, weather_B,
     S = sim.substeps
     init = sim.get_state()
     out = {}
-    it = schemes
-    if progress:
-        from tqdm.auto import tqdm
-
-        it = tqdm(schemes, desc="schemes", unit="scheme")
+    it = bar(schemes, desc="schemes", unit="scheme") if progress else schemes
     for scheme in it:
         sim.set_state(init)
         extra = {}
@@ -124,15 +193,15 @@ def generate_source_data(population: pd.DataFrame, weather_A, weather_B,
             sched = standard_schedules(N, np.random.default_rng([settings.seed, 0, 10**6]))
             # one schedule per building, the same in both winters
             sched2 = type(sched)(np.tile(sched.day_setpoint, 2), np.tile(sched.setback, 2))
-            res = sim.run(PController(sched2))
+            res = sim.run(PLaw(sched2))
             extra = {"day_setpoint": sched2.day_setpoint, "night_setback": sched2.setback}
         elif scheme == "prbs":
-            u = np.stack([prbs(K * S, _rng(settings, scheme, i % N, i // N), dt=900.0 / S,
+            u = np.stack([prbs(K * S, signal_rng(settings, scheme, i % N, i // N), dt=STEP_S / S,
                                combiner=settings.prbs_combiner) for i in range(2 * N)])
-            res = sim.run(SignalController(u, epoch_seconds(s0), 900.0 / S))
+            res = sim.run(SignalLaw(u, epoch_seconds(s0), STEP_S / S))
         else:
             gen = ramp if scheme == "ramp" else random_walk
-            u = np.stack([gen(K, _rng(settings, scheme, i % N, i // N)) for i in range(2 * N)])
+            u = np.stack([gen(K, signal_rng(settings, scheme, i % N, i // N)) for i in range(2 * N)])
             res = sim.run(u)
         keep = slice(k_keep, K)
         n_keep = K - k_keep
@@ -159,7 +228,21 @@ def generate_source_data(population: pd.DataFrame, weather_A, weather_B,
 
 
 def normalization_stats(df: pd.DataFrame, split: str = "A") -> dict[str, tuple[float, float]]:
-    """Mean and standard deviation of each model feature over the training split (winter A)."""
+    """Mean and standard deviation of each model feature over one split (the training winter A).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A dataset table (:func:`generate_source_data`).
+    split : str
+        The winter whose rows count (default ``"A"``).
+
+    Returns
+    -------
+    dict of str to (float, float)
+        ``{feature: (mean, std)}`` for each of :data:`LOOKBACK_FEATURES`, in the feature's unit
+        (degC, W/m2 or -); the population standard deviation, 1.0 where it is 0.
+    """
     d = df[df["winter"] == split]
     if d.empty:
         raise DatasetError(f"dataset has no rows of winter {split!r}")
@@ -169,8 +252,16 @@ def normalization_stats(df: pd.DataFrame, split: str = "A") -> dict[str, tuple[f
 def mix_datasets(frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
     """One dataset from several schemes' datasets (beyond the paper: mixed excitation).
 
-    Series keep their rows; ids become ``"<scheme>:<id>"``; the normalisation is recomputed over
-    the mixed training split.
+    Parameters
+    ----------
+    frames : dict of str to pandas.DataFrame
+        ``{scheme: dataset}``, at least one.
+
+    Returns
+    -------
+    pandas.DataFrame
+        All rows; ids become ``"<scheme>:<id>"``; ``attrs["normalization"]`` is recomputed over the
+        mixed training split (:func:`normalization_stats`).
     """
     if not frames:
         raise ValueError("frames must hold at least one scheme's dataset")
@@ -186,8 +277,24 @@ def mix_datasets(frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
 
 def plan_mean_range(df: pd.DataFrame, split: str = "A", horizon: int = 48,
                     quantiles: tuple[float, float] = (0.01, 0.99)) -> tuple[float, float]:
-    """Range of the horizon means of ``u`` in a dataset: the given quantiles of the mean of u over
-    every ``horizon``-step window of the split's series (the MPC trust region's band)."""
+    """Range of the horizon means of ``u`` in a dataset (the MPC trust region's band).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A dataset table.
+    split : str
+        Winter letters whose series count (``"A"``, or e.g. ``"AB"``).
+    horizon : int
+        Window length [15-min steps] (48).
+    quantiles : (float, float)
+        Lower and upper quantile, ``0 <= lo < hi <= 1`` (default 1 % and 99 %).
+
+    Returns
+    -------
+    (float, float)
+        Those quantiles of the mean of u [-] over every ``horizon``-step window of the series.
+    """
     if not (0 <= quantiles[0] < quantiles[1] <= 1):
         raise ValueError(f"quantiles must satisfy 0 <= lo < hi <= 1, got {quantiles!r}")
     d = df[df["winter"].isin(list(split))].sort_values(["winter", "id", "time"], kind="stable")
@@ -200,7 +307,20 @@ def plan_mean_range(df: pd.DataFrame, split: str = "A", horizon: int = 48,
 
 
 def save_dataset(df: pd.DataFrame, path) -> Path:
-    """Write a source dataset (Parquet) atomically, with settings, row count and statistics."""
+    """Write a source dataset as Parquet (zstd) atomically, with settings, row count and statistics.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A dataset table from :func:`generate_source_data` (its ``attrs`` go into the metadata).
+    path : str or pathlib.Path
+        Target file; written under a temporary name and renamed, so it is never half-written.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -220,7 +340,31 @@ def save_dataset(df: pd.DataFrame, path) -> Path:
 
 
 def load_dataset(path, *, scheme: str | None = None, settings: DatasetSettings | None = None) -> pd.DataFrame:
-    """Read a dataset written by :func:`save_dataset`, checking it is complete and the expected one."""
+    """Read a dataset written by :func:`save_dataset`, checking it is complete and the expected one.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The Parquet file.
+    scheme : str, optional
+        If given, the file must hold this scheme.
+    settings : DatasetSettings, optional
+        If given, the file must have been generated with these settings.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table, with ``attrs`` ``scheme``, ``settings``, ``n_buildings``, ``steps_per_series``
+        and ``normalization`` (training-split statistics).
+
+    Raises
+    ------
+    FileNotFoundError
+        No file at ``path``.
+    DatasetError
+        The file is truncated, not a vexcite dataset, of another format version, scheme or
+        settings, or its row count disagrees with its metadata.
+    """
     import pyarrow.parquet as pq
 
     path = Path(path)
@@ -256,9 +400,11 @@ class WindowDataset:
 
     Parameters
     ----------
-    df : tidy dataset table (from :func:`generate_source_data` or :func:`load_dataset`)
-    split : "A" (training) or "B" (validation), or several winters' letters (e.g. "AB": every
-        series of both winters; beyond the paper's protocol)
+    df : pandas.DataFrame
+        Tidy dataset table (from :func:`generate_source_data` or :func:`load_dataset`).
+    split : str
+        ``"A"`` (training) or ``"B"`` (validation), or several winters' letters (e.g. ``"AB"``:
+        every series of both winters; beyond the paper's protocol).
     lookback, horizon : int
         Window lengths in 15-min steps (96 and 48).
     stride : int
@@ -267,10 +413,14 @@ class WindowDataset:
         Keep exactly this many of those windows, evenly spaced over them (equal training budgets
         for datasets of different sizes; at most the number the stride gives).
 
+    Notes
+    -----
     ``ds[i]`` and ``ds.__getitems__(indices)`` return dicts of float32 tensors:
     ``lookback`` (B, lookback, 5) with columns :data:`LOOKBACK_FEATURES`, ``future_weather``
     (B, horizon, 3) with :data:`FUTURE_FEATURES`, ``future_u`` (B, horizon), ``target`` (B, horizon)
-    and ``building`` (B,) the series' building index. All in physical units; the models normalise.
+    and ``building`` (B,) the series' building index. All in physical units (T, T_out [degC],
+    Q_dir, Q_dif [W/m2], u [-]); the models normalise. The target ``T`` of future row k is the
+    temperature at the end of future interval k.
     """
 
     def __init__(self, df: pd.DataFrame, split: str = "A", lookback: int = 96, horizon: int = 48,

@@ -1,4 +1,4 @@
-"""Diagnostics of predictors against the plant (SPEC §5, §9).
+"""Diagnostics of predictors against the plant (the book's Methods page, *Generalized models*).
 
 - :func:`response_test`: the 12-h response to heating, u = 1 versus u = 0 over the whole horizon,
   predicted by a model from real lookback windows, against the plant's true response (by linearity
@@ -16,11 +16,12 @@ import torch
 
 from vexcite.sim import discretize, state_space
 from vexcite.sim.model import N_EXO
+from vexcite.weather import STEP_S
 
 __all__ = ["plant_step_response", "response_test", "causal_sensitivity"]
 
 
-def plant_step_response(buildings, horizon: int = 48, dt: float = 900.0) -> np.ndarray:
+def plant_step_response(buildings, horizon: int = 48, dt: float = float(STEP_S)) -> np.ndarray:
     """True air-temperature response (N, horizon) [K] to u = 1 held from step 0, from zero state.
 
     Column k is the response at the end of interval k (the model's T_hat_{k+1}).

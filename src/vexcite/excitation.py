@@ -1,4 +1,6 @@
-"""Excitation schemes for the source data (SPEC §3, paper §2.3.1).
+"""Excitation schemes for the source data (paper §2.3.1).
+
+See the book's Methods page, *Excitation signals*, for the choices the paper leaves open.
 
 Every generator is a pure function of (length, rng) and returns the heating signal u in [0, 1]:
 
@@ -40,6 +42,17 @@ COMBINERS = {
 
 
 def check_scheme(scheme: str) -> str:
+    """``scheme`` itself if it names one of :data:`SCHEMES`, else ``ValueError`` listing them.
+
+    Parameters
+    ----------
+    scheme : str
+        ``"standard"``, ``"prbs"``, ``"ramp"`` or ``"random_walk"``.
+
+    Returns
+    -------
+    str
+    """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {list(SCHEMES)}, got {scheme!r}")
     return scheme
@@ -58,14 +71,43 @@ def _check_len(n, name="length") -> int:
 
 
 def standard_schedules(n: int, rng: np.random.Generator) -> StandardSchedule:
-    """Schedules of standard operation for ``n`` buildings (SPEC §3.1)."""
+    """Schedules of standard operation for ``n`` buildings (paper §2.3.1).
+
+    Parameters
+    ----------
+    n : int
+        Number of buildings, >= 1.
+    rng : numpy.random.Generator
+        Draws the schedules.
+
+    Returns
+    -------
+    vexcite.control.StandardSchedule
+        Day set point [degC] uniform on {20.0, 20.5, ..., 24.0}; with probability 0.7 a night
+        setback [K] uniform on {0.5, 1.0, ..., 4.0} from 22:00 to 06:00, else 0
+        (:func:`vexcite.control.draw_standard_schedules`). BuilDa's P controller
+        (:class:`vexcite.control.PLaw`) tracks it every 90 s.
+    """
     return draw_standard_schedules(n, rng)
 
 
 def lfsr(n: int, length: int, state: int = 1) -> np.ndarray:
-    """Bits (0/1) of a maximum-length Fibonacci LFSR of order ``n`` (period 2^n - 1).
+    """Bits of a maximum-length Fibonacci LFSR of order ``n`` (period ``2**n - 1``).
 
-    ``state`` is the nonzero initial register content (``n`` bits).
+    Parameters
+    ----------
+    n : int
+        Register length, 2-11 (feedback taps of a maximal-length sequence for each).
+    length : int
+        Number of bits to return, >= 1.
+    state : int
+        Initial register content, a nonzero ``n``-bit integer in [1, 2**n - 1] (default 1); it sets
+        the sequence's phase.
+
+    Returns
+    -------
+    numpy.ndarray of int8, shape (length,)
+        The bits (0 or 1), periodic with period ``2**n - 1``.
     """
     if n not in _TAPS:
         raise ValueError(f"LFSR order n must be one of {sorted(_TAPS)}, got {n!r}")
@@ -89,6 +131,10 @@ def prbs(n_substeps: int, rng: np.random.Generator, *, dt: float = 90.0, t0: flo
          combiner: str = "xor") -> np.ndarray:
     """Two-scale PRBS sampled at ``t0 + i dt`` (i < n_substeps), values in {0, 1}.
 
+    Each sequence is defined in continuous time: bit ``m`` holds on ``[m lambda, (m+1) lambda)``
+    from the PRBS origin, so transitions fall on multiples of lambda and a 15-min interval mean of
+    the sampled signal may lie between 0 and 1.
+
     Parameters
     ----------
     n_substeps : int
@@ -103,6 +149,11 @@ def prbs(n_substeps: int, rng: np.random.Generator, *, dt: float = 90.0, t0: flo
         Default n=6, lambda=20 min and n=5, lambda=210 min (Bacher & Madsen 2011).
     combiner : {"xor", "or", "and"}
         How the two binary sequences are combined (default ``xor``, see :data:`COMBINERS`).
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (n_substeps,)
+        The heating signal u [-], 0.0 or 1.0 at each sample.
     """
     _check_rng(rng)
     n_substeps = _check_len(n_substeps, "n_substeps")
@@ -122,12 +173,28 @@ def prbs(n_substeps: int, rng: np.random.Generator, *, dt: float = 90.0, t0: flo
 
 def ramp(n_steps: int, rng: np.random.Generator, *, hold: tuple[int, int] = (1, 8),
          transition: tuple[int, int] = (2, 16)) -> np.ndarray:
-    """Ramp excitation, one value per 15-min step (SPEC §3.3).
+    """Ramp excitation, one value per 15-min step (paper §2.3.1).
 
     Starts with a hold at 0 or 1 (drawn); then alternates transitions to the other extreme and
     holds. A hold lasts a uniform draw from ``hold`` steps (inclusive); a transition over D steps
     (D uniform in ``transition``) takes the values ``a + (b - a)(i + 0.5)/D``, i = 0..D-1, so its
     slope is 1/D per step.
+
+    Parameters
+    ----------
+    n_steps : int
+        Number of 15-min steps, >= 1.
+    rng : numpy.random.Generator
+        Draws the first level and the durations.
+    hold : (int, int)
+        Inclusive range of a hold's duration [15-min steps] (paper: 1-8).
+    transition : (int, int)
+        Inclusive range of a transition's duration [15-min steps] (paper: 2-16).
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (n_steps,)
+        The heating signal u [-] in [0, 1], held over each 15-min step.
     """
     _check_rng(rng)
     n_steps = _check_len(n_steps, "n_steps")
@@ -151,10 +218,26 @@ def ramp(n_steps: int, rng: np.random.Generator, *, hold: tuple[int, int] = (1, 
 
 def random_walk(n_steps: int, rng: np.random.Generator, *, sigma: float = 0.01,
                 reset: tuple[int, int] = (4, 96)) -> np.ndarray:
-    """Random-walk excitation, one value per 15-min step (SPEC §3.4).
+    """Random-walk excitation, one value per 15-min step (paper §2.3.1).
 
     Starts at U[0, 1]; each step adds N(0, sigma^2) and clips to [0, 1]; after a duration drawn
     uniformly from ``reset`` steps (inclusive) it restarts from a fresh U[0, 1] draw.
+
+    Parameters
+    ----------
+    n_steps : int
+        Number of 15-min steps, >= 1.
+    rng : numpy.random.Generator
+        Draws the starting values, increments and segment durations.
+    sigma : float
+        Standard deviation of an increment [-], >= 0 (paper: 0.01).
+    reset : (int, int)
+        Inclusive range of a segment's duration before the restart [15-min steps] (paper: 4-96).
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (n_steps,)
+        The heating signal u [-] in [0, 1], held over each 15-min step.
     """
     _check_rng(rng)
     n_steps = _check_len(n_steps, "n_steps")

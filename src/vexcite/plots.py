@@ -99,7 +99,8 @@ def fmu_parity(r_fmu, r_sim):
 
 
 def step_response(t_h: np.ndarray, responses: dict[str, np.ndarray], refs: dict[str, dict]):
-    """Step responses u 0 -> 0.5 (with minus without step) with the reference points of SPEC §2b."""
+    """Step responses u 0 -> 0.5 (with minus without step) with the reference FMU's points (the
+    book's Methods page, *The building model*)."""
     fig, ax = plt.subplots(figsize=(8, 3.4))
     for name, d in responses.items():
         line, = ax.plot(t_h, d, label=f"building {name} (this simulator)")

@@ -435,9 +435,15 @@ def get_profile(profile: str | Profile) -> Profile:
 
 
 def banner(profile: str | Profile) -> str:
-    """One Markdown line naming the profile and its reductions (the top of every chapter)."""
+    """The top of every chapter: one short Markdown line naming the profile and its weather, with
+    the profile's reductions against the paper's protocol behind a toggle (an HTML ``<details>``)."""
+    import html
+
     p = get_profile(profile)
-    weather = (f"typical-year weather files from `{p.weather_dir}` (one year for both source winters and the "
-               "targets, as in the paper)" if p.weather_dir else "generated weather")
-    return (f"**Profile `{p.name}`**, {weather} — reductions against the paper's protocol: "
-            + ("; ".join(p.reductions) if p.reductions else "none"))
+    weather = (f"typical-year weather files from `{p.weather_dir}`" if p.weather_dir else "generated weather")
+    line = f"**Profile `{p.name}`** · {weather}"
+    if not p.reductions:
+        return line + " · the paper's protocol, no reductions"
+    items = "".join(f"<li>{html.escape(r)}</li>" for r in p.reductions)
+    return (f"{line} · {len(p.reductions)} reductions against the paper's protocol\n\n"
+            f"<details><summary>the reductions of profile {p.name}</summary><ul>{items}</ul></details>")
