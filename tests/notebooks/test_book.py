@@ -103,7 +103,8 @@ def test_executed_notebooks_have_outputs_and_no_errors(built):
         assert all("remove-cell" in t for t in tagged if "parameters" in t or "injected-parameters" in t)
         # progress bars and warnings went to the terminal, not into the chapter
         streams = "".join("".join(o.get("text", "")) for o in outs if o.get("output_type") == "stream")
-        assert "TqdmWarning" not in streams and "it/s]" not in streams and "epoch/s" not in streams, name
+        assert "it/s]" not in streams and "epoch/s" not in streams and "step/s" not in streams, name
+        assert "Warning:" not in streams, f"{name} shows a warning to the reader: {streams[:300]}"
 
 
 def test_artifacts_written(built):
