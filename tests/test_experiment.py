@@ -14,9 +14,14 @@ def store(tmp_path, monkeypatch):
 
 
 def test_profiles_and_errors(monkeypatch):
-    assert set(ex.PROFILES) == {"smoke", "quick", "paper"}
+    assert set(ex.PROFILES) == {"smoke", "quick", "paper-mlp", "paper"}
     assert ex.get_profile("paper").reductions == ()
-    assert all(ex.get_profile(n).reductions for n in ("smoke", "quick"))
+    assert all(ex.get_profile(n).reductions for n in ("smoke", "quick", "paper-mlp"))
+    # paper-mlp: the paper's protocol for the MLPs, quick's for the rest
+    pm, quick, paper = ex.get_profile("paper-mlp"), ex.get_profile("quick"), ex.get_profile("paper")
+    assert pm.training.mlp == paper.training.mlp and pm.mpc.mlp == paper.mpc.mlp
+    assert pm.training.lstm == quick.training.lstm and pm.training.transformer == quick.training.transformer
+    assert [lv.seeds for lv in pm.beyond.levers] == [None] * 4 and not pm.beyond.transformer
     with pytest.raises(ValueError, match="unknown profile"):
         ex.get_profile("fast")
     with pytest.raises(TypeError, match="profile must be a string"):

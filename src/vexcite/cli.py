@@ -23,9 +23,9 @@ import threading
 import time
 from pathlib import Path
 
-from vexcite.progress import PROGRESS_FILE_ENV
+from vexcite.progress import CHAPTER_ENV, PROGRESS_FILE_ENV, STAGE_LOG_ENV
 
-__all__ = ["main", "run_notebooks", "build_book", "chapter_sources", "chapter_notebook", "ensure_mathjax"]
+__all__ = ["main", "run_notebooks", "build_book", "record", "chapter_sources", "chapter_notebook", "ensure_mathjax"]
 
 MATHJAX_VERSION = "3.2.2"
 
@@ -112,6 +112,21 @@ class _ProgressRelay:
                 return
 
 
+@contextlib.contextmanager
+def _environment(variables: dict[str, str]):
+    """Set environment variables (inherited by the notebook kernels) for the duration of a block."""
+    old = {k: os.environ.get(k) for k in variables}
+    os.environ.update(variables)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _fmt_s(seconds: float) -> str:
     m, s = divmod(int(round(seconds)), 60)
     return f"{m} min {s:02d} s" if m else f"{s} s"
@@ -131,7 +146,8 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     import nbformat
     import papermill as pm
 
-    from vexcite.experiment import get_profile
+    from vexcite.experiment import artifact_dir, get_profile
+    from vexcite.experiment.recorded import STAGE_LOG
 
     p = get_profile(profile)
     root = _root()
@@ -155,13 +171,14 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
         os.close(fd)
         relay = (_ProgressRelay(out_dir / f".{source.stem}.progress", f"[vexcite]   {source.stem[:2]} |")
                  if progress else contextlib.nullcontext())
+        kernel_env = _environment({CHAPTER_ENV: source.stem, STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG)})
         try:
-            with relay:
+            with kernel_env, relay:
                 for attempt in (1, 2):
                     try:
                         pm.execute_notebook(chapter_notebook(source), tmp, parameters={"profile": p.name},
-                                                 kernel_name="python3", cwd=str(source.parent),
-                                                 progress_bar=False, log_output=False)
+                                            kernel_name="python3", cwd=str(source.parent),
+                                            progress_bar=False, log_output=False)
                         break
                     except pm.PapermillExecutionError:
                         raise  # a cell failed: a real error, no retry
@@ -255,13 +272,43 @@ def build_book(profile: str, build_dir: Path | None = None, execute: bool = True
     return html
 
 
+def record(profile: str, build_dir: Path | None = None, chapters: list[str] | None = None) -> Path:
+    """Run the chapters whose tables a bundle keeps and write ``data/recorded/<profile>/``.
+
+    The chapters' stages resume from the artifact store (set ``VEXCITE_ARTIFACTS`` to a folder
+    outside the checkout for a run made in pieces); the manifest's stage times are summed over
+    every piece logged there. Returns the bundle's folder.
+    """
+    import pandas as pd
+
+    from vexcite.experiment import artifact_dir, get_profile
+    from vexcite.experiment.recorded import RECORDED_TABLES, stage_seconds, write_bundle
+
+    p = get_profile(profile)
+    chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
+    if not chosen:
+        raise ValueError(f"chapters {chapters!r} name none of the recorded chapters {list(RECORDED_TABLES)}")
+    run_notebooks(p.name, build_dir, only=chosen)
+    tables = {}
+    for chapter in chosen:
+        for name in RECORDED_TABLES[chapter]:
+            f = artifact_dir(p) / f"{name}.csv"
+            if not f.is_file():
+                raise RuntimeError(f"chapter {chapter} ran but wrote no table {f}")
+            tables[name] = pd.read_csv(f)
+    folder = write_bundle(p, tables, stage_seconds(p))
+    print(f"[vexcite] recorded {len(tables)} tables of profile {p.name} in {folder}", flush=True)
+    return folder
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="vexcite", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name, hlp in (("run", "execute the chapter notebooks with papermill"),
-                      ("book", "execute the notebooks and render the Jupyter Book")):
+                      ("book", "execute the notebooks and render the Jupyter Book"),
+                      ("record", "run the chapters with recorded tables and write data/recorded/<profile>/")):
         s = sub.add_parser(name, help=hlp)
-        s.add_argument("--profile", default="quick", help="smoke, quick (default) or paper")
+        s.add_argument("--profile", default="quick", help="smoke, quick (default), paper-mlp or paper")
         s.add_argument("--build-dir", type=Path, default=None, help="default: <repo>/_build")
         s.add_argument("--weather-dir", type=Path, default=None,
                        help="a folder of typical-year weather files <City>.mos or <City>.epw (e.g. a BuilDa "
@@ -269,6 +316,8 @@ def main(argv: list[str] | None = None) -> int:
                             "and targets")
         if name == "run":
             s.add_argument("--only", nargs="*", help="run only notebooks whose name contains one of these")
+        elif name == "record":
+            s.add_argument("--chapters", nargs="*", help="record only these chapters (e.g. 03 05)")
         else:
             s.add_argument("--no-execute", action="store_true", help="reuse executed notebooks")
     a = ap.parse_args(argv)
@@ -284,6 +333,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(e))
     if a.cmd == "run":
         run_notebooks(a.profile, a.build_dir, a.only)
+    elif a.cmd == "record":
+        record(a.profile, a.build_dir, a.chapters)
     else:
         build_book(a.profile, a.build_dir, execute=not a.no_execute)
     return 0

@@ -14,15 +14,20 @@ terminal while the chapter runs. The executed notebooks (and so the rendered boo
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import re
 import time
 from collections.abc import Iterable, Iterator
 
-__all__ = ["PROGRESS_FILE_ENV", "bar", "stage", "announce"]
+__all__ = ["PROGRESS_FILE_ENV", "STAGE_LOG_ENV", "CHAPTER_ENV", "bar", "stage", "announce"]
 
 PROGRESS_FILE_ENV = "VEXCITE_PROGRESS_FILE"
 """Environment variable: a file that receives progress lines instead of the notebook's output."""
+STAGE_LOG_ENV = "VEXCITE_STAGE_LOG"
+"""Environment variable: a JSON-lines file to which every finished stage appends its wall time."""
+CHAPTER_ENV = "VEXCITE_CHAPTER"
+"""Environment variable: the chapter a kernel runs (recorded with its stages)."""
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 
@@ -113,4 +118,11 @@ def stage(name: str) -> Iterator[None]:
         yield
         ok = True
     finally:
-        announce(f"<< {name}: {'done' if ok else 'failed'} in {time.perf_counter() - t0:.1f} s")
+        seconds = time.perf_counter() - t0
+        announce(f"<< {name}: {'done' if ok else 'failed'} in {seconds:.1f} s")
+        log = os.environ.get(STAGE_LOG_ENV)
+        if log:
+            entry = {"chapter": os.environ.get(CHAPTER_ENV, ""), "stage": name, "seconds": round(seconds, 3),
+                     "status": "done" if ok else "failed", "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
+            with open(log, "a", encoding="utf-8") as f:
+                f.write(json.dumps(entry) + "\n")

@@ -3,7 +3,7 @@
 This is the only part of the library that knows about profiles and files on disk. Its modules, in
 the order of the data flow:
 
-- :mod:`~vexcite.experiment.profiles`: the profiles (``smoke``, ``quick``, ``paper``) and their
+- :mod:`~vexcite.experiment.profiles`: the profiles (``smoke``, ``quick``, ``paper-mlp``, ``paper``) and their
   frozen settings: training and MPC plans, the appendix runs, chapter 10's levers, chapter 11;
 - :mod:`~vexcite.experiment.weather_files`: typical-year weather files of a profile's ``weather_dir``;
 - :mod:`~vexcite.experiment.store`: the artifact folder, :func:`artifact_key` (the one key rule)
@@ -13,22 +13,25 @@ the order of the data flow:
   the generalized models);
 - :mod:`~vexcite.experiment.stages_loops`: chapters 4-9 (closed loops, the zero-shot evaluation,
   the appendix runs);
-- :mod:`~vexcite.experiment.beyond` and :mod:`~vexcite.experiment.beyond_tables`: chapter 10.
+- :mod:`~vexcite.experiment.beyond` and :mod:`~vexcite.experiment.beyond_tables`: chapter 10;
+- :mod:`~vexcite.experiment.recorded`: recorded runs of larger profiles (``data/recorded/``),
+  shown beside the live tables.
 
 Every public name of these modules is available here: ``from vexcite import experiment as ex``,
 then ``ex.closed_loop(P, "pi")``.
 """
 
-from vexcite.experiment import (beyond, beyond_tables, controllers, profiles, stages_loops, stages_models, store,
-                                weather_files)
+from vexcite.experiment import (beyond, beyond_tables, controllers, profiles, recorded, stages_loops, stages_models,
+                                store, weather_files)
 from vexcite.experiment.beyond import *  # noqa: F401,F403
 from vexcite.experiment.beyond_tables import *  # noqa: F401,F403
 from vexcite.experiment.controllers import *  # noqa: F401,F403
 from vexcite.experiment.profiles import *  # noqa: F401,F403
+from vexcite.experiment.recorded import *  # noqa: F401,F403
 from vexcite.experiment.stages_loops import *  # noqa: F401,F403
 from vexcite.experiment.stages_models import *  # noqa: F401,F403
 from vexcite.experiment.store import *  # noqa: F401,F403
 from vexcite.experiment.weather_files import *  # noqa: F401,F403
 
 __all__ = [*profiles.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
-           *stages_loops.__all__, *beyond.__all__, *beyond_tables.__all__]
+           *stages_loops.__all__, *beyond.__all__, *beyond_tables.__all__, *recorded.__all__]

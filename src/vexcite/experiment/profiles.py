@@ -272,6 +272,15 @@ def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None =
     )
 
 
+def paper_scale_levers() -> tuple[Lever, ...]:
+    """The paper-faithful MLP-ramp and the three best zero-shot configurations of the quick run,
+    every one with all seeds of the MLP plan (the ensembles of all of them)."""
+    best = ("MLP - Ramp (paper-faithful)", "causal, mixed schemes: ensemble, spread in the objective",
+            "mixed schemes", "causal ensemble, spread in the objective")
+    levers = {lv.name: lv for lv in default_levers()}
+    return tuple(levers[name] for name in best)
+
+
 @dataclass(frozen=True)
 class BeyondPlan:
     """Chapter 10: the levers, evaluated on the headline's targets and period."""
@@ -408,6 +417,21 @@ PROFILES: dict[str, Profile] = {
                                  "the fine-tuning and the causal Transformer with seed 0 only, ensembles of "
                                  "seeds 0 and 1")),
     "paper": Profile("paper"),
+    "paper-mlp": Profile(
+        "paper-mlp", weather_check_years=10,
+        training=dataclasses.replace(_quick_plan(), mlp=TrainingPlan().mlp),
+        mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02"),
+                    transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02")),
+        appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
+        beyond=BeyondPlan(levers=paper_scale_levers(), transformer=False),
+        reductions=("weather check over 10 generated years instead of 20",
+                    "LSTMs and Transformers as in quick: every 768th training window (every 1536th for "
+                    "validation), at most 2 epochs, 3 seeds; their MPC at 10 warm-started iterations on the "
+                    "first 2 targets for 1 January",
+                    "weight sweep (Appendix B) over 1-14 January; weight sweep and ten-week run (Appendix E): "
+                    "50 warm-started MLP iterations instead of 200",
+                    "chapter 10: the paper-faithful MLP-ramp and quick's three best configurations only, "
+                    "no causal Transformer")),
 }
 
 

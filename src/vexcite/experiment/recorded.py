@@ -1,0 +1,209 @@
+"""Recorded runs: the tables of a profile too long for the default book, kept in the repository.
+
+A bundle ``data/recorded/<profile>/`` holds the CSV tables the chapters show and ``manifest.json``:
+the commit, date, the profile's key and settings, the machine (CPU, cores, torch threads, GPU),
+library versions and the wall time of every stage, summed over the pieces the run was made in.
+``vexcite record --profile P`` writes it from the artifact store after running the chapters.
+
+A chapter shows a bundle of another profile beside its live numbers (:func:`recorded_tables`),
+labelled with its manifest (:meth:`RecordedBundle.label`), never mixed into the live tables. When the
+profile's settings have changed since the bundle was recorded, the bundle is *stale*: its key no
+longer matches, and :attr:`RecordedBundle.stale_reason` names the settings that differ.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from vexcite.experiment.profiles import PROFILES, Profile, get_profile
+from vexcite.experiment.store import artifact_dir, artifact_key, repo_root
+from vexcite.io import atomic_write
+
+__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "STAGE_LOG", "RecordedBundle", "write_bundle", "load_bundle", "recorded_tables",
+           "stage_seconds", "machine_facts"]
+
+#: where bundles live, below the repository root
+RECORDED_DIR = Path("data") / "recorded"
+#: the tables of each chapter a bundle keeps (names of ``<artifacts>/<profile>/<name>.csv``)
+RECORDED_TABLES: dict[str, tuple[str, ...]] = {
+    "03_pretraining": ("ch03_training_summary", "ch03_training_per_seed", "ch03_response_test"),
+    "05_zero_shot_mpc": ("table3_generalized_models", "ch05_per_target"),
+    "07_benchmarks": ("table4_benchmarks", "ch07_improvements", "ch07_per_target"),
+    "10_beyond_the_paper": ("ch10_levers", "ch10_per_target"),
+}
+#: the stage log every ``vexcite run`` appends to, in the profile's artifact folder
+STAGE_LOG = "stage_log.jsonl"
+
+
+@dataclass(frozen=True)
+class RecordedBundle:
+    """A recorded run as read from ``data/recorded/<profile>/``."""
+
+    #: the profile the run was made with
+    profile: str
+    #: the bundle's folder
+    folder: Path
+    #: its manifest (see :func:`write_bundle`)
+    manifest: dict
+    #: why the bundle no longer matches the profile's settings (None: it matches)
+    stale_reason: str | None = None
+    #: table name -> table
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    @property
+    def stale(self) -> bool:
+        """Whether the profile's settings changed since the run."""
+        return self.stale_reason is not None
+
+    def label(self) -> str:
+        """One line naming the run: profile, commit, date, machine, wall time (and staleness)."""
+        m = self.manifest
+        mach = m.get("machine", {})
+        hours = sum(s["seconds"] for s in m.get("stages", [])) / 3600.0
+        gpu = f", GPU {mach['gpu']}" if mach.get("gpu") else ""
+        text = (f"recorded run of profile `{self.profile}` (commit {m.get('commit', '?')[:10]}, "
+                f"{m.get('date', '?')[:10]}, {mach.get('cpu', '?')}, {mach.get('cores', '?')} cores{gpu}; "
+                f"{hours:.1f} h of stages)")
+        if self.stale:
+            text += f" — **stale**: {self.stale_reason}"
+        return text
+
+
+def machine_facts() -> dict:
+    """The machine a run is made on: CPU model, cores, torch threads, GPU (if any), library versions."""
+    import numpy
+    import torch
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+    return {"cpu": cpu or "unknown", "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+            "gpu": gpu, "python": platform.python_version(),
+            "versions": {"numpy": numpy.__version__, "pandas": pd.__version__, "torch": torch.__version__}}
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root(), capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo_root(),
+                               capture_output=True, text=True).stdout.strip()
+        return out + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def stage_seconds(profile: str | Profile) -> list[dict]:
+    """Wall time per (chapter, stage) from the profile's stage log, summed over the runs (pieces)
+    that computed it: ``[{"chapter", "stage", "seconds", "pieces"}]``."""
+    log = artifact_dir(profile) / STAGE_LOG
+    rows: dict[tuple[str, str], dict] = {}
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            try:
+                e = json.loads(line)
+            except json.JSONDecodeError:  # a line cut by a killed run
+                continue
+            r = rows.setdefault((e["chapter"], e["stage"]), {"chapter": e["chapter"], "stage": e["stage"],
+                                                             "seconds": 0.0, "pieces": 0})
+            r["seconds"] += float(e["seconds"])
+            r["pieces"] += 1
+    return list(rows.values())
+
+
+def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages: list[dict],
+                 root: Path | None = None) -> Path:
+    """Write the bundle of ``profile``: every table as ``<name>.csv`` and ``manifest.json``.
+
+    Parameters
+    ----------
+    profile : str or Profile
+        The profile the tables were computed with.
+    tables : dict
+        Table name -> DataFrame.
+    stages : list of dict
+        Wall time per stage (:func:`stage_seconds`).
+    root : path, optional
+        The repository root (default: this checkout).
+
+    Returns
+    -------
+    Path
+        The bundle's folder.
+    """
+    p = get_profile(profile)
+    folder = Path(root or repo_root()) / RECORDED_DIR / p.name
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, df in tables.items():
+        atomic_write(folder / f"{name}.csv", lambda tmp, df=df: df.to_csv(tmp, index=False))
+    manifest = {"profile": p.name, "profile_key": artifact_key(p.settings()),
+                "profile_settings": json.loads(json.dumps(p.settings(), default=str)),
+                "commit": _commit(), "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "machine": machine_facts(), "stages": stages, "tables": sorted(tables)}
+    atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
+    return folder
+
+
+def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def load_bundle(profile: str | Profile, root: Path | None = None) -> RecordedBundle | None:
+    """The recorded bundle of ``profile`` (None where there is none), checked against the profile's
+    current settings."""
+    p = get_profile(profile)
+    folder = Path(root or repo_root()) / RECORDED_DIR / p.name
+    if not (folder / "manifest.json").is_file():
+        return None
+    manifest = json.loads((folder / "manifest.json").read_text())
+    stale = None
+    if manifest.get("profile_key") != artifact_key(p.settings()):
+        now = json.loads(json.dumps(p.settings(), default=str))
+        diff = _differences(manifest.get("profile_settings", {}), now)
+        stale = ("the profile's settings changed since the run: " + ", ".join(diff[:6])
+                 + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")) if diff else \
+            "the profile's key changed since the run (a new physics revision or key rule)"
+    tables = {n: pd.read_csv(folder / f"{n}.csv") for n in manifest.get("tables", [])
+              if (folder / f"{n}.csv").is_file()}
+    return RecordedBundle(p.name, folder, manifest, stale, tables)
+
+
+def recorded_tables(live: str | Profile, name: str, root: Path | None = None,
+                    order: tuple[str, ...] | None = None) -> list[tuple[RecordedBundle, pd.DataFrame]]:
+    """The table ``name`` of every recorded bundle of a profile larger than ``live``, with its
+    bundle, to be shown beside the live table.
+
+    Profiles are ordered from small to large as ``order`` lists them (default: the order of
+    :data:`~vexcite.experiment.profiles.PROFILES`, smoke < quick < paper-mlp < paper); a profile
+    outside the order (a user's own) sees the bundles of every listed profile.
+    """
+    live_name = get_profile(live).name
+    order = tuple(PROFILES) if order is None else tuple(order)
+    larger = order[order.index(live_name) + 1:] if live_name in order else order
+    out = []
+    for prof in larger:
+        b = load_bundle(prof, root)
+        if b is not None and name in b.tables:
+            out.append((b, b.tables[name]))
+    return out

@@ -1,0 +1,67 @@
+"""Recorded bundles: written from a real stage's table with a manifest, shown beside another profile's
+live tables, and marked stale (with the settings that changed) once the profile no longer matches."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pandas as pd
+import pytest
+
+from vexcite import experiment as ex
+from vexcite import progress
+from vexcite.evaluation import cost_rows
+from vexcite.experiment import recorded
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("VEXCITE_ARTIFACTS", str(tmp_path / "artifacts"))
+    return tmp_path
+
+
+def test_stage_times_are_summed_over_the_pieces_of_a_run(store, monkeypatch):
+    log = ex.artifact_dir("smoke") / recorded.STAGE_LOG
+    monkeypatch.setenv(progress.STAGE_LOG_ENV, str(log))
+    monkeypatch.setenv(progress.CHAPTER_ENV, "03_pretraining")
+    for piece in range(2):  # a run interrupted once, then resumed
+        with pytest.raises(KeyboardInterrupt) if piece == 0 else progress.stage("never"):
+            with progress.stage("train 20 mlp models"):
+                if piece == 0:
+                    raise KeyboardInterrupt
+    log.write_text(log.read_text() + '{"chapter": "03_pretraining", "sta')  # a line cut by a killed run
+    rows = {r["stage"]: r for r in recorded.stage_seconds("smoke")}
+    assert rows["train 20 mlp models"]["pieces"] == 2 and rows["train 20 mlp models"]["seconds"] >= 0
+    assert rows["train 20 mlp models"]["chapter"] == "03_pretraining"
+    statuses = [json.loads(line)["status"] for line in log.read_text().splitlines()[:2]]
+    assert statuses == ["failed", "done"]
+
+
+def test_bundle_round_trip_beside_another_profile_and_staleness(store):
+    smoke = ex.get_profile("smoke")
+    res = ex.closed_loop(smoke, "pi")  # a real stage of chapter 4
+    table = pd.DataFrame(cost_rows(res, labels={"method": "PI controller"}))
+    stages = [{"chapter": "04_mpc", "stage": "closed loop PI", "seconds": 12.5, "pieces": 1}]
+    folder = recorded.write_bundle(smoke, {"table4_benchmarks": table}, stages, root=store)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["profile"] == "smoke" and manifest["profile_key"] == ex.artifact_key(smoke.settings())
+    assert manifest["machine"]["cores"] >= 1 and manifest["machine"]["versions"]["torch"]
+    assert manifest["stages"] == stages and manifest["commit"]
+
+    b = recorded.load_bundle("smoke", root=store)
+    assert b is not None and not b.stale
+    pd.testing.assert_frame_equal(b.tables["table4_benchmarks"], pd.read_csv(folder / "table4_benchmarks.csv"))
+    assert "recorded run of profile `smoke`" in b.label() and "stale" not in b.label()
+    # shown beside the live tables of a smaller profile only (here an order in which smoke is the larger)
+    beside = recorded.recorded_tables("quick", "table4_benchmarks", root=store, order=("quick", "smoke"))
+    assert [bb.profile for bb, _ in beside] == ["smoke"]
+    assert recorded.recorded_tables("quick", "table4_benchmarks", root=store) == []  # smoke < quick
+    assert recorded.recorded_tables("smoke", "table4_benchmarks", root=store) == []  # never its own live table
+    assert recorded.load_bundle("quick", root=store) is None
+
+    # the profile changes after the run: the same bundle is now stale, and says why
+    older = dataclasses.replace(smoke, n_targets=5)
+    recorded.write_bundle(older, {"table4_benchmarks": table}, stages, root=store)
+    b = recorded.load_bundle("smoke", root=store)
+    assert b.stale and "n_targets" in b.stale_reason and "stale" in b.label()
