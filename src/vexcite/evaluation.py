@@ -17,7 +17,7 @@ import pandas as pd
 
 from vexcite.mpc.objective import Weights
 
-__all__ = ["costs", "COST_COLUMNS", "cost_rows", "comfort_violations", "relative_improvement", "bootstrap_ci",
+__all__ = ["costs", "COST_COLUMNS", "cost_rows", "comfort_violations", "relative_improvement", "bootstrap_ci", "bootstrap_ci_seeds",
            "prediction_mae", "prediction_bias", "prediction_errors", "torch_predict_fn"]
 
 #: the cost columns of the per-target rows (:func:`cost_rows`), in the tables' order
@@ -127,6 +127,51 @@ def bootstrap_ci(bench: np.ndarray, model: np.ndarray, n: int = 2000, seed: int 
     r = (b - m) / b
     a = (1 - level) / 2
     return relative_improvement(bench.mean(), model.mean()), float(np.quantile(r, a)), float(np.quantile(r, 1 - a))
+
+
+def bootstrap_ci_seeds(bench: np.ndarray, model: np.ndarray, n: int = 2000, seed: int = 0,
+                       level: float = 0.95) -> tuple[float, float, float]:
+    """Relative improvement of ``model`` over ``bench`` with a bootstrap over targets and seeds together.
+
+    Parameters
+    ----------
+    bench, model : array (targets,) or (targets, seeds)
+        Cost per target [-], and per seed where the controller was run with several seeds (e.g. one
+        generalized model per training seed); rows are the same targets in both (paired).
+    n : int
+        Bootstrap replicates.
+    seed : int
+        Seed of the resampling.
+    level : float
+        Coverage of the interval.
+
+    Returns
+    -------
+    (estimate, low, high) : tuple of float
+        ``(mean(bench) - mean(model)) / mean(bench)`` over all targets and seeds, and the interval's
+        bounds: each replicate draws the targets with replacement (the same for both), and for a
+        two-dimensional array its seeds with replacement, so the interval holds both the spread over
+        buildings and the spread over training seeds.
+    """
+    bench, model = np.atleast_1d(np.asarray(bench, float)), np.atleast_1d(np.asarray(model, float))
+    for name, a in (("bench", bench), ("model", model)):
+        if a.ndim not in (1, 2) or a.shape[0] != bench.shape[0] or not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite costs of shape (targets,) or (targets, seeds) with the same "
+                             f"targets as bench, got shape {a.shape}")
+    rng = np.random.default_rng(seed)
+    T = bench.shape[0]
+    idx_t = rng.integers(0, T, size=(n, T))
+
+    def replicate_means(a: np.ndarray) -> np.ndarray:
+        if a.ndim == 1:
+            return a[idx_t].mean(axis=1)
+        idx_s = rng.integers(0, a.shape[1], size=(n, 1, a.shape[1]))
+        return np.take_along_axis(a[idx_t], idx_s, axis=2).mean(axis=(1, 2))
+
+    b, m = replicate_means(bench), replicate_means(model)
+    r = (b - m) / b
+    q = (1 - level) / 2
+    return relative_improvement(bench.mean(), model.mean()), float(np.quantile(r, q)), float(np.quantile(r, 1 - q))
 
 
 def prediction_mae(predict_fn, history: dict, k_from: int, k_to: int, lookback: int = 96,
