@@ -10,6 +10,7 @@ from vexcite.buildings import buildings_from_frame, target_population
 from vexcite.datasets import (DatasetSettings, StackedWindows, WindowDataset, generate_source_data, mix_datasets,
                               plan_mean_range)
 from vexcite.diagnostics import causal_sensitivity, plant_step_response, response_test
+from vexcite import experiment as ex
 from vexcite.experiment import PAPER_TRAINING, Lever
 from vexcite.models import EnsembleMLP, ModelSettings, build_model
 from vexcite.mpc import GradientMPC, GradientSettings, cost_torch
@@ -260,3 +261,25 @@ def test_causal_transformer_has_no_acausal_sensitivity(data):
     cs = causal_sensitivity(m, b["lookback"], b["future_weather"], torch.rand(3, 48))
     J = cs["jacobian"]
     assert np.all(J[:, np.triu_indices(48, 1)[0], np.triu_indices(48, 1)[1]] == 0.0) and cs["gain_0"] != 0
+
+
+def test_data_scale_profiles_change_only_the_mlp_windows_seeds_and_levers():
+    import dataclasses
+
+    p = ex.get_profile("paper-mlp")
+    q = ex.data_scale_profile(p, 16)
+    assert q.name == p.name  # the same artifact store
+    assert q.training.mlp.train == dataclasses.replace(p.training.mlp.train, stride=16, val_stride=16)
+    assert q.training.mlp.seeds == p.training.mlp.seeds[:3] and q.training.lstm == p.training.lstm
+    assert [lv.name for lv in q.beyond.levers] == list(p.data_scale.levers)
+    assert (q.loop, q.mpc, q.dataset, q.n_targets) == (p.loop, p.mpc, p.dataset, p.n_targets)
+    full = ex.data_scale_profile(p, 1)
+    n = {s: ex.lever_geometry(ex.data_scale_profile(p, s), full.beyond.levers[0].training).n_train
+         for s in p.data_scale.strides}
+    assert n[1] > n[2] > n[4] > n[8] > n[16] and 15 < n[1] / n[16] < 17
+    with pytest.raises(ValueError, match="stride must be one of"):
+        ex.data_scale_profile(p, 3)
+    with pytest.raises(ValueError, match="no data-scale plan"):
+        ex.data_scale_profile("quick", 16)
+    with pytest.raises(ValueError, match="strides must be integers"):
+        ex.DataScalePlan(strides=(0,))

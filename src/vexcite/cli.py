@@ -282,7 +282,7 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     import pandas as pd
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.recorded import RECORDED_TABLES, stage_seconds, write_bundle
+    from vexcite.experiment.recorded import OPTIONAL_TABLES, RECORDED_TABLES, stage_seconds, write_bundle
 
     p = get_profile(profile)
     chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
@@ -293,6 +293,8 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     for chapter in chosen:
         for name in RECORDED_TABLES[chapter]:
             f = artifact_dir(p) / f"{name}.csv"
+            if not f.is_file() and name in OPTIONAL_TABLES and not OPTIONAL_TABLES[name](p):
+                continue  # a study this profile does not run
             if not f.is_file():
                 raise RuntimeError(f"chapter {chapter} ran but wrote no table {f}")
             tables[name] = pd.read_csv(f)

@@ -6,7 +6,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-__all__ = ["nominal_power", "weather_check", "trajectories", "step_response", "plant_trajectories"]
+__all__ = ["ARCH_LABELS", "SCHEME_LABELS", "nominal_power", "weather_check", "trajectories", "fmu_parity", "step_response", "excitation_signals",
+           "coverage_histograms", "learning_curves", "response_bars", "closed_loop_trajectories", "cost_boxplots",
+           "accuracy_vs_cost", "discomfort_vs_heating", "mae_bars", "weekly_costs", "lever_gaps",
+           "plant_trajectories", "data_scale"]
 
 CITY_COLORS = {
     "Munich": "#1f77b4", "Amsterdam": "#ff7f0e", "Bratislava": "#2ca02c", "Belgrade": "#d62728",
@@ -422,5 +425,30 @@ def plant_trajectories(runs: dict, targets: list[int], days: float = 7.0):
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = ax2.get_legend_handles_labels()
         ax.legend(h1 + h2, l1 + l2, fontsize=7, frameon=False, loc="upper right", ncol=5)
+    fig.tight_layout()
+    return fig
+
+
+def data_scale(table: pd.DataFrame):
+    """MPC cost above the oracle [%] against the number of training windows, per configuration:
+    the mean over seeds of the mean over targets, with the seeds' range as a band.
+
+    ``table``: rows of :func:`vexcite.experiment.data_scale_evaluation` (``config``, ``seed``,
+    ``train_windows``, ``target``, ``total``; the oracle's rows have ``train_windows`` 0).
+    """
+    oracle = table[table.train_windows == 0].groupby("target").total.mean()
+    runs = table[table.train_windows > 0]
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    for i, (config, d) in enumerate(runs.groupby("config", sort=False)):
+        per_seed = d.groupby(["train_windows", "seed"]).total.mean().reset_index()
+        gap = per_seed.assign(gap=100 * (per_seed.total / oracle.loc[d.target.unique()].mean() - 1))
+        g = gap.groupby("train_windows").gap.agg(["mean", "min", "max"])
+        ax.plot(g.index, g["mean"], "o-", color=f"C{i}", label=config)
+        ax.fill_between(g.index, g["min"], g["max"], color=f"C{i}", alpha=0.2, lw=0)
+    ax.set_xscale("log")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_xlabel("training windows (log scale)")
+    ax.set_ylabel("January cost above the oracle MPC [%]")
+    ax.legend(fontsize=8, frameon=False)
     fig.tight_layout()
     return fig

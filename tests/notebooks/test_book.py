@@ -51,9 +51,9 @@ EXPECTED = {
                                   "appendixE_weekly.csv", "appendixD_mae.png", "appendixE_weekly.png"]},
     "09_performance": {"figures": 0, "tables": 3,
                        "artifacts": ["ch09_simulation.csv", "ch09_training.csv", "ch09_mpc_time.csv"]},
-    "10_beyond_the_paper": {"figures": 1, "tables": 2,
+    "10_beyond_the_paper": {"figures": 2, "tables": 3,
                             "artifacts": ["ch10_levers.csv", "ch10_gap_to_oracle.png", "ch10_per_target.csv",
-                                          "ch10_architectures.csv"]},
+                                          "ch10_architectures.csv", "ch10_data_scale.csv", "ch10_data_scale.png"]},
     "99_reproducibility": {"figures": 0, "tables": 1, "artifacts": ["reproducibility_reductions.csv"]},
 }
 #: chapter 11 runs the reference FMU where a BuilDa folder is named, and otherwise says how to get it

@@ -28,7 +28,7 @@ from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
 
 __all__ = ["ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "LEVER_DATA", "TrainingConfig",
-           "PAPER_TRAINING", "Lever", "default_levers", "BeyondPlan", "ReferencePlan", "Profile", "PROFILES",
+           "PAPER_TRAINING", "Lever", "default_levers", "paper_scale_levers", "BeyondPlan", "ReferencePlan", "DataScalePlan", "Profile", "PROFILES",
            "WEATHER_DIR_ENV", "get_profile", "banner"]
 
 
@@ -317,6 +317,26 @@ class ReferencePlan:
     check_buildings: int = 4
 
 
+@dataclass(frozen=True)
+class DataScalePlan:
+    """How the MPC cost depends on the training data (chapter 10): chosen levers retrained on every
+    ``stride``-th training window, the rest of the profile's MLP plan unchanged."""
+
+    #: keep every stride-th training (and validation) window; 1 is the paper's protocol
+    strides: tuple[int, ...] = (16, 8, 4, 2, 1)
+    #: seeds per stride (the first n of the MLP plan's; an ensemble lever averages them)
+    seeds: int = 3
+    #: the levers retrained (names of the profile's chapter-10 levers)
+    levers: tuple[str, ...] = ("MLP - Ramp (paper-faithful)",
+                               "causal, mixed schemes: ensemble, spread in the objective")
+
+    def __post_init__(self):
+        if not self.strides or any(not isinstance(s, int) or s < 1 for s in self.strides):
+            raise ValueError(f"strides must be integers >= 1, got {self.strides!r}")
+        if not isinstance(self.seeds, int) or self.seeds < 1:
+            raise ValueError(f"seeds must be an integer >= 1, got {self.seeds!r}")
+
+
 # ---------------------------------------------------------------------------------------------
 # The profile
 # ---------------------------------------------------------------------------------------------
@@ -362,6 +382,8 @@ class Profile:
     weather_dir: str | None = optional_field(None)
     #: chapter 11, the paper's own simulator in the loop
     reference: ReferencePlan = field(default_factory=ReferencePlan)
+    #: chapter 10's study of the cost against the amount of training data (None: not run live)
+    data_scale: DataScalePlan | None = optional_field(None)
 
     def to_dict(self) -> dict:
         """Every setting, as a plain dict."""
@@ -391,6 +413,7 @@ PROFILES: dict[str, Profile] = {
                      mpc=MPCPlan(*(NeuralMPCPlan(GradientSettings(iterations=10)) for _ in range(3))),
                      appendix=AppendixPlan(tenweek_end="2025-01-08"),
                      beyond=BeyondPlan(finetune_epochs=2),
+                     data_scale=DataScalePlan(strides=(96, 48), seeds=1),
                      reductions=("8 source buildings instead of 64",
                                  "weather check over 2 generated years instead of 20",
                                  "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed",
@@ -424,6 +447,7 @@ PROFILES: dict[str, Profile] = {
                     transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02")),
         appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
         beyond=BeyondPlan(levers=paper_scale_levers(), transformer=False),
+        data_scale=DataScalePlan(),
         reductions=("weather check over 10 generated years instead of 20",
                     "LSTMs and Transformers as in quick: every 768th training window (every 1536th for "
                     "validation), at most 2 epochs, 3 seeds; their MPC at 10 warm-started iterations on the "

@@ -27,7 +27,7 @@ from vexcite.experiment.profiles import PROFILES, Profile, get_profile
 from vexcite.experiment.store import artifact_dir, artifact_key, repo_root
 from vexcite.io import atomic_write
 
-__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "STAGE_LOG", "RecordedBundle", "write_bundle", "load_bundle", "recorded_tables",
+__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "STAGE_LOG", "RecordedBundle", "write_bundle", "load_bundle", "recorded_tables",
            "stage_seconds", "machine_facts"]
 
 #: where bundles live, below the repository root
@@ -37,8 +37,10 @@ RECORDED_TABLES: dict[str, tuple[str, ...]] = {
     "03_pretraining": ("ch03_training_summary", "ch03_training_per_seed", "ch03_response_test"),
     "05_zero_shot_mpc": ("table3_generalized_models", "ch05_per_target"),
     "07_benchmarks": ("table4_benchmarks", "ch07_improvements", "ch07_per_target"),
-    "10_beyond_the_paper": ("ch10_levers", "ch10_per_target"),
+    "10_beyond_the_paper": ("ch10_levers", "ch10_per_target", "ch10_data_scale"),
 }
+#: tables only some profiles compute: name -> whether a profile computes it
+OPTIONAL_TABLES = {"ch10_data_scale": lambda p: p.data_scale is not None}
 #: the stage log every ``vexcite run`` appends to, in the profile's artifact folder
 STAGE_LOG = "stage_log.jsonl"
 

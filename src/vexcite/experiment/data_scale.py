@@ -1,0 +1,85 @@
+"""Chapter 10: how the MPC cost depends on the amount of training data.
+
+The levers of a profile's :class:`~vexcite.experiment.profiles.DataScalePlan` are retrained on every
+``stride``-th training and validation window of the sources (the rest of the MLP plan unchanged:
+up to its epochs with its patience, its seeds), and run in the headline's closed loop; the table
+holds the cost per (stride, configuration, seed, target) beside the oracle MPC's. Each stride is
+the profile with only the MLP plan's strides, seeds and levers replaced, so its models and loops are
+ordinary artifacts of the profile's store (keyed by those settings: stride 1 with the profile's own
+seeds is the same file as the profile's own models).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pandas as pd
+
+from vexcite.evaluation import cost_rows
+from vexcite.experiment.beyond import lever_geometry, lever_loops
+from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.profiles import BeyondPlan, Profile, get_profile
+from vexcite.experiment.stages_loops import closed_loop, loop_signature
+from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
+from vexcite.progress import stage
+
+__all__ = ["data_scale_profile", "data_scale_evaluation"]
+
+
+def data_scale_profile(profile: str | Profile, stride: int) -> Profile:
+    """The profile with its MLPs trained on every ``stride``-th window, the data-scale plan's seeds
+    and only the plan's levers in chapter 10 (same name, so the same artifact store)."""
+    p = get_profile(profile)
+    plan = p.data_scale
+    if plan is None:
+        raise ValueError(f"profile {p.name!r} has no data-scale plan (Profile.data_scale is None)")
+    if stride not in plan.strides:
+        raise ValueError(f"stride must be one of the plan's {plan.strides}, got {stride!r}")
+    mlp = p.training.mlp
+    if plan.seeds > len(mlp.seeds):
+        raise ValueError(f"the data-scale plan asks {plan.seeds} seeds, the MLP plan has {len(mlp.seeds)}")
+    train = dataclasses.replace(mlp.train, stride=stride, val_stride=stride)
+    training = dataclasses.replace(p.training, mlp=dataclasses.replace(mlp, train=train,
+                                                                       seeds=tuple(mlp.seeds[:plan.seeds])))
+    levers = {lv.name: lv for lv in p.beyond.levers}
+    missing = [n for n in plan.levers if n not in levers]
+    if missing:
+        raise ValueError(f"data-scale levers {missing} are not levers of profile {p.name!r}")
+    beyond = BeyondPlan(levers=tuple(dataclasses.replace(levers[n], seeds=None) for n in plan.levers),
+                        gradient=p.beyond.gradient, transformer=False)
+    return dataclasses.replace(p, training=training, beyond=beyond)
+
+
+def data_scale_evaluation(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """Cost per (stride, configuration, seed, target) of the data-scale plan, and the oracle's.
+
+    Columns: ``stride``, ``train_windows`` (training windows of the configuration), ``config``,
+    ``seed`` (-1: the oracle or an ensemble), ``target`` and the cost columns of
+    :func:`vexcite.evaluation.cost_rows`. Cached as CSV keyed by the loops it reads.
+    """
+    p = get_profile(profile)
+    if p.data_scale is None:
+        raise ValueError(f"profile {p.name!r} has no data-scale plan (Profile.data_scale is None)")
+    oracle = closed_loop(p, "oracle", progress=progress)
+    runs = []
+    for stride in p.data_scale.strides:
+        q = data_scale_profile(p, stride)
+        loops = lever_loops(q, progress=progress)
+        for lv in q.beyond.levers:
+            n_train = lever_geometry(q, lv.training).n_train
+            for seed, r in loops[lv.name].items():
+                runs.append((stride, n_train, lv.name, -1 if seed is None else int(seed), r))
+    key = artifact_key("data-scale", loop_signature(oracle), [[s, n, c, sd, *loop_signature(r)]
+                                                              for s, n, c, sd, r in runs])
+    w = p.loop.weights
+
+    def compute() -> pd.DataFrame:
+        with stage("chapter 10: costs against the amount of training data"):
+            rows = cost_rows(oracle, w, labels={"stride": 0, "train_windows": 0, "config": BaselineSpec("oracle").label,
+                                                "seed": -1})
+            for stride, n_train, config, seed, r in runs:
+                rows += cost_rows(r, w, labels={"stride": stride, "train_windows": n_train, "config": config,
+                                                "seed": seed})
+            return pd.DataFrame(rows)
+
+    return cached(artifact_dir(p) / f"data_scale-{key}.csv", compute, write_table, read_table)
