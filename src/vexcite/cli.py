@@ -85,14 +85,12 @@ class _ProgressRelay:
 
     def __enter__(self):
         self.path.write_text("")
-        os.environ[PROGRESS_FILE_ENV] = str(self.path)
         self._thread.start()
         return self
 
     def __exit__(self, *exc):
         self._stop.set()
         self._thread.join()
-        os.environ.pop(PROGRESS_FILE_ENV, None)
         self.path.unlink(missing_ok=True)
 
     def _run(self):
@@ -169,9 +167,10 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
             stale.unlink()
         fd, tmp = tempfile.mkstemp(prefix=f".{source.stem}.", suffix=".ipynb", dir=out_dir)
         os.close(fd)
-        relay = (_ProgressRelay(out_dir / f".{source.stem}.progress", f"[vexcite]   {source.stem[:2]} |")
-                 if progress else contextlib.nullcontext())
-        kernel_env = _environment({CHAPTER_ENV: source.stem, STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG)})
+        progress_file = out_dir / f".{source.stem}.progress"
+        relay = _ProgressRelay(progress_file, f"[vexcite]   {source.stem[:2]} |") if progress else contextlib.nullcontext()
+        kernel_env = _environment({CHAPTER_ENV: source.stem, STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG),
+                                   **({PROGRESS_FILE_ENV: str(progress_file)} if progress else {})})
         try:
             with kernel_env, relay:
                 for attempt in (1, 2):
