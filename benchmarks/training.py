@@ -4,7 +4,10 @@ MLP 17 min, Transformer 51 min, LSTM 5 h 25 min in total).
 
 An epoch over 537,664 windows is long for the LSTM and Transformer on a CPU, so their time per
 epoch is extrapolated from a timed run of ``--steps`` optimiser steps (default 30); the MLP runs a
-full epoch. Run: ``.venv/bin/python benchmarks/training.py [--steps N] [--full]``
+full epoch. Then the stacked training of the paper-scale MLPs (20 members: 4 schemes x 5 seeds, as
+``vexcite record --profile paper-mlp`` trains them) per optimiser step, with Adam's per-tensor loop
+and with its fused kernel (the default), in one run. Run:
+``.venv/bin/python benchmarks/training.py [--steps N] [--full] [--stacked-only]``
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import torch
 from vexcite import experiment as ex
 from vexcite.datasets import WindowDataset
 from vexcite.models import PAPER_SETTINGS, build_model
+from vexcite.training import TrainSettings, train_stacked
 
 PAPER = {"mlp": "17 min", "lstm": "5 h 25 min", "transformer": "51 min"}
 
@@ -26,16 +30,41 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--full", action="store_true", help="time full epochs for every architecture")
+    ap.add_argument("--stacked-only", action="store_true", help="only the stacked MLP training")
     a = ap.parse_args()
     data = ex.source_datasets("quick", schemes=["ramp"], progress=False)["ramp"]
     ds = WindowDataset(data, "A", stride=1)
     dev = "cuda" if torch.cuda.is_available() else "cpu"
     print(f"device: {dev}, torch threads: {torch.get_num_threads()}, cores: {os.cpu_count()}, "
           f"training windows: {len(ds):,}")
+    if not a.stacked_only:
+        single(ds, dev, a)
+    stacked(data, len(ds))
+
+
+def stacked(data, n_full: int, members: int = 20, steps: int = 300) -> None:
+    """Seconds per step of ``members`` stacked paper MLPs (batch 64), per-tensor vs fused Adam."""
+    s, bs, lr = PAPER_SETTINGS["mlp"]
+    tr = WindowDataset(data, "A", stride=1, n_windows=bs * steps)
+    va = WindowDataset(data, "B", stride=1, n_windows=2048)
+    per_step = {}
+    for fused in (False, True):
+        group = [(tr, va, TrainSettings(batch_size=bs, lr=lr, epochs=1, seed=i, fused_adam=fused))
+                 for i in range(members)]
+        res = train_stacked(s, group, progress=False)
+        per_step[fused] = res[0].seconds * members / steps
+    for fused, how in ((False, "Adam, per-tensor loop"), (True, "Adam, fused kernel   ")):
+        print(f"{members} stacked MLPs, batch {bs}, {how}: {per_step[fused] * 1e3:6.1f} ms/step, "
+              f"{per_step[fused] * -(-n_full // bs):5.0f} s/epoch of {n_full:,} windows")
+    print(f"fused / per-tensor: {per_step[True] / per_step[False]:.2f} (same algorithm, other rounding)")
+
+
+def single(ds, dev, a) -> None:
+    """Seconds per step and per epoch of each architecture alone."""
     for arch, (s, bs, lr) in PAPER_SETTINGS.items():
         torch.manual_seed(0)
         m = build_model(s, ds.normalization).to(dev)
-        opt = torch.optim.Adam(m.parameters(), lr=lr)
+        opt = torch.optim.Adam(m.parameters(), lr=lr, fused=True)
         steps_per_epoch = -(-len(ds) // bs)
         limit = steps_per_epoch if (arch == "mlp" or a.full) else a.steps
         t, n = None, 0

@@ -1,5 +1,7 @@
 """Generalized models and their training on small real problems (paper §2.3.2, Appendix A)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -201,6 +203,22 @@ def test_stacked_training_equals_separate_training(data, tmp_path):
                       progress=False)
     with pytest.raises(ValueError, match="equal length"):
         train_stacked(s, [(tr, va, ts[0]), (WindowDataset(data, "A", stride=30), va, ts[1])], progress=False)
+    with pytest.raises(ValueError, match="share fused_adam"):
+        train_stacked(s, [(tr, va, ts[0]), (tr, va, TrainSettings(**{**ts[1].to_dict(), "fused_adam": False}))],
+                      progress=False)
+
+
+def test_fused_adam_is_the_same_algorithm(data):
+    """Adam's fused kernel and its per-tensor loop train the same model up to float rounding."""
+    tr = WindowDataset(data, "A", stride=25)
+    va = WindowDataset(data, "B", stride=50)
+    s = ModelSettings("mlp", hidden=32, layers=3)
+    ts = TrainSettings(batch_size=8, lr=1e-2, epochs=1, seed=3, device="cpu")
+    fused, loop = (train(s, tr, va, dataclasses.replace(ts, fused_adam=f), progress=False) for f in (True, False))
+    assert not torch.equal(_weights(fused.model), _weights(loop.model))  # rounded differently ...
+    torch.testing.assert_close(_weights(fused.model), _weights(loop.model), rtol=1e-3, atol=1e-5)  # ... same steps
+    with pytest.raises(ValueError, match="fused_adam must be True or False"):
+        TrainSettings(fused_adam=1)
 
 
 def test_causal_mlp_has_exactly_zero_acausal_sensitivity(batch, data):

@@ -453,14 +453,13 @@ class WindowDataset:
         feats = list(dict.fromkeys(LOOKBACK_FEATURES + FUTURE_FEATURES + ("u",)))
         arr = d[feats].to_numpy(np.float32).reshape(len(ids), n, len(feats))
         self._data = torch.from_numpy(np.ascontiguousarray(arr))
-        self._lb_cols = [feats.index(c) for c in LOOKBACK_FEATURES]
-        self._fw_cols = [feats.index(c) for c in FUTURE_FEATURES]
+        self._lb_cols = _columns([feats.index(c) for c in LOOKBACK_FEATURES])
+        self._fw_cols = _columns([feats.index(c) for c in FUTURE_FEATURES])
         self._u_col = feats.index("u")
         self._T_col = feats.index("T")
         self.series_length = n
         self.windows_per_series = (n - W) // self.stride + 1
         self.normalization = df.attrs.get("normalization") or normalization_stats(df)
-        self._arange = torch.arange(W)
         total = len(self.ids) * self.windows_per_series
         self._map = None
         if n_windows is not None:
@@ -494,16 +493,15 @@ class WindowDataset:
         idx = self._raw(idx)
         s = idx // self.windows_per_series
         o = (idx % self.windows_per_series) * self.stride
-        rows = o[:, None] + self._arange[None, :]
-        win = self._data[s[:, None], rows]  # (B, W, F)
-        lb, H = self.lookback, self.horizon
-        return {
-            "lookback": win[:, :lb][:, :, self._lb_cols],
-            "future_weather": win[:, lb:][:, :, self._fw_cols],
-            "future_u": win[:, lb:, self._u_col],
-            "target": win[:, lb:, self._T_col],
-            "building": s,
-        }
+        return {**self._split_windows(_gather_windows(self._data, s, o, self.lookback + self.horizon)),
+                "building": s}
+
+    def _split_windows(self, win) -> dict:
+        """The model inputs and targets of windows ``win`` (B, W, F); views of it where the
+        columns are contiguous."""
+        lb = self.lookback
+        return {"lookback": win[:, :lb, self._lb_cols], "future_weather": win[:, lb:, self._fw_cols],
+                "future_u": win[:, lb:, self._u_col], "target": win[:, lb:, self._T_col]}
 
     def __getitem__(self, i):
         b = self.__getitems__([i])
@@ -571,11 +569,20 @@ class StackedWindows:
         g = self._map[rep(self._map_off) + idx]
         wps = rep(self._wps)
         s = rep(self._off) + g // wps
-        rows = ((g % wps) * rep(self._stride))[:, None] + d._arange[None, :]
-        win = self._data[s[:, None], rows]
-        lb = d.lookback
-        return {"lookback": win[:, :lb][:, :, d._lb_cols], "future_weather": win[:, lb:][:, :, d._fw_cols],
-                "future_u": win[:, lb:, d._u_col], "target": win[:, lb:, d._T_col]}
+        return d._split_windows(_gather_windows(self._data, s, (g % wps) * rep(self._stride), d.lookback + d.horizon))
+
+
+def _columns(cols: list[int]):
+    """A slice for a run of consecutive columns (indexing with it gives a view), else the list."""
+    return slice(cols[0], cols[-1] + 1) if cols == list(range(cols[0], cols[-1] + 1)) else cols
+
+
+def _gather_windows(data, series, origin, width: int):
+    """Windows (B, width, F) of the series table ``data`` (S, n, F): rows ``origin`` to
+    ``origin + width`` of series ``series`` (both (B,) long tensors), one block copy per window."""
+    S, n, F = data.shape
+    data = data.contiguous()
+    return data.as_strided((S, n - width + 1, width, F), (n * F, F, F, 1))[series, origin]
 
 
 def _identity(batch):

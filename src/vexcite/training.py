@@ -52,6 +52,9 @@ class TrainSettings:
     seed: int = 0
     #: "auto" (CUDA if available), "cpu" or "cuda"
     device: str = "auto"
+    #: Adam's fused kernel (one pass over the weights per step, about 10x faster than the
+    #: per-tensor loop on a CPU for the stacked MLPs); the same algorithm, rounded differently
+    fused_adam: bool = True
     #: beyond the paper: Gaussian noise on the lookback and weather inputs during training, in units
     #: of each feature's standard deviation (0: none)
     input_noise: float = optional_field(0.0)
@@ -76,6 +79,8 @@ class TrainSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v >= 0):
                 raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        if not isinstance(self.fused_adam, bool):
+            raise ValueError(f"fused_adam must be True or False, got {self.fused_adam!r}")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"device must be 'auto', 'cpu' or 'cuda', got {self.device!r}")
 
@@ -122,6 +127,11 @@ def resolve_device(device: str) -> torch.device:
 
 def _to(batch: dict, device) -> dict:
     return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def _adam(params, ts: TrainSettings) -> torch.optim.Adam:
+    """Adam with the learning rate of ``ts`` (PyTorch's defaults otherwise), fused where ``ts`` says."""
+    return torch.optim.Adam(params, lr=ts.lr, fused=ts.fused_adam)
 
 
 def _load_checkpoint(checkpoint, key, device) -> dict | None:
@@ -295,7 +305,7 @@ def train(settings: ModelSettings, train_ds, val_ds, ts: TrainSettings = TrainSe
     device = resolve_device(ts.device)
     torch.manual_seed(ts.seed)
     model = build_model(settings, train_ds.normalization).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=ts.lr)
+    opt = _adam(model.parameters(), ts)
     stop = EarlyStopping(ts.epochs, ts.patience)
     key = {"model": settings.to_dict(), "train": ts.to_dict(), "n_train": len(train_ds), "n_val": len(val_ds)}
     loop = EpochLoop(checkpoint, key, device, total=ts.epochs, desc=desc or settings.arch, progress=progress,
@@ -379,7 +389,7 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
     settings : ModelSettings or list of ModelSettings
         The model settings of every member, or one per member (they may differ in ``causal`` only).
     members : list of Member or of (train_ds, val_ds, TrainSettings)
-        The members' data and settings. Members must share ``batch_size``, ``lr`` and ``device``
+        The members' data and settings. Members must share ``batch_size``, ``lr``, ``device`` and ``fused_adam``
         and have training (and validation) sets of equal length, so that their batches line up;
         ``epochs``, ``patience``, ``seed``, ``input_noise``, ``horizon_tau`` and
         ``acausal_penalty`` are per member.
@@ -430,7 +440,7 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
         if dataclasses.replace(s_, causal=False) != dataclasses.replace(sets[0], causal=False):
             raise ValueError("stacked members' model settings may differ in 'causal' only")
     tss = [m.settings for m in members]
-    for name in ("batch_size", "lr", "device"):
+    for name in ("batch_size", "lr", "device", "fused_adam"):
         vals = {getattr(t, name) for t in tss}
         if len(vals) > 1:
             raise ValueError(f"stacked members must share {name}; got {sorted(map(str, vals))}")
@@ -454,7 +464,7 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
             net_i.load_state_dict(init[i].state_dict())
             nets.append(net_i)
     net = StackedMLP(nets, trainable=True).to(device)
-    opt = torch.optim.Adam(net.parameters(), lr=tss[0].lr)
+    opt = _adam(net.parameters(), tss[0])
     stops = [EarlyStopping(t.epochs, t.patience) for t in tss]
     active = [True] * M
     same = all(s_ == sets[0] for s_ in sets)
