@@ -35,7 +35,7 @@ def test_stage_times_are_summed_over_the_pieces_of_a_run(store, monkeypatch):
     assert rows["train 20 mlp models"]["pieces"] == 2 and rows["train 20 mlp models"]["seconds"] >= 0
     assert rows["train 20 mlp models"]["chapter"] == "03_pretraining"
     statuses = [json.loads(line)["status"] for line in log.read_text().splitlines()[:2]]
-    assert statuses == ["failed", "done"]
+    assert statuses == ["interrupted", "done"]
 
 
 def test_bundle_round_trip_beside_another_profile_and_staleness(store):

@@ -110,19 +110,29 @@ def stage(name: str) -> Iterator[None]:
     ----------
     name : str
         What the stage does, e.g. "train the 12 generalized models".
+
+    Notes
+    -----
+    Where ``VEXCITE_STAGE_LOG`` names a file, each stage appends one JSON line to it: chapter,
+    stage, seconds, status and date. The status is "done", "failed" (an exception) or
+    "interrupted" (a keyboard interrupt, as when a long run is stopped to go on later from its
+    artifacts); the time of every piece counts.
     """
     announce(f">> {name}")
     t0 = time.perf_counter()
-    ok = False
+    status = "failed"
     try:
         yield
-        ok = True
+        status = "done"
+    except KeyboardInterrupt:  # a run stopped to go on later (in pieces): its time still counts
+        status = "interrupted"
+        raise
     finally:
         seconds = time.perf_counter() - t0
-        announce(f"<< {name}: {'done' if ok else 'failed'} in {seconds:.1f} s")
+        announce(f"<< {name}: {status} in {seconds:.1f} s")
         log = os.environ.get(STAGE_LOG_ENV)
         if log:
             entry = {"chapter": os.environ.get(CHAPTER_ENV, ""), "stage": name, "seconds": round(seconds, 3),
-                     "status": "done" if ok else "failed", "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
+                     "status": status, "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
             with open(log, "a", encoding="utf-8") as f:
                 f.write(json.dumps(entry) + "\n")
