@@ -26,6 +26,7 @@ def test_stage_times_are_summed_over_the_pieces_of_a_run(store, monkeypatch):
     monkeypatch.setenv(progress.STAGE_LOG_ENV, str(log))
     monkeypatch.setenv(progress.CHAPTER_ENV, "03_pretraining")
     for piece in range(2):  # a run interrupted once, then resumed
+        recorded.log_run("smoke")
         with pytest.raises(KeyboardInterrupt) if piece == 0 else progress.stage("never"):
             with progress.stage("train 20 mlp models"):
                 if piece == 0:
@@ -34,8 +35,11 @@ def test_stage_times_are_summed_over_the_pieces_of_a_run(store, monkeypatch):
     rows = {r["stage"]: r for r in recorded.stage_seconds("smoke")}
     assert rows["train 20 mlp models"]["pieces"] == 2 and rows["train 20 mlp models"]["seconds"] >= 0
     assert rows["train 20 mlp models"]["chapter"] == "03_pretraining"
-    statuses = [json.loads(line)["status"] for line in log.read_text().splitlines()[:2]]
-    assert statuses == ["interrupted", "done"]
+    statuses = [json.loads(line).get("status") for line in log.read_text().splitlines()[:4]]
+    assert statuses == [None, "interrupted", None, "done"]
+    pieces = recorded.run_pieces("smoke")
+    assert len(pieces) == 2 and all(pc["commit"] and pc["machine"]["cores"] >= 1 for pc in pieces)
+    assert pieces[0]["machine"]["torch_threads"] >= 1 and pieces[0]["date"] <= pieces[1]["date"]
 
 
 def test_bundle_round_trip_beside_another_profile_and_staleness(store):
@@ -43,8 +47,10 @@ def test_bundle_round_trip_beside_another_profile_and_staleness(store):
     res = ex.closed_loop(smoke, "pi")  # a real stage of chapter 4
     table = pd.DataFrame(cost_rows(res, labels={"method": "PI controller"}))
     stages = [{"chapter": "04_mpc", "stage": "closed loop PI", "seconds": 12.5, "pieces": 1}]
-    folder = recorded.write_bundle(smoke, {"table4_benchmarks": table}, stages, root=store)
+    pieces = [{"commit": "0123456789abcdef", "date": "2026-01-01T00:00:00+00:00", "machine": recorded.machine_facts()}]
+    folder = recorded.write_bundle(smoke, {"table4_benchmarks": table}, stages, pieces, root=store)
     manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["pieces"] == pieces
     assert manifest["profile"] == "smoke" and manifest["profile_key"] == ex.artifact_key(smoke.settings())
     assert manifest["machine"]["cores"] >= 1 and manifest["machine"]["versions"]["torch"]
     assert manifest["stages"] == stages and manifest["commit"]
@@ -53,6 +59,7 @@ def test_bundle_round_trip_beside_another_profile_and_staleness(store):
     assert b is not None and not b.stale
     pd.testing.assert_frame_equal(b.tables["table4_benchmarks"], pd.read_csv(folder / "table4_benchmarks.csv"))
     assert "recorded run of profile `smoke`" in b.label() and "stale" not in b.label()
+    assert "earlier pieces ran at commit 0123456789" in b.label()  # a piece at another commit is named
     # shown beside the live tables of a smaller profile only (here an order in which smoke is the larger)
     beside = recorded.recorded_tables("quick", "table4_benchmarks", root=store, order=("quick", "smoke"))
     assert [bb.profile for bb, _ in beside] == ["smoke"]

@@ -145,9 +145,10 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     import papermill as pm
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.recorded import STAGE_LOG
+    from vexcite.experiment.recorded import STAGE_LOG, log_run
 
     p = get_profile(profile)
+    log_run(p)
     root = _root()
     build_dir = Path(build_dir or root / "_build") / p.name
     out_dir = build_dir / "src" / "notebooks"
@@ -281,7 +282,7 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     import pandas as pd
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.recorded import OPTIONAL_TABLES, RECORDED_TABLES, stage_seconds, write_bundle
+    from vexcite.experiment.recorded import OPTIONAL_TABLES, RECORDED_TABLES, run_pieces, stage_seconds, write_bundle
 
     p = get_profile(profile)
     chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
@@ -297,7 +298,7 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
             if not f.is_file():
                 raise RuntimeError(f"chapter {chapter} ran but wrote no table {f}")
             tables[name] = pd.read_csv(f)
-    folder = write_bundle(p, tables, stage_seconds(p))
+    folder = write_bundle(p, tables, stage_seconds(p), run_pieces(p))
     print(f"[vexcite] recorded {len(tables)} tables of profile {p.name} in {folder}", flush=True)
     return folder
 

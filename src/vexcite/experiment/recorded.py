@@ -28,7 +28,7 @@ from vexcite.experiment.store import artifact_dir, artifact_key, repo_root
 from vexcite.io import atomic_write
 
 __all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "STAGE_LOG", "RecordedBundle", "write_bundle", "load_bundle", "recorded_tables",
-           "stage_seconds", "machine_facts"]
+           "stage_seconds", "machine_facts", "log_run", "run_pieces"]
 
 #: where bundles live, below the repository root
 RECORDED_DIR = Path("data") / "recorded"
@@ -74,6 +74,9 @@ class RecordedBundle:
         text = (f"recorded run of profile `{self.profile}` (commit {m.get('commit', '?')[:10]}, "
                 f"{m.get('date', '?')[:10]}, {mach.get('cpu', '?')}, {mach.get('cores', '?')} cores{gpu}; "
                 f"{hours:.1f} h of stages)")
+        commits = sorted({pc["commit"][:10] for pc in m.get("pieces", [])} - {m.get("commit", "?")[:10]})
+        if commits:
+            text += f"; earlier pieces ran at commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}"
         if self.stale:
             text += f" — **stale**: {self.stale_reason}"
         return text
@@ -114,12 +117,8 @@ def stage_seconds(profile: str | Profile) -> list[dict]:
     that computed it: ``[{"chapter", "stage", "seconds", "pieces"}]``."""
     log = artifact_dir(profile) / STAGE_LOG
     rows: dict[tuple[str, str], dict] = {}
-    if log.is_file():
-        for line in log.read_text().splitlines():
-            try:
-                e = json.loads(line)
-            except json.JSONDecodeError:  # a line cut by a killed run
-                continue
+    for e in _log_entries(profile):
+        if "stage" in e:
             r = rows.setdefault((e["chapter"], e["stage"]), {"chapter": e["chapter"], "stage": e["stage"],
                                                              "seconds": 0.0, "pieces": 0})
             r["seconds"] += float(e["seconds"])
@@ -127,8 +126,38 @@ def stage_seconds(profile: str | Profile) -> list[dict]:
     return list(rows.values())
 
 
+def _log_entries(profile: str | Profile) -> list[dict]:
+    log = artifact_dir(profile) / STAGE_LOG
+    out = []
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError:  # a line cut by a killed run
+                continue
+    return out
+
+
+def log_run(profile: str | Profile) -> dict:
+    """Append the start of a run (one piece of a run made in pieces) to the profile's stage log:
+    commit, date and machine (:func:`machine_facts`); returns the entry."""
+    entry = {"run": {"commit": _commit(), "date": _now(), "machine": machine_facts()}}
+    with open(artifact_dir(profile) / STAGE_LOG, "a", encoding="utf-8") as f:
+        f.write(json.dumps(entry) + "\n")
+    return entry
+
+
+def run_pieces(profile: str | Profile) -> list[dict]:
+    """The runs logged for ``profile`` (:func:`log_run`), oldest first: commit, date, machine."""
+    return [e["run"] for e in _log_entries(profile) if "run" in e]
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
 def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages: list[dict],
-                 root: Path | None = None) -> Path:
+                 pieces: list[dict] | None = None, root: Path | None = None) -> Path:
     """Write the bundle of ``profile``: every table as ``<name>.csv`` and ``manifest.json``.
 
     Parameters
@@ -139,6 +168,8 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
         Table name -> DataFrame.
     stages : list of dict
         Wall time per stage (:func:`stage_seconds`).
+    pieces : list of dict, optional
+        The runs (pieces) that computed them (:func:`run_pieces`).
     root : path, optional
         The repository root (default: this checkout).
 
@@ -154,8 +185,8 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
         atomic_write(folder / f"{name}.csv", lambda tmp, df=df: df.to_csv(tmp, index=False))
     manifest = {"profile": p.name, "profile_key": artifact_key(p.settings()),
                 "profile_settings": json.loads(json.dumps(p.settings(), default=str)),
-                "commit": _commit(), "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                "machine": machine_facts(), "stages": stages, "tables": sorted(tables)}
+                "commit": _commit(), "date": _now(), "machine": machine_facts(), "stages": stages,
+                "pieces": list(pieces or []), "tables": sorted(tables)}
     atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
     return folder
 
