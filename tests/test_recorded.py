@@ -12,7 +12,7 @@ import pytest
 from vexcite import experiment as ex
 from vexcite import progress
 from vexcite.evaluation import cost_rows
-from vexcite.experiment import recorded
+from vexcite.experiment import recorded, timing
 
 
 @pytest.fixture
@@ -22,22 +22,22 @@ def store(tmp_path, monkeypatch):
 
 
 def test_stage_times_are_summed_over_the_pieces_of_a_run(store, monkeypatch):
-    log = ex.artifact_dir("smoke") / recorded.STAGE_LOG
+    log = ex.artifact_dir("smoke") / timing.STAGE_LOG
     monkeypatch.setenv(progress.STAGE_LOG_ENV, str(log))
     monkeypatch.setenv(progress.CHAPTER_ENV, "03_pretraining")
     for piece in range(2):  # a run interrupted once, then resumed
-        recorded.log_run("smoke")
+        timing.log_run("smoke")
         with pytest.raises(KeyboardInterrupt) if piece == 0 else progress.stage("never"):
             with progress.stage("train 20 mlp models"):
                 if piece == 0:
                     raise KeyboardInterrupt
     log.write_text(log.read_text() + '{"chapter": "03_pretraining", "sta')  # a line cut by a killed run
-    rows = {r["stage"]: r for r in recorded.stage_seconds("smoke")}
+    rows = {r["stage"]: r for r in timing.stage_seconds("smoke")}
     assert rows["train 20 mlp models"]["pieces"] == 2 and rows["train 20 mlp models"]["seconds"] >= 0
     assert rows["train 20 mlp models"]["chapter"] == "03_pretraining"
     statuses = [json.loads(line).get("status") for line in log.read_text().splitlines()[:4]]
     assert statuses == [None, "interrupted", None, "done"]
-    pieces = recorded.run_pieces("smoke")
+    pieces = timing.run_pieces("smoke")
     assert len(pieces) == 2 and all(pc["commit"] and pc["machine"]["cores"] >= 1 for pc in pieces)
     assert pieces[0]["machine"]["torch_threads"] >= 1 and pieces[0]["date"] <= pieces[1]["date"]
 
@@ -47,7 +47,7 @@ def test_bundle_round_trip_beside_another_profile_and_staleness(store):
     res = ex.closed_loop(smoke, "pi")  # a real stage of chapter 4
     table = pd.DataFrame(cost_rows(res, labels={"method": "PI controller"}))
     stages = [{"chapter": "04_mpc", "stage": "closed loop PI", "seconds": 12.5, "pieces": 1}]
-    pieces = [{"commit": "0123456789abcdef", "date": "2026-01-01T00:00:00+00:00", "machine": recorded.machine_facts()}]
+    pieces = [{"commit": "0123456789abcdef", "date": "2026-01-01T00:00:00+00:00", "machine": timing.machine_facts()}]
     folder = recorded.write_bundle(smoke, {"table4_benchmarks": table}, stages, pieces, root=store)
     manifest = json.loads((folder / "manifest.json").read_text())
     assert manifest["pieces"] == pieces

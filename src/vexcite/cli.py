@@ -135,34 +135,39 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     """Execute the chapters with papermill; returns the executed notebooks' paths.
 
     Each chapter's MyST source is converted to a notebook (jupytext), executed with the profile
-    injected, and written to ``<build_dir>/<profile>/src/notebooks/NN_*.ipynb`` atomically. With
-    ``progress``, the terminal shows each chapter's named stages and progress bars while it runs
-    (the executed notebook carries none of them), its wall time at the end, the time the last build
-    took for it, and a table of the chapters' times when all are done; the times are kept in
-    ``chapter_times.json`` beside the executed notebooks.
+    injected, and written to ``<build_dir>/<profile>/src/notebooks/NN_*.ipynb`` atomically. The run,
+    each chapter's time and each of its stages' times are logged in the profile's stage log
+    (:mod:`vexcite.experiment.timing`). With ``progress``, the terminal shows each chapter's named
+    stages and progress bars while it runs (the executed notebook carries none of them); before each
+    chapter, the time the last build took for it and an estimate of the time left from those times;
+    after it, its wall time; and a table of the chapters' times when all are done.
     """
     import nbformat
     import papermill as pm
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.recorded import STAGE_LOG, log_run
+    from vexcite.experiment.timing import STAGE_LOG, latest_build, log_chapter, log_run
 
     p = get_profile(profile)
-    log_run(p)
     root = _root()
     build_dir = Path(build_dir or root / "_build") / p.name
     out_dir = build_dir / "src" / "notebooks"
     out_dir.mkdir(parents=True, exist_ok=True)
-    times_file = build_dir / "chapter_times.json"
-    last = json.loads(times_file.read_text()) if times_file.is_file() else {}
-    times: dict[str, float] = dict(last)
+    last = latest_build(p).seconds()
+    log_run(p)
+    times: dict[str, float] = {}
     done = []
     t_all = time.perf_counter()
     chapters = [c for c in chapter_sources(root) if not only or any(o in c.name for o in only)]
+    if progress:
+        print(f"[vexcite] {len(chapters)} chapter(s) of profile {p.name}; "
+              f"{_estimate_text([c.stem for c in chapters], last)}", flush=True)
     for i, source in enumerate(chapters, 1):
         t0 = time.perf_counter()
         was = f"; last build {_fmt_s(last[source.stem])}" if source.stem in last else ""
-        print(f"[vexcite] chapter {i}/{len(chapters)}: {source.stem} (profile {p.name}{was}) ...", flush=True)
+        left = _estimate_text([c.stem for c in chapters[i - 1:]], last) if i > 1 else ""
+        print(f"[vexcite] chapter {i}/{len(chapters)}: {source.stem} (profile {p.name}{was})"
+              + (f"; {left}" if left else "") + " ...", flush=True)
         target = out_dir / f"{source.stem}.ipynb"
         for stale in out_dir.glob(f".{source.stem}.*.ipynb"):  # left by a run that was killed outright
             stale.unlink()
@@ -172,6 +177,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
         relay = _ProgressRelay(progress_file, f"[vexcite]   {source.stem[:2]} |") if progress else contextlib.nullcontext()
         kernel_env = _environment({CHAPTER_ENV: source.stem, STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG),
                                    **({PROGRESS_FILE_ENV: str(progress_file)} if progress else {})})
+        status = "failed"
         try:
             with kernel_env, relay:
                 for attempt in (1, 2):
@@ -180,7 +186,9 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
                                             kernel_name="python3", cwd=str(source.parent),
                                             progress_bar=False, log_output=False)
                         break
-                    except pm.PapermillExecutionError:
+                    except pm.PapermillExecutionError as e:
+                        if e.ename == "KeyboardInterrupt":
+                            status = "interrupted"  # the kernel was interrupted: a run stopped to go on later
                         raise  # a cell failed: a real error, no retry
                     except Exception as e:  # the kernel failed to start (e.g. a port race): retry once
                         if attempt == 2:
@@ -190,15 +198,18 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
             _hide_parameter_cells(nb)
             nbformat.write(nb, tmp)
             os.replace(tmp, target)
-        except BaseException:
-            failed = out_dir / f"{source.stem}.failed.ipynb"
-            if Path(tmp).exists():
-                os.replace(tmp, failed)
-                print(f"[vexcite] {source.stem} failed; the partial output is in {failed}", file=sys.stderr)
+            status = "done"
+        except KeyboardInterrupt:
+            status = "interrupted"
             raise
-        times[source.stem] = time.perf_counter() - t0
+        finally:
+            times[source.stem] = time.perf_counter() - t0
+            log_chapter(p, source.stem, times[source.stem], status)
+            if status != "done" and Path(tmp).exists():
+                failed = out_dir / f"{source.stem}.failed.ipynb"
+                os.replace(tmp, failed)
+                print(f"[vexcite] {source.stem} {status}; the partial output is in {failed}", file=sys.stderr)
         print(f"[vexcite] {source.stem} done in {_fmt_s(times[source.stem])}", flush=True)
-        _atomic_write_text(times_file, json.dumps(times, indent=1))
         done.append(target)
     if progress and chapters:
         print(f"[vexcite] time per chapter (profile {p.name}):", flush=True)
@@ -208,10 +219,17 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     return done
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+def _estimate_text(chapters: list[str], last: dict[str, float]) -> str:
+    """"about N min left" from the last build's chapter times (or why there is no estimate)."""
+    from vexcite.experiment.timing import estimate
+
+    seconds, unknown = estimate(chapters, last)
+    if len(unknown) == len(chapters):
+        return "no estimate of the time (no earlier build of these chapters logged in this artifact store)"
+    text = f"about {_fmt_s(seconds)} left by the last build's times"
+    if unknown:
+        text += f" ({len(unknown)} chapter(s) not timed yet: {', '.join(u[:2] for u in unknown)})"
+    return text
 
 
 def ensure_mathjax(root: Path | None = None) -> Path:
@@ -282,7 +300,8 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     import pandas as pd
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.recorded import OPTIONAL_TABLES, RECORDED_TABLES, run_pieces, stage_seconds, write_bundle
+    from vexcite.experiment.recorded import OPTIONAL_TABLES, RECORDED_TABLES, write_bundle
+    from vexcite.experiment.timing import run_pieces, stage_seconds
 
     p = get_profile(profile)
     chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]

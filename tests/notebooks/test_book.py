@@ -54,7 +54,9 @@ EXPECTED = {
     "10_beyond_the_paper": {"figures": 2, "tables": 3,
                             "artifacts": ["ch10_levers.csv", "ch10_gap_to_oracle.png", "ch10_per_target.csv",
                                           "ch10_architectures.csv", "ch10_data_scale.csv", "ch10_data_scale.png"]},
-    "99_reproducibility": {"figures": 0, "tables": 1, "artifacts": ["reproducibility_reductions.csv"]},
+    # the reductions, then the build's chapter times and stage times (from the stage log the build wrote)
+    "99_reproducibility": {"figures": 0, "tables": 3, "artifacts": ["reproducibility_reductions.csv"],
+                           "says": "minutes in all"},
 }
 #: chapter 11 runs the reference FMU where a BuilDa folder is named, and otherwise says how to get it
 HAS_BUILDA = builda_folder() is not None

@@ -16,14 +16,16 @@ the order of the data flow:
 - :mod:`~vexcite.experiment.beyond` and :mod:`~vexcite.experiment.beyond_tables`: chapter 10;
 - :mod:`~vexcite.experiment.data_scale`: chapter 10's cost against the amount of training data;
 - :mod:`~vexcite.experiment.recorded`: recorded runs of larger profiles (``data/recorded/``),
-  shown beside the live tables.
+  shown beside the live tables;
+- :mod:`~vexcite.experiment.timing`: the stage log of every run (chapter and stage times, the
+  machine), the last build's times and the estimates printed while a build runs.
 
 Every public name of these modules is available here: ``from vexcite import experiment as ex``,
 then ``ex.closed_loop(P, "pi")``.
 """
 
 from vexcite.experiment import (beyond, beyond_tables, controllers, data_scale, profiles, recorded, stages_loops,
-                                stages_models, store, weather_files)
+                                stages_models, store, timing, weather_files)
 from vexcite.experiment.beyond import *  # noqa: F401,F403
 from vexcite.experiment.beyond_tables import *  # noqa: F401,F403
 from vexcite.experiment.controllers import *  # noqa: F401,F403
@@ -33,8 +35,9 @@ from vexcite.experiment.recorded import *  # noqa: F401,F403
 from vexcite.experiment.stages_loops import *  # noqa: F401,F403
 from vexcite.experiment.stages_models import *  # noqa: F401,F403
 from vexcite.experiment.store import *  # noqa: F401,F403
+from vexcite.experiment.timing import *  # noqa: F401,F403
 from vexcite.experiment.weather_files import *  # noqa: F401,F403
 
 __all__ = [*profiles.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
            *stages_loops.__all__, *beyond.__all__, *beyond_tables.__all__, *data_scale.__all__,
-           *recorded.__all__]
+           *recorded.__all__, *timing.__all__]

@@ -13,22 +13,19 @@ longer matches, and :attr:`RecordedBundle.stale_reason` names the settings that 
 
 from __future__ import annotations
 
-import datetime
 import json
-import os
-import platform
-import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
 from vexcite.experiment.profiles import PROFILES, Profile, get_profile
-from vexcite.experiment.store import artifact_dir, artifact_key, repo_root
+from vexcite.experiment.store import artifact_key, repo_root
+from vexcite.experiment.timing import git_commit, machine_facts, now
 from vexcite.io import atomic_write
 
-__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "STAGE_LOG", "RecordedBundle", "write_bundle", "load_bundle", "recorded_tables",
-           "stage_seconds", "machine_facts", "log_run", "run_pieces"]
+__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "RecordedBundle", "write_bundle", "load_bundle",
+           "recorded_tables"]
 
 #: where bundles live, below the repository root
 RECORDED_DIR = Path("data") / "recorded"
@@ -41,8 +38,6 @@ RECORDED_TABLES: dict[str, tuple[str, ...]] = {
 }
 #: tables only some profiles compute: name -> whether a profile computes it
 OPTIONAL_TABLES = {"ch10_data_scale": lambda p: p.data_scale is not None}
-#: the stage log every ``vexcite run`` appends to, in the profile's artifact folder
-STAGE_LOG = "stage_log.jsonl"
 
 
 @dataclass(frozen=True)
@@ -82,80 +77,6 @@ class RecordedBundle:
         return text
 
 
-def machine_facts() -> dict:
-    """The machine a run is made on: CPU model, cores, torch threads, GPU (if any), library versions."""
-    import numpy
-    import torch
-
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
-    return {"cpu": cpu or "unknown", "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-            "gpu": gpu, "python": platform.python_version(),
-            "versions": {"numpy": numpy.__version__, "pandas": pd.__version__, "torch": torch.__version__}}
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root(), capture_output=True, text=True,
-                             check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo_root(),
-                               capture_output=True, text=True).stdout.strip()
-        return out + ("-dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def stage_seconds(profile: str | Profile) -> list[dict]:
-    """Wall time per (chapter, stage) from the profile's stage log, summed over the runs (pieces)
-    that computed it: ``[{"chapter", "stage", "seconds", "pieces"}]``."""
-    log = artifact_dir(profile) / STAGE_LOG
-    rows: dict[tuple[str, str], dict] = {}
-    for e in _log_entries(profile):
-        if "stage" in e:
-            r = rows.setdefault((e["chapter"], e["stage"]), {"chapter": e["chapter"], "stage": e["stage"],
-                                                             "seconds": 0.0, "pieces": 0})
-            r["seconds"] += float(e["seconds"])
-            r["pieces"] += 1
-    return list(rows.values())
-
-
-def _log_entries(profile: str | Profile) -> list[dict]:
-    log = artifact_dir(profile) / STAGE_LOG
-    out = []
-    if log.is_file():
-        for line in log.read_text().splitlines():
-            try:
-                out.append(json.loads(line))
-            except json.JSONDecodeError:  # a line cut by a killed run
-                continue
-    return out
-
-
-def log_run(profile: str | Profile) -> dict:
-    """Append the start of a run (one piece of a run made in pieces) to the profile's stage log:
-    commit, date and machine (:func:`machine_facts`); returns the entry."""
-    entry = {"run": {"commit": _commit(), "date": _now(), "machine": machine_facts()}}
-    with open(artifact_dir(profile) / STAGE_LOG, "a", encoding="utf-8") as f:
-        f.write(json.dumps(entry) + "\n")
-    return entry
-
-
-def run_pieces(profile: str | Profile) -> list[dict]:
-    """The runs logged for ``profile`` (:func:`log_run`), oldest first: commit, date, machine."""
-    return [e["run"] for e in _log_entries(profile) if "run" in e]
-
-
-def _now() -> str:
-    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-
-
 def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages: list[dict],
                  pieces: list[dict] | None = None, root: Path | None = None) -> Path:
     """Write the bundle of ``profile``: every table as ``<name>.csv`` and ``manifest.json``.
@@ -167,9 +88,9 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
     tables : dict
         Table name -> DataFrame.
     stages : list of dict
-        Wall time per stage (:func:`stage_seconds`).
+        Wall time per stage (:func:`vexcite.experiment.timing.stage_seconds`).
     pieces : list of dict, optional
-        The runs (pieces) that computed them (:func:`run_pieces`).
+        The runs (pieces) that computed them (:func:`vexcite.experiment.timing.run_pieces`).
     root : path, optional
         The repository root (default: this checkout).
 
@@ -185,7 +106,7 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
         atomic_write(folder / f"{name}.csv", lambda tmp, df=df: df.to_csv(tmp, index=False))
     manifest = {"profile": p.name, "profile_key": artifact_key(p.settings()),
                 "profile_settings": json.loads(json.dumps(p.settings(), default=str)),
-                "commit": _commit(), "date": _now(), "machine": machine_facts(), "stages": stages,
+                "commit": git_commit(), "date": now(), "machine": machine_facts(), "stages": stages,
                 "pieces": list(pieces or []), "tables": sorted(tables)}
     atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
     return folder

@@ -1,0 +1,175 @@
+"""How long a build takes: the stage log of a profile, the machine it ran on, and estimates.
+
+Every ``vexcite run`` (so ``make book`` and ``vexcite record`` too) appends JSON lines to
+``<artifacts>/<profile>/stage_log.jsonl`` (:data:`STAGE_LOG`):
+
+- ``{"run": {...}}`` when it starts (:func:`log_run`): commit, date, the machine (CPU model, cores,
+  torch threads, GPU, library versions) and whether the artifact store was empty (a fresh build);
+- ``{"chapter": ..., "stage": ..., "seconds": ..., "status": ...}`` per named stage a chapter runs
+  (:func:`vexcite.progress.stage`, written by the chapter's kernel);
+- ``{"chapter": ..., "chapter_seconds": ..., "status": ...}`` when a chapter ends (:func:`log_chapter`).
+
+A run stopped part-way (``status`` "interrupted" or "failed") and resumed later from its artifacts is
+a run *in pieces*: :func:`stage_seconds` sums a stage's time over them, :func:`latest_build` keeps the
+last time each chapter ran, with its stages, and :func:`estimate` predicts the time of the chapters
+still to run from it.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from vexcite.experiment.profiles import Profile
+from vexcite.experiment.store import artifact_dir, repo_root
+
+__all__ = ["STAGE_LOG", "machine_facts", "git_commit", "log_run", "log_chapter", "run_pieces", "stage_seconds",
+           "BuildTimes", "latest_build", "estimate"]
+
+#: the stage log every ``vexcite run`` appends to, in the profile's artifact folder
+STAGE_LOG = "stage_log.jsonl"
+
+
+def machine_facts() -> dict:
+    """The machine a run is made on: CPU model, cores, torch threads, GPU (if any), library versions."""
+    import numpy
+    import torch
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+    return {"cpu": cpu or "unknown", "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+            "gpu": gpu, "python": platform.python_version(),
+            "versions": {"numpy": numpy.__version__, "pandas": pd.__version__, "torch": torch.__version__}}
+
+
+def git_commit() -> str:
+    """The checkout's commit (``-dirty`` where tracked files differ from it; "unknown" outside git)."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root(), capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo_root(),
+                               capture_output=True, text=True).stdout.strip()
+        return out + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def now() -> str:
+    """The current UTC time, ISO 8601 to the second."""
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _append(profile: str | Profile, entry: dict) -> dict:
+    with open(artifact_dir(profile) / STAGE_LOG, "a", encoding="utf-8") as f:
+        f.write(json.dumps(entry) + "\n")
+    return entry
+
+
+def log_run(profile: str | Profile) -> dict:
+    """Log the start of a run (one piece of a run made in pieces): commit, date, machine and whether
+    the artifact store held nothing of the profile yet (``fresh``); returns the entry."""
+    d = artifact_dir(profile)
+    fresh = not any(f.name != STAGE_LOG for f in d.iterdir())
+    return _append(profile, {"run": {"commit": git_commit(), "date": now(), "machine": machine_facts(),
+                                     "fresh": fresh}})
+
+
+def log_chapter(profile: str | Profile, chapter: str, seconds: float, status: str) -> dict:
+    """Log the end of a chapter: its wall time [s] and status ("done", "failed" or "interrupted")."""
+    if status not in ("done", "failed", "interrupted"):
+        raise ValueError(f"status must be 'done', 'failed' or 'interrupted', got {status!r}")
+    return _append(profile, {"chapter": chapter, "chapter_seconds": round(float(seconds), 3), "status": status,
+                             "date": now()})
+
+
+def _entries(profile: str | Profile) -> list[dict]:
+    log = artifact_dir(profile) / STAGE_LOG
+    out = []
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError:  # a line cut by a killed run
+                continue
+    return out
+
+
+def run_pieces(profile: str | Profile) -> list[dict]:
+    """The runs logged for ``profile``, oldest first: commit, date, machine, fresh."""
+    return [e["run"] for e in _entries(profile) if "run" in e]
+
+
+def stage_seconds(profile: str | Profile) -> list[dict]:
+    """Wall time per (chapter, stage), summed over every run (piece) that logged it:
+    ``[{"chapter", "stage", "seconds", "pieces"}]``."""
+    rows: dict[tuple[str, str], dict] = {}
+    for e in _entries(profile):
+        if "stage" in e:
+            r = rows.setdefault((e["chapter"], e["stage"]), {"chapter": e["chapter"], "stage": e["stage"],
+                                                             "seconds": 0.0, "pieces": 0})
+            r["seconds"] += float(e["seconds"])
+            r["pieces"] += 1
+    return list(rows.values())
+
+
+@dataclass(frozen=True)
+class BuildTimes:
+    """The last time each chapter of a profile ran (:func:`latest_build`)."""
+
+    #: per chapter: chapter, seconds, status, date, and the run's commit, cpu, cores, torch_threads, fresh
+    chapters: pd.DataFrame
+    #: per chapter and stage of those chapter runs: chapter, stage, seconds, status
+    stages: pd.DataFrame
+
+    def seconds(self) -> dict[str, float]:
+        """Chapter -> wall time [s] of its last finished run."""
+        done = self.chapters[self.chapters.status == "done"]
+        return dict(zip(done.chapter, done.seconds.astype(float)))
+
+
+def latest_build(profile: str | Profile) -> BuildTimes:
+    """Per chapter, its latest logged run (done or not) with the stages logged during it and the
+    machine of the run it belonged to."""
+    run: dict = {}
+    pending: dict[str, list[dict]] = {}
+    chapters: dict[str, dict] = {}
+    stages: dict[str, list[dict]] = {}
+    for e in _entries(profile):
+        if "run" in e:
+            run, pending = e["run"], {}
+        elif "stage" in e:
+            pending.setdefault(e["chapter"], []).append(
+                {"chapter": e["chapter"], "stage": e["stage"], "seconds": float(e["seconds"]), "status": e["status"]})
+        elif "chapter_seconds" in e:
+            c = e["chapter"]
+            m = run.get("machine", {})
+            chapters[c] = {"chapter": c, "seconds": float(e["chapter_seconds"]), "status": e["status"],
+                           "date": e["date"], "commit": run.get("commit", "unknown"), "cpu": m.get("cpu"),
+                           "cores": m.get("cores"), "torch_threads": m.get("torch_threads"),
+                           "fresh": run.get("fresh")}
+            stages[c] = pending.pop(c, [])
+    cols = ["chapter", "seconds", "status", "date", "commit", "cpu", "cores", "torch_threads", "fresh"]
+    ch = pd.DataFrame([chapters[c] for c in sorted(chapters)], columns=cols)
+    st = pd.DataFrame([s for c in sorted(stages) for s in stages[c]], columns=["chapter", "stage", "seconds", "status"])
+    return BuildTimes(ch, st)
+
+
+def estimate(chapters: list[str], last: dict[str, float]) -> tuple[float, list[str]]:
+    """Predicted wall time [s] of ``chapters`` from ``last`` (chapter -> seconds of its last run),
+    and the chapters it has no time for (they count as 0)."""
+    unknown = [c for c in chapters if c not in last]
+    return float(sum(last.get(c, 0.0) for c in chapters)), unknown

@@ -1,0 +1,58 @@
+"""The stage log: chapter and stage times of every run, the machine, the last build and estimates."""
+
+import pytest
+
+from vexcite import experiment as ex, progress
+from vexcite.experiment import timing
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("VEXCITE_ARTIFACTS", str(tmp_path / "artifacts"))
+    monkeypatch.setenv(progress.STAGE_LOG_ENV, str(ex.artifact_dir("smoke") / timing.STAGE_LOG))
+    return tmp_path
+
+
+def _chapter(monkeypatch, name: str, stages: list[str], status: str = "done", seconds: float = 1.0):
+    """What ``vexcite run`` logs for one chapter: the kernel's stages, then the chapter's end."""
+    monkeypatch.setenv(progress.CHAPTER_ENV, name)
+    for s in stages:
+        with progress.stage(s):
+            pass
+    timing.log_chapter("smoke", name, seconds, status)
+
+
+def test_latest_build_keeps_each_chapters_last_run_with_its_stages(store, monkeypatch):
+    first = timing.log_run("smoke")
+    assert first["run"]["fresh"] is True  # nothing of the profile in the store yet
+    assert first["run"]["machine"]["cores"] >= 1 and first["run"]["machine"]["torch_threads"] >= 1
+    _chapter(monkeypatch, "01_simulation", ["simulate"], seconds=60.0)
+    _chapter(monkeypatch, "03_pretraining", ["train 4 mlp models"], status="interrupted", seconds=30.0)
+    (ex.artifact_dir("smoke") / "population_sources.csv").write_text("id\n")  # the store is no longer empty
+    second = timing.log_run("smoke")
+    assert second["run"]["fresh"] is False
+    _chapter(monkeypatch, "03_pretraining", ["train 4 mlp models", "response test"], seconds=600.0)
+
+    bt = timing.latest_build("smoke")
+    assert list(bt.chapters.chapter) == ["01_simulation", "03_pretraining"]
+    ch = bt.chapters.set_index("chapter")
+    assert ch.loc["03_pretraining", "seconds"] == 600.0 and ch.loc["03_pretraining", "status"] == "done"
+    assert bool(ch.loc["01_simulation", "fresh"]) and not bool(ch.loc["03_pretraining", "fresh"])
+    stages = bt.stages[bt.stages.chapter == "03_pretraining"]
+    assert list(stages.stage) == ["train 4 mlp models", "response test"]  # the last run's only
+    assert bt.seconds() == {"01_simulation": 60.0, "03_pretraining": 600.0}
+    # the stage sums count every piece, the interrupted one too
+    sums = {r["stage"]: r for r in timing.stage_seconds("smoke")}
+    assert sums["train 4 mlp models"]["pieces"] == 2
+    assert [pc["fresh"] for pc in timing.run_pieces("smoke")] == [True, False]
+
+
+def test_estimate_sums_the_last_build_and_names_the_chapters_without_a_time():
+    seconds, unknown = timing.estimate(["01", "02", "03"], {"01": 60.0, "03": 240.0})
+    assert seconds == 300.0 and unknown == ["02"]
+    assert timing.estimate([], {}) == (0.0, [])
+
+
+def test_log_chapter_rejects_an_unknown_status(store):
+    with pytest.raises(ValueError, match="status must be 'done', 'failed' or 'interrupted', got 'ok'"):
+        timing.log_chapter("smoke", "01_simulation", 1.0, "ok")
