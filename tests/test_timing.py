@@ -56,3 +56,25 @@ def test_estimate_sums_the_last_build_and_names_the_chapters_without_a_time():
 def test_log_chapter_rejects_an_unknown_status(store):
     with pytest.raises(ValueError, match="status must be 'done', 'failed' or 'interrupted', got 'ok'"):
         timing.log_chapter("smoke", "01_simulation", 1.0, "ok")
+
+
+def test_reference_times_need_a_complete_fresh_build_and_scale_with_the_calibration(store, monkeypatch):
+    chapters = ["01_simulation", "03_pretraining"]
+    timing.log_run("smoke")
+    _chapter(monkeypatch, "01_simulation", ["simulate"], seconds=60.0)
+    with pytest.raises(ValueError, match=r"did not finish chapters \['03_pretraining'\]"):
+        timing.save_reference_times("smoke", chapters, root=store)
+    _chapter(monkeypatch, "03_pretraining", ["train"], seconds=600.0)
+    path = timing.save_reference_times("smoke", chapters, root=store)
+    ref = timing.reference_times("smoke", root=store)
+    assert path.is_file() and ref.chapters == {"01_simulation": 60.0, "03_pretraining": 600.0}
+    assert ref.calibration["total"] > 0 and ref.machine["cores"] >= 1
+    twice = {"total": 2 * ref.calibration["total"]}
+    assert ref.scaled(twice) == pytest.approx({"01_simulation": 120.0, "03_pretraining": 1200.0})
+    assert timing.reference_times("quick", root=store) is None
+    # a chapter rerun with its results in the store is no reference
+    (ex.artifact_dir("smoke") / "population_sources.csv").write_text("id\n")
+    timing.log_run("smoke")
+    _chapter(monkeypatch, "03_pretraining", [], seconds=2.0)
+    with pytest.raises(ValueError, match="need a build from an empty store"):
+        timing.save_reference_times("smoke", chapters, root=store)

@@ -4,7 +4,11 @@
   source is the jupytext MyST file ``notebooks/NN_*.md``) with papermill into
   ``_build/<profile>/src/notebooks/``, showing each chapter's stages and progress in the terminal;
 - ``vexcite book --profile quick``: the same, then stages the book sources beside the executed
-  notebooks and renders them with Jupyter Book into ``_build/<profile>/html`` (open ``index.html``).
+  notebooks and renders them with Jupyter Book into ``_build/<profile>/html`` (open ``index.html``);
+- ``vexcite record --profile paper-mlp``: runs the chapters whose tables a recorded bundle keeps and
+  writes ``data/recorded/<profile>/``;
+- ``vexcite timings --profile quick [--save]``: the last build's chapter times from the stage log;
+  ``--save`` keeps a fresh build's as the reference from which a first build estimates its time.
 
 The chapters are committed as text without outputs; the book always shows freshly executed copies.
 """
@@ -25,7 +29,8 @@ from pathlib import Path
 
 from vexcite.progress import CHAPTER_ENV, PROGRESS_FILE_ENV, STAGE_LOG_ENV
 
-__all__ = ["main", "run_notebooks", "build_book", "record", "chapter_sources", "chapter_notebook", "ensure_mathjax"]
+__all__ = ["main", "run_notebooks", "build_book", "record", "timings", "chapter_sources", "chapter_notebook",
+           "ensure_mathjax"]
 
 MATHJAX_VERSION = "3.2.2"
 
@@ -153,19 +158,20 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     build_dir = Path(build_dir or root / "_build") / p.name
     out_dir = build_dir / "src" / "notebooks"
     out_dir.mkdir(parents=True, exist_ok=True)
+    chapters = [c for c in chapter_sources(root) if not only or any(o in c.name for o in only)]
     last = latest_build(p).seconds()
+    expected, basis = _expected_times(p, [c.stem for c in chapters], last) if progress else ({}, "")
     log_run(p)
     times: dict[str, float] = {}
     done = []
     t_all = time.perf_counter()
-    chapters = [c for c in chapter_sources(root) if not only or any(o in c.name for o in only)]
     if progress:
         print(f"[vexcite] {len(chapters)} chapter(s) of profile {p.name}; "
-              f"{_estimate_text([c.stem for c in chapters], last)}", flush=True)
+              f"{_estimate_text([c.stem for c in chapters], expected, basis)}", flush=True)
     for i, source in enumerate(chapters, 1):
         t0 = time.perf_counter()
         was = f"; last build {_fmt_s(last[source.stem])}" if source.stem in last else ""
-        left = _estimate_text([c.stem for c in chapters[i - 1:]], last) if i > 1 else ""
+        left = _estimate_text([c.stem for c in chapters[i - 1:]], expected, basis) if i > 1 else ""
         print(f"[vexcite] chapter {i}/{len(chapters)}: {source.stem} (profile {p.name}{was})"
               + (f"; {left}" if left else "") + " ...", flush=True)
         target = out_dir / f"{source.stem}.ipynb"
@@ -219,17 +225,51 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     return done
 
 
-def _estimate_text(chapters: list[str], last: dict[str, float]) -> str:
-    """"about N min left" from the last build's chapter times (or why there is no estimate)."""
+def _expected_times(p, chapters: list[str], last: dict[str, float]) -> tuple[dict[str, float], str]:
+    """The chapter times to estimate from, and what they are: the last build's where the stage log
+    has any of ``chapters``, else a committed fresh build's scaled by this machine's calibration."""
+    from vexcite.experiment.timing import calibrate, reference_times
+
+    if any(c in last for c in chapters):
+        return last, "by the last build's times"
+    ref = reference_times(p)
+    if ref is None:
+        return {}, ""
+    cal = calibrate()
+    ratio = cal["total"] / ref.calibration["total"]
+    return ref.scaled(cal), (f"by a fresh build on {ref.machine.get('cpu')} ({ref.machine.get('cores')} cores), "
+                             f"scaled by this machine's calibration ({ratio:.2f}x its time)")
+
+
+def _estimate_text(chapters: list[str], expected: dict[str, float], basis: str) -> str:
+    """"about N min left ..." for ``chapters`` (or why there is no estimate)."""
     from vexcite.experiment.timing import estimate
 
-    seconds, unknown = estimate(chapters, last)
+    seconds, unknown = estimate(chapters, expected)
     if len(unknown) == len(chapters):
-        return "no estimate of the time (no earlier build of these chapters logged in this artifact store)"
-    text = f"about {_fmt_s(seconds)} left by the last build's times"
+        return "no estimate of the time yet (no build of these chapters logged in this artifact store)"
+    text = f"about {_fmt_s(seconds)} left {basis}"
     if unknown:
         text += f" ({len(unknown)} chapter(s) not timed yet: {', '.join(u[:2] for u in unknown)})"
     return text
+
+
+def timings(profile: str, save: bool = False) -> None:
+    """Print the last build's chapter times (and, with ``save``, write them with this machine's
+    calibration as the profile's reference times, ``data/timings/<profile>.json``)."""
+    from vexcite.experiment import get_profile
+    from vexcite.experiment.timing import latest_build, save_reference_times
+
+    p = get_profile(profile)
+    bt = latest_build(p)
+    if bt.chapters.empty:
+        print(f"[vexcite] no chapter of profile {p.name} logged in this artifact store yet")
+    for r in bt.chapters.itertuples():
+        print(f"[vexcite]   {r.chapter:<34s} {_fmt_s(r.seconds):>14s}  {r.status:<11s} {r.date}  "
+              f"{'fresh store' if r.fresh == True else ''}")  # noqa: E712 (True, not None)
+    if save:
+        path = save_reference_times(p, [c.stem for c in chapter_sources(_root())])
+        print(f"[vexcite] reference times of profile {p.name} written to {path}")
 
 
 def ensure_mathjax(root: Path | None = None) -> Path:
@@ -327,7 +367,8 @@ def main(argv: list[str] | None = None) -> int:
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name, hlp in (("run", "execute the chapter notebooks with papermill"),
                       ("book", "execute the notebooks and render the Jupyter Book"),
-                      ("record", "run the chapters with recorded tables and write data/recorded/<profile>/")):
+                      ("record", "run the chapters with recorded tables and write data/recorded/<profile>/"),
+                      ("timings", "print the last build's chapter times; --save keeps them as reference times")):
         s = sub.add_parser(name, help=hlp)
         s.add_argument("--profile", default="quick", help="smoke, quick (default), paper-mlp or paper")
         s.add_argument("--build-dir", type=Path, default=None, help="default: <repo>/_build")
@@ -339,6 +380,9 @@ def main(argv: list[str] | None = None) -> int:
             s.add_argument("--only", nargs="*", help="run only notebooks whose name contains one of these")
         elif name == "record":
             s.add_argument("--chapters", nargs="*", help="record only these chapters (e.g. 03 05)")
+        elif name == "timings":
+            s.add_argument("--save", action="store_true",
+                           help="write data/timings/<profile>.json (needs a complete build from an empty store)")
         else:
             s.add_argument("--no-execute", action="store_true", help="reuse executed notebooks")
     a = ap.parse_args(argv)
@@ -356,6 +400,11 @@ def main(argv: list[str] | None = None) -> int:
         run_notebooks(a.profile, a.build_dir, a.only)
     elif a.cmd == "record":
         record(a.profile, a.build_dir, a.chapters)
+    elif a.cmd == "timings":
+        try:
+            timings(a.profile, a.save)
+        except ValueError as e:
+            ap.error(str(e))
     else:
         build_book(a.profile, a.build_dir, execute=not a.no_execute)
     return 0

@@ -31,7 +31,11 @@ from vexcite.experiment.profiles import Profile
 from vexcite.experiment.store import artifact_dir, repo_root
 
 __all__ = ["STAGE_LOG", "machine_facts", "git_commit", "log_run", "log_chapter", "run_pieces", "stage_seconds",
-           "BuildTimes", "latest_build", "estimate"]
+           "BuildTimes", "latest_build", "estimate", "calibrate", "TIMINGS_DIR", "save_reference_times",
+           "reference_times", "ReferenceTimes"]
+
+#: committed chapter times of a fresh build per profile, below the repository root
+TIMINGS_DIR = Path("data") / "timings"
 
 #: the stage log every ``vexcite run`` appends to, in the profile's artifact folder
 STAGE_LOG = "stage_log.jsonl"
@@ -173,3 +177,109 @@ def estimate(chapters: list[str], last: dict[str, float]) -> tuple[float, list[s
     and the chapters it has no time for (they count as 0)."""
     unknown = [c for c in chapters if c not in last]
     return float(sum(last.get(c, 0.0) for c in chapters)), unknown
+
+
+def calibrate(repeats: int = 3) -> dict[str, float]:
+    """Seconds [s] of a fixed workload shaped like the book's two hot paths, best of ``repeats``:
+    ``train``, one epoch of 12 stacked paper-size MLPs over 20 batches of 64 synthetic windows, and
+    ``mpc``, 100 gradient-MPC iterations of those 12 MLPs for 32 buildings (384 rows); ``total`` is
+    their sum. About 2 s on 2 cores; the ratio of two machines' totals scales a build's times."""
+    import time
+
+    import numpy as np
+    import torch
+
+    from vexcite.datasets import LOOKBACK_FEATURES, WindowDataset
+    from vexcite.models import PAPER_SETTINGS, build_model, stack_models
+    from vexcite.mpc import GradientMPC, GradientSettings
+    from vexcite.training import TrainSettings, train_stacked
+
+    rng = np.random.default_rng(0)
+    n, series = 1500, 4
+    df = pd.DataFrame({"id": np.repeat(np.arange(series), n), "winter": "A",
+                       "time": np.tile(np.arange(n), series), "T": 20 + rng.normal(0, 1, n * series),
+                       "T_out": rng.normal(0, 5, n * series), "Q_dir": np.abs(rng.normal(50, 50, n * series)),
+                       "Q_dif": np.abs(rng.normal(30, 20, n * series)), "u": rng.uniform(0, 1, n * series)})
+    norm = {f: (float(df[f].mean()), float(df[f].std())) for f in LOOKBACK_FEATURES}
+    df.attrs["normalization"] = norm
+    settings, batch, lr = PAPER_SETTINGS["mlp"]
+    train_ds = WindowDataset(df, "A", n_windows=20 * batch)
+    val_ds = WindowDataset(df, "A", n_windows=batch)
+    members = [(train_ds, val_ds, TrainSettings(batch_size=batch, lr=lr, epochs=1, seed=s, device="cpu"))
+               for s in range(12)]
+    models = []
+    for s in range(12):
+        torch.manual_seed(s)
+        models.append(build_model(settings, norm))
+    w = val_ds[0]
+    lb = np.repeat(w["lookback"].numpy()[None], 384, axis=0)
+    fw = np.repeat(w["future_weather"].numpy()[None], 384, axis=0)
+    mpc = GradientMPC(stack_models(models), settings=GradientSettings(iterations=100), device="cpu")
+    best = {"train": np.inf, "mpc": np.inf}
+    for _ in range(repeats):
+        t = time.perf_counter()
+        train_stacked(settings, members, progress=False)
+        best["train"] = min(best["train"], time.perf_counter() - t)
+        t = time.perf_counter()
+        mpc.reset()
+        mpc.plan(lb, fw, np.full(48, 20.0), np.full(48, 23.0), np.full(384, 0.5))
+        best["mpc"] = min(best["mpc"], time.perf_counter() - t)
+    return {**best, "total": best["train"] + best["mpc"]}
+
+
+@dataclass(frozen=True)
+class ReferenceTimes:
+    """A fresh build's chapter times on a named machine, with that machine's :func:`calibrate`."""
+
+    profile: str
+    #: chapter -> wall time [s]
+    chapters: dict
+    #: :func:`calibrate` on the machine of the build
+    calibration: dict
+    #: the build's machine (:func:`machine_facts`), commit and date
+    machine: dict
+    commit: str
+    date: str
+
+    def scaled(self, calibration: dict) -> dict[str, float]:
+        """The chapter times scaled to a machine whose :func:`calibrate` gave ``calibration``."""
+        ratio = float(calibration["total"]) / float(self.calibration["total"])
+        return {c: t * ratio for c, t in self.chapters.items()}
+
+
+def save_reference_times(profile: str | Profile, chapters: list[str], root: Path | None = None) -> Path:
+    """Write ``data/timings/<profile>.json`` from the profile's last build, which must have run every
+    one of ``chapters`` to the end in one run that started from an empty store, and this machine's
+    :func:`calibrate`. Raises ValueError naming what is missing otherwise."""
+    from vexcite.experiment.profiles import get_profile
+    from vexcite.io import atomic_write
+
+    p = get_profile(profile)
+    bt = latest_build(p)
+    ch = bt.chapters.set_index("chapter")
+    missing = [c for c in chapters if c not in ch.index or ch.loc[c, "status"] != "done"]
+    if missing:
+        raise ValueError(f"the last build of profile {p.name!r} did not finish chapters {missing}")
+    fresh = ch.fresh.eq(True)
+    not_fresh = [c for c in chapters if not fresh[c]]
+    if not_fresh:
+        raise ValueError(f"chapters {not_fresh} of profile {p.name!r} last ran with results already in the store; "
+                         "reference times need a build from an empty store (a new VEXCITE_ARTIFACTS folder)")
+    runs = {ch.loc[c, "date"][:10] for c in chapters}
+    doc = {"profile": p.name, "chapters": {c: float(ch.loc[c, "seconds"]) for c in chapters},
+           "calibration": calibrate(), "machine": machine_facts(), "commit": str(ch.loc[chapters[0], "commit"]),
+           "date": sorted(runs)[-1]}
+    path = Path(root or repo_root()) / TIMINGS_DIR / f"{p.name}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(doc, indent=1)))
+    return path
+
+
+def reference_times(profile: str | Profile, root: Path | None = None) -> ReferenceTimes | None:
+    """The committed reference times of ``profile`` (None where there are none)."""
+    from vexcite.experiment.profiles import get_profile
+
+    path = Path(root or repo_root()) / TIMINGS_DIR / f"{get_profile(profile).name}.json"
+    if not path.is_file():
+        return None
+    return ReferenceTimes(**json.loads(path.read_text()))
