@@ -2,6 +2,9 @@
 windowed samples through a DataLoader at batch 64.
 
 Targets (issue 3): generation under 20 s on 2 cores; over 100,000 windowed samples per second.
+Then the stacked training's batch of 20 MLPs x 64 windows: gathered in physical units and normalised
+in the network (``StackedWindows`` + ``StackedMLP.normalised_inputs``) against gathered already
+normalised (``StackedInputs``, the training path; the same bits), in one run.
 Run: ``.venv/bin/python benchmarks/datasets.py``
 """
 
@@ -11,7 +14,8 @@ import os
 import time
 
 from vexcite.buildings import source_population
-from vexcite.datasets import WindowDataset, generate_source_data
+from vexcite.datasets import generate_source_data
+from vexcite.windows import StackedInputs, StackedWindows, WindowDataset
 from vexcite.weather import synthetic_weather
 
 
@@ -36,6 +40,34 @@ def main() -> None:
     dt = time.perf_counter() - t
     print(f"windows in the training split (stride 1): {len(ds):,}")
     print(f"DataLoader, batch 64: {n / dt:,.0f} samples/s [target > 100,000]")
+    stacked_batches(data)
+
+
+def stacked_batches(data, members: int = 20, batch: int = 64, steps: int = 300) -> None:
+    """Seconds per stacked batch: gather + normalise in the network against StackedInputs."""
+    import numpy as np
+    import torch
+
+    from vexcite.models import PAPER_SETTINGS, build_model
+    from vexcite.models.mlp import StackedMLP
+
+    schemes = sorted(data)
+    sets = [WindowDataset(data[schemes[i % len(schemes)]], "A", stride=1) for i in range(members)]
+    net = StackedMLP([build_model(PAPER_SETTINGS["mlp"][0], d.normalization) for d in sets])
+    rng = np.random.default_rng(0)
+    batches = [[rng.integers(0, len(d), batch).tolist() for d in sets] for _ in range(steps)]
+    raw, normalised = StackedWindows(sets), StackedInputs(sets, net.mean, net.std)
+    t = time.perf_counter()
+    for idx in batches:
+        b = raw(idx)
+        net.normalised_inputs(b["lookback"], b["future_weather"])
+    before = (time.perf_counter() - t) / steps
+    t = time.perf_counter()
+    for idx in batches:
+        normalised(idx)
+    after = (time.perf_counter() - t) / steps
+    print(f"stacked batch, {members} MLPs x {batch} windows: gather + normalise in the network "
+          f"{before * 1e3:.2f} ms, StackedInputs {after * 1e3:.2f} ms ({before / after:.1f}x)")
 
 
 if __name__ == "__main__":

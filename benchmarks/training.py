@@ -19,7 +19,7 @@ import time
 import torch
 
 from vexcite import experiment as ex
-from vexcite.datasets import WindowDataset
+from vexcite.windows import WindowDataset
 from vexcite.models import PAPER_SETTINGS, build_model
 from vexcite.training import TrainSettings, train_stacked
 

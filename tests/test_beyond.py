@@ -7,8 +7,8 @@ import torch
 from conftest import source_winters
 
 from vexcite.buildings import buildings_from_frame, target_population
-from vexcite.datasets import (DatasetSettings, StackedWindows, WindowDataset, generate_source_data, mix_datasets,
-                              plan_mean_range)
+from vexcite.datasets import (DatasetSettings, generate_source_data, mix_datasets, plan_mean_range)
+from vexcite.windows import StackedWindows, WindowDataset
 from vexcite.diagnostics import causal_sensitivity, plant_step_response, response_test
 from vexcite import experiment as ex
 from vexcite.experiment import PAPER_TRAINING, Lever

@@ -6,8 +6,9 @@ import pytest
 
 from conftest import source_winters
 
-from vexcite.datasets import (DatasetError, DatasetSettings, WindowDataset, generate_source_data,
-                              load_dataset, normalization_stats, save_dataset)
+from vexcite.datasets import (DatasetError, DatasetSettings, generate_source_data, load_dataset, normalization_stats,
+                              save_dataset)
+from vexcite.windows import StackedInputs, StackedWindows, WindowDataset
 
 SET = DatasetSettings(start="2025-01-01", end="2025-01-11", warmup_days=3)
 
@@ -68,6 +69,38 @@ def test_windows_line_up_with_the_series(small):
     ds4 = WindowDataset(df, "B", stride=4)
     assert len(ds4) == 6 * ((960 - 144) // 4 + 1)
     assert ds4.window_origin(1) == (0, 4)
+
+
+def test_stacked_inputs_are_bitwise_the_networks_own_normalisation(small):
+    """StackedInputs gathers normalised windows straight into the first layer's layout: the same
+    bits as normalising a gathered batch inside the stacked network, for members of different
+    datasets, strides and window selections."""
+    import torch
+
+    from vexcite.models import ModelSettings, build_model
+    from vexcite.models.mlp import StackedMLP
+
+    data = small[3]
+    sets = [WindowDataset(data["ramp"], "A", stride=3), WindowDataset(data["prbs"], "A", stride=5, n_windows=200),
+            WindowDataset(data["ramp"], "A", stride=3)]
+    nets = []
+    for i, d in enumerate(sets):
+        torch.manual_seed(i)
+        nets.append(build_model(ModelSettings("mlp", hidden=16, layers=2, output="residual"), d.normalization))
+    net = StackedMLP(nets, trainable=True)
+    rng = np.random.default_rng(0)
+    idx = [rng.choice(min(len(d) for d in sets), 7, replace=False).tolist() for _ in sets]
+    raw = StackedWindows(sets)(idx)
+    got = StackedInputs(sets, net.mean, net.std)(idx)
+    want = net.normalised_inputs(raw["lookback"], raw["future_weather"]).reshape(len(sets) * 7, -1)
+    assert torch.equal(got["inputs"], want)
+    assert torch.equal(got["future_u"], raw["future_u"]) and torch.equal(got["target"], raw["target"])
+    assert torch.equal(got["T_last"], raw["lookback"][:, -1, 0])
+    with torch.no_grad():
+        assert torch.equal(net.context_from_inputs(got["inputs"]), net.context_normalised(raw["lookback"],
+                                                                                           raw["future_weather"]))
+    with pytest.raises(ValueError, match=r"mean and std must be \(3, 5\)"):
+        StackedInputs(sets, net.mean[:2], net.std[:2])
 
 
 def test_loader_batches_shuffle_across_buildings(small):

@@ -8,7 +8,8 @@ import torch
 
 from conftest import source_winters
 
-from vexcite.datasets import DatasetSettings, WindowDataset, generate_source_data
+from vexcite.datasets import DatasetSettings, generate_source_data
+from vexcite.windows import WindowDataset
 from vexcite.models import CheckpointError, ModelSettings, PAPER_SETTINGS, build_model, load_model, save_model
 from vexcite.training import TrainSettings, train
 

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import torch
 
 from vexcite import progress as progress_bars
-from vexcite.datasets import StackedWindows
+from vexcite.windows import StackedInputs, StackedWindows
 from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ModelSettings, Predictor, build_model
 
@@ -109,7 +109,7 @@ class TrainResult:
 class Member(NamedTuple):
     """One model of :func:`train_stacked`: its data and settings."""
 
-    #: training windows (:class:`vexcite.datasets.WindowDataset`)
+    #: training windows (:class:`vexcite.windows.WindowDataset`)
     train: object
     #: validation windows
     val: object
@@ -269,7 +269,7 @@ def train(settings: ModelSettings, train_ds, val_ds, ts: TrainSettings = TrainSe
     ----------
     settings : ModelSettings
         Architecture (paper Appendix A).
-    train_ds, val_ds : vexcite.datasets.WindowDataset
+    train_ds, val_ds : vexcite.windows.WindowDataset
         Training (winter A) and validation (winter B) windows; their stride is their own
         (``ts.stride`` applies when the experiment builds them).
     ts : TrainSettings
@@ -347,18 +347,18 @@ def _evaluate_stacked(net, val_sets, batch_size: int = 512) -> list[dict]:
     se = torch.zeros(M, dtype=torch.float64)
     ae, n = None, 0
     device = net.W_u.device
-    fetch = StackedWindows(val_sets)
+    fetch = StackedInputs(val_sets, net.mean.cpu(), net.std.cpu())
     for idx in zip(*(v.batch_sampler(batch_size, shuffle=False) for v in val_sets)):
         b = _to(fetch(idx), device)
-        out = net.forward_normalised(b["lookback"], b["future_weather"], b["future_u"])
-        tgt = net.normalised_target(b["target"], b["lookback"])
+        out = net.head_normalised(net.context_from_inputs(b["inputs"]), b["future_u"])
+        tgt = net.normalised_target_from(b["target"], b["T_last"])
         k = len(idx[0])
         se += ((out - tgt) ** 2).reshape(M, -1).sum(1).double().cpu()
         std_T = net.std[:, 0:1, None]
         if net.settings.output == "absolute":
             T_hat = out.reshape(M, k, -1) * std_T + net.mean[:, 0:1, None]
         else:
-            T_hat = b["lookback"][:, -1, 0].reshape(M, k, 1) + out.reshape(M, k, -1) * std_T
+            T_hat = b["T_last"].reshape(M, k, 1) + out.reshape(M, k, -1) * std_T
         e = (T_hat - b["target"].reshape(M, k, -1)).abs().sum(1)
         ae = e if ae is None else ae + e
         n += k
@@ -531,7 +531,9 @@ class _StackedEpoch:
         self.lam = torch.tensor([float(t.acausal_penalty) for t in tss], device=device)
         self.penalised = [i for i, t in enumerate(tss) if t.acausal_penalty]
         self.gens = {i: torch.Generator(device="cpu") for i in range(M) if self.noise[i] or i in self.penalised}
-        self.fetch = StackedWindows([m.train for m in members])
+        self.fetch = StackedInputs([m.train for m in members], net.mean.cpu(), net.std.cpu())
+        # the noisy members' windows in physical units: their noise is added before normalising
+        self.fetch_noisy = StackedWindows([members[i].train for i in self.noisy]) if self.noisy else None
         self.jH = torch.arange(H, device=device)
 
     def train(self, epoch: int) -> tuple[torch.Tensor, int]:
@@ -546,15 +548,17 @@ class _StackedEpoch:
         for idx in zip(*samplers):
             b = _to(self.fetch(idx), device)
             k = len(idx[0])
-            tgt = net.normalised_target(b["target"], b["lookback"])
-            lb, fw, u = b["lookback"], b["future_weather"], b["future_u"]
-            if self.noisy:  # the batch is a fresh gather: noise goes in place into the member's rows
-                lb3, fw3 = lb.view(M, k, *lb.shape[1:]), fw.view(M, k, *fw.shape[1:])
-                for i in self.noisy:
-                    std = net.std[i]
-                    lb3[i] += self.noise[i] * std * torch.randn(lb3[i].shape, generator=self.gens[i]).to(device)
-                    fw3[i] += self.noise[i] * std[1:4] * torch.randn(fw3[i].shape, generator=self.gens[i]).to(device)
-            h0 = net.context_normalised(lb, fw)
+            tgt = net.normalised_target_from(b["target"], b["T_last"])
+            x, u = b["inputs"], b["future_u"]
+            if self.noisy:  # noise on the physical inputs, then those members' rows normalised again
+                raw = _to(self.fetch_noisy([idx[i] for i in self.noisy]), device)
+                x3 = x.view(M, k, -1)
+                for j, i in enumerate(self.noisy):
+                    lb, fw, std = raw["lookback"][j * k:(j + 1) * k], raw["future_weather"][j * k:(j + 1) * k], net.std[i]
+                    lb += self.noise[i] * std * torch.randn(lb.shape, generator=self.gens[i]).to(device)
+                    fw += self.noise[i] * std[1:4] * torch.randn(fw.shape, generator=self.gens[i]).to(device)
+                    x3[i] = net.normalised_inputs(lb, fw, members=[i])[0]
+            h0 = net.context_from_inputs(x)
             out = net.head_normalised(h0, u)
             se = ((out - tgt) ** 2).reshape(M, k, H)
             if self.hw is not None:

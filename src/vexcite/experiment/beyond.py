@@ -177,7 +177,7 @@ def lever_windows(p: Profile, tc: TrainingConfig, cache: dict, n_train: int | No
     """(training set, validation set) of training configuration ``tc`` (see :func:`lever_geometry`);
     ``n_train``/``n_val``: fewer windows than the geometry's (benchmarks). ``cache`` (a dict) keeps
     the frames and window sets between calls."""
-    from vexcite.datasets import WindowDataset
+    from vexcite.windows import WindowDataset
 
     g = lever_geometry(p, tc)
     n_tr, n_va = min(g.n_train, n_train or g.n_train), min(g.n_val, n_val or g.n_val)
@@ -254,7 +254,7 @@ def finetuned_models(profile: str | Profile, progress: bool = True) -> dict[int,
     """Per seed (of the fine-tuning levers), one copy of the seed's MLP-ramp fine-tuned on each
     target's December (target order), all trained together (tiny data, so cheap):
     ``{seed: [MLPPredictor per target]}``. One model file per (seed, target)."""
-    from vexcite.datasets import WindowDataset
+    from vexcite.windows import WindowDataset
 
     p = get_profile(profile)
     plan = p.training.mlp
@@ -414,7 +414,7 @@ def transformer_levers(profile: str | Profile, progress: bool = True) -> Transfo
     """The causal Transformer (causal attention mask) beside the paper-faithful LSTM and
     Transformer, all ramp-trained, with the profile's Transformer training and MPC plans. The MLP
     rows of chapter 10 are compared on the same targets and days by the caller."""
-    from vexcite.datasets import WindowDataset
+    from vexcite.windows import WindowDataset
     from vexcite.models import stack_models
     from vexcite.mpc.loop import NeuralMPC
 

@@ -200,7 +200,7 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
     Transformers one by one (see :func:`train_models`). An interrupted training resumes from its
     ``.ckpt`` file. ``seeds``: restrict to these seeds (default: all of the plan).
     """
-    from vexcite.datasets import WindowDataset
+    from vexcite.windows import WindowDataset
 
     p = get_profile(profile)
     schemes = [check_scheme(s) for s in ([schemes] if isinstance(schemes, str) else schemes)]

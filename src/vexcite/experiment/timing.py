@@ -189,7 +189,8 @@ def calibrate(repeats: int = 3) -> dict[str, float]:
     import numpy as np
     import torch
 
-    from vexcite.datasets import LOOKBACK_FEATURES, WindowDataset
+    from vexcite.datasets import LOOKBACK_FEATURES
+    from vexcite.windows import WindowDataset
     from vexcite.models import PAPER_SETTINGS, build_model, stack_models
     from vexcite.mpc import GradientMPC, GradientSettings
     from vexcite.training import TrainSettings, train_stacked

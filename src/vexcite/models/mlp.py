@@ -167,10 +167,22 @@ class StackedMLP(nn.Module):
 
     def context_normalised(self, lookback, future_weather):
         """The u-independent first-layer part, (M, B, hidden), of :meth:`forward_normalised`."""
-        lb, fw = self._split(lookback), self._split(future_weather)
-        mean, std = self.mean[:, None, None, :], self.std[:, None, None, :]
-        x = torch.cat([((lb - mean) / std).flatten(2), ((fw - mean[..., 1:4]) / std[..., 1:4]).flatten(2)], dim=2)
-        return torch.baddbmm(self.b_ctx, x, self.W_ctx)
+        return self.context_from_inputs(self.normalised_inputs(lookback, future_weather))
+
+    def normalised_inputs(self, lookback, future_weather, members=None):
+        """The first layer's u-independent inputs (n, B, lookback * 5 + horizon * 3): the lookback
+        and the future weather in each member's normalised units, flattened (``members``: the n
+        member indices of the rows, default all)."""
+        sel = (lambda t: t) if members is None else (lambda t: t[members])  # noqa: E731
+        n = self.M if members is None else len(members)
+        lb, fw = lookback.reshape(n, -1, *lookback.shape[1:]), future_weather.reshape(n, -1, *future_weather.shape[1:])
+        mean, std = sel(self.mean)[:, None, None, :], sel(self.std)[:, None, None, :]
+        return torch.cat([((lb - mean) / std).flatten(2), ((fw - mean[..., 1:4]) / std[..., 1:4]).flatten(2)], dim=2)
+
+    def context_from_inputs(self, inputs):
+        """The u-independent first-layer part (M, B, hidden) from :meth:`normalised_inputs` (or
+        :class:`vexcite.windows.StackedInputs`' ``inputs``, (M * B, ...) model-major)."""
+        return torch.baddbmm(self.b_ctx, inputs.reshape(self.M, -1, inputs.shape[-1]), self.W_ctx)
 
     def head_normalised(self, h0, u, members=None):
         """Network outputs (n * B, H) from the context part ``h0`` (n, B, hidden) and ``u``
@@ -188,11 +200,15 @@ class StackedMLP(nn.Module):
 
     def normalised_target(self, target, lookback):
         """Training targets in each model's output units, (M * B, H) model-major."""
-        t, lb = self._split(target), self._split(lookback)
+        return self.normalised_target_from(target, lookback[:, -1, 0])
+
+    def normalised_target_from(self, target, T_last):
+        """:meth:`normalised_target` from the last lookback temperature ``T_last`` (M * B,) [degC]."""
+        t = self._split(target)
         if self.settings.output == "absolute":
             out = (t - self.mean[:, None, 0:1]) / self.std[:, None, 0:1]
         else:
-            out = (t - lb[:, :, -1:, 0]) / self.std[:, None, 0:1]
+            out = (t - self._split(T_last)[:, :, None]) / self.std[:, None, 0:1]
         return out.reshape(-1, out.shape[-1])
 
     def _split(self, x):
