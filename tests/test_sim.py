@@ -244,3 +244,16 @@ def test_the_reference_fmu_is_matched_to_millikelvin(control):
     assert np.ptp(ref.T) > 2
     if control != "u=0.5":
         assert np.abs(got.u - ref.u).mean() < 1e-3 and 0.1 < ref.u.mean() < 0.9
+
+
+def test_the_closed_loop_plant_uses_the_simulators_solar_model():
+    """The built-in plant of every closed loop simulates like the source data and like the model beside
+    an FMU plant: the simulator's default solar position (the reference FMU's formulas)."""
+    import inspect
+
+    from vexcite.sim.plant import BuiltInPlant
+
+    default = inspect.signature(Simulator).parameters["solar_model"].default
+    assert default == "reference" and BuiltInPlant().solar_model == default
+    with pytest.raises(ValueError, match="solar_model must be 'reference' or 'pvlib', got 'spa'"):
+        BuiltInPlant(solar_model="spa")

@@ -19,6 +19,7 @@ from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_
 from vexcite.models import ARCHS
 from vexcite.mpc.loop import LoopSettings
 from vexcite.progress import stage
+from vexcite.sim.plant import BuiltInPlant
 
 __all__ = ["loop_path", "stored_loop", "cached_loop", "CopyJob", "batched_loops", "loop_signature", "NeuralSetup",
            "neural_setup", "closed_loop", "neural_loops", "zero_shot_evaluation", "appendix_plan", "weight_sweep",
@@ -27,9 +28,11 @@ __all__ = ["loop_path", "stored_loop", "cached_loop", "CopyJob", "batched_loops"
 
 def loop_path(p: Profile, stem: str, *parts: Any) -> Path:
     """Artifact path ``<artifacts>/<profile>/loops/<stem>-<key>.npz`` of a closed-loop result, keyed
-    by the targets, their weather and the loop settings (:data:`TARGET_SETTINGS`), ``stem`` and
-    ``parts`` (whatever else the run depends on: model files, plans, weights, ...)."""
-    return artifact_dir(p) / "loops" / f"{stem}-{artifact_key(p.settings(*TARGET_SETTINGS), stem, *parts)}.npz"
+    by the targets, their weather and the loop settings (:data:`TARGET_SETTINGS`), the built-in
+    plant's settings (the plant, or the model beside an FMU plant), ``stem`` and ``parts`` (whatever
+    else the run depends on: model files, plans, weights, ...)."""
+    plant = dataclasses.asdict(BuiltInPlant())
+    return artifact_dir(p) / "loops" / f"{stem}-{artifact_key(p.settings(*TARGET_SETTINGS), plant, stem, *parts)}.npz"
 
 
 def stored_loop(path: Path):

@@ -42,11 +42,17 @@ class BuiltInPlant:
 
     Attributes
     ----------
-    solar_model : {"pvlib", "reference"}
-        Solar position of the simulator (see :class:`vexcite.sim.Simulator`).
+    solar_model : {"reference", "pvlib"}
+        Solar position of the simulator (see :class:`vexcite.sim.Simulator`); the default is the
+        simulator's, the reference FMU's own formulas, as for the source data and the FMU plant's
+        built-in model.
     """
 
-    solar_model: str = "pvlib"
+    solar_model: str = "reference"
+
+    def __post_init__(self):
+        if self.solar_model not in ("reference", "pvlib"):
+            raise ValueError(f"solar_model must be 'reference' or 'pvlib', got {self.solar_model!r}")
 
     @property
     def name(self) -> str:
