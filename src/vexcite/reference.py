@@ -24,8 +24,9 @@ import pandas as pd
 
 from vexcite.builda import builda_fmu, builda_weather_files
 from vexcite.evaluation import cost_rows
-from vexcite.experiment import (BaselineSpec, CopyJob, Profile, batched_loops, beyond_plan, cached_loop, config_label,
-                                get_profile, lever_configurations, lever_controller, loop_path, populations)
+from vexcite.experiment import (BaselineSpec, CopyJob, Profile, artifact_dir, artifact_key, batched_loops, beyond_plan,
+                                cached, cached_loop, config_label, get_profile, lever_configurations, lever_controller,
+                                loop_path, populations, read_table, write_table)
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
@@ -123,15 +124,28 @@ def mapping_check(profile: str | Profile) -> pd.DataFrame:
     city in turn, each run from 1 December to 1 March under ramp excitation on the reference FMU and
     on the built-in simulator with the same typical-year file. Per building: RMSE and largest
     difference of the indoor air temperature [K], over the whole run and over January-February
-    (after the December warm-up), and the largest difference of the capacities at the end.
+    (after the December warm-up), and the largest difference of the capacities at the end. Cached
+    in the artifact store, keyed by the reference FMU's and the weather files' contents.
     """
+    from vexcite.weather import CITIES
+
+    p = get_profile(profile)
+    cities = sorted(CITIES)
+    n = p.reference.check_buildings
+    files = {c: _sha(Path(w.attrs["source"])) for c, w in reference_weather([cities[i % len(cities)]
+                                                                             for i in range(n)]).items()}
+    key = artifact_key(p.target_seed, n, files, _sha(builda_fmu()))
+    return cached(artifact_dir(p) / f"reference_mapping_check-{key}.csv", lambda: _mapping_check(p), write_table,
+                  read_table)
+
+
+def _mapping_check(p: Profile) -> pd.DataFrame:
     from vexcite.buildings import Building
     from vexcite.excitation import ramp
     from vexcite.sim import Simulator
     from vexcite.sim.fmu import BUILDA, FMUBuilding
     from vexcite.weather import CITIES
 
-    p = get_profile(profile)
     rng = np.random.default_rng([p.target_seed, 11])
     cities = sorted(CITIES)
     blds = [Building(U_wall=float(rng.uniform(0.1, 1.3)), c_wall=float(rng.uniform(30, 300)),

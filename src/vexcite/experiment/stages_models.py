@@ -15,7 +15,7 @@ from vexcite.buildings import source_population, target_population
 from vexcite.datasets import DatasetError, DatasetSettings, generate_source_data, load_dataset, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.store import artifact_dir, artifact_key, cached_together, save_table
+from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, save_table, write_table
 from vexcite.experiment.weather_files import typical_year_weather
 from vexcite.models import ARCHS, ModelSettings, load_model, save_model
 from vexcite.progress import stage
@@ -24,7 +24,7 @@ from vexcite.weather import synthetic_weather
 
 __all__ = ["DATA_SETTINGS", "TARGET_SETTINGS", "populations", "source_weather", "target_weather",
            "stored_dataset", "source_datasets", "TrainedModel", "TrainJob", "training_record", "train_models",
-           "generalized_models"]
+           "generalized_models", "validation_metrics"]
 
 #: the profile settings the source datasets depend on (population, weather, dataset settings)
 DATA_SETTINGS = ("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
@@ -230,3 +230,30 @@ def generalized_models(profile: str | Profile, schemes=SCHEMES, archs=ARCHS, see
         for tm in train_models(jobs, stacked=stacked, group=arch, progress=progress):
             out[(tm.scheme, arch, tm.seed)] = tm
     return out
+
+
+def validation_metrics(profile: str | Profile, models: dict) -> pd.DataFrame:
+    """Per model of ``models`` (``{(scheme, arch, seed): TrainedModel}``, from
+    :func:`generalized_models`): scheme, arch, seed, the best validation loss, the MAE [K] over the
+    horizon and 1 h ahead on winter B of the sources (every ``val_stride``-th window of its plan),
+    its epochs and training minutes. Cached in the store, keyed by the model files."""
+    from vexcite.training import evaluate
+    from vexcite.windows import WindowDataset
+
+    p = get_profile(profile)
+    key = artifact_key(sorted(m.path.name for m in models.values()))
+
+    def compute() -> pd.DataFrame:
+        data = source_datasets(p, progress=False)
+        sets: dict = {}
+        rows = []
+        with stage(f"validation metrics of {len(models)} models"):
+            for (s, a, seed), m in models.items():
+                stride = p.training.get(a).train.val_stride
+                va = sets.get((s, stride)) or sets.setdefault((s, stride), WindowDataset(data[s], "B", stride=stride))
+                ev = evaluate(m.model, va)
+                rows.append({"arch": a, "scheme": s, "seed": seed, "val_loss": m.best_val, "val_mae": ev["mae"],
+                             "val_mae_1h": ev["mae_1h"], "epochs": len(m.log), "minutes": m.seconds / 60})
+        return pd.DataFrame(rows)
+
+    return cached(artifact_dir(p) / f"validation_metrics-{key}.csv", compute, write_table, read_table)
