@@ -13,13 +13,16 @@ def store(tmp_path, monkeypatch):
     return tmp_path
 
 
-def _chapter(monkeypatch, name: str, stages: list[str], status: str = "done", seconds: float = 1.0):
+def _chapter(monkeypatch, name: str, stages: list[str], status: str = "done", seconds: float = 1.0,
+             run_id: str | None = None):
     """What ``vexcite run`` logs for one chapter: the kernel's stages, then the chapter's end."""
     monkeypatch.setenv(progress.CHAPTER_ENV, name)
+    if run_id:
+        monkeypatch.setenv(progress.RUN_ID_ENV, run_id)
     for s in stages:
         with progress.stage(s):
             pass
-    timing.log_chapter("smoke", name, seconds, status)
+    timing.log_chapter("smoke", name, seconds, status, run_id)
 
 
 def test_latest_build_keeps_each_chapters_last_run_with_its_stages(store, monkeypatch):
@@ -78,3 +81,28 @@ def test_reference_times_need_a_complete_fresh_build_and_scale_with_the_calibrat
     _chapter(monkeypatch, "03_pretraining", [], seconds=2.0)
     with pytest.raises(ValueError, match="need a build from an empty store"):
         timing.save_reference_times("smoke", chapters, root=store)
+
+
+
+def test_stages_and_chapters_are_matched_to_their_run_by_id(store, monkeypatch):
+    """Two runs logging at once (e.g. two chapters run side by side): each chapter gets its own run's
+    stages and machine; an interrupted last attempt keeps the earlier finished time for estimates."""
+    a = timing.log_run("smoke")["run"]["id"]
+    (ex.artifact_dir("smoke") / "population_sources.csv").write_text("id\n")
+    b = timing.log_run("smoke")["run"]["id"]
+    monkeypatch.setenv(progress.CHAPTER_ENV, "03_pretraining")
+    monkeypatch.setenv(progress.RUN_ID_ENV, a)
+    with progress.stage("train"):  # run a's stage, logged after run b started
+        pass
+    _chapter(monkeypatch, "10_beyond_the_paper", ["levers"], seconds=50.0, run_id=b)
+    timing.log_chapter("smoke", "03_pretraining", 300.0, "done", a)
+    bt = timing.latest_build("smoke")
+    ch = bt.chapters.set_index("chapter")
+    assert ch.loc["03_pretraining", "run_id"] == a and bool(ch.loc["03_pretraining", "fresh"])
+    assert ch.loc["10_beyond_the_paper", "run_id"] == b and not bool(ch.loc["10_beyond_the_paper", "fresh"])
+    assert list(bt.stages[bt.stages.chapter == "03_pretraining"].stage) == ["train"]
+    assert list(bt.stages[bt.stages.chapter == "10_beyond_the_paper"].stage) == ["levers"]
+    _chapter(monkeypatch, "03_pretraining", [], status="interrupted", seconds=5.0, run_id=b)
+    bt = timing.latest_build("smoke")
+    assert bt.chapters.set_index("chapter").loc["03_pretraining", "status"] == "interrupted"
+    assert bt.seconds() == {"03_pretraining": 300.0, "10_beyond_the_paper": 50.0}

@@ -27,7 +27,7 @@ import threading
 import time
 from pathlib import Path
 
-from vexcite.progress import CHAPTER_ENV, PROGRESS_FILE_ENV, STAGE_LOG_ENV
+from vexcite.progress import CHAPTER_ENV, PROGRESS_FILE_ENV, RUN_ID_ENV, STAGE_LOG_ENV
 
 __all__ = ["main", "run_notebooks", "build_book", "record", "timings", "chapter_sources", "chapter_notebook",
            "ensure_mathjax"]
@@ -161,7 +161,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     chapters = [c for c in chapter_sources(root) if not only or any(o in c.name for o in only)]
     last = latest_build(p).seconds()
     expected, basis = _expected_times(p, [c.stem for c in chapters], last) if progress else ({}, "")
-    log_run(p)
+    run_id = log_run(p)["run"]["id"]
     times: dict[str, float] = {}
     done = []
     t_all = time.perf_counter()
@@ -182,7 +182,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
         progress_file = out_dir / f".{source.stem}.progress"
         relay = _ProgressRelay(progress_file, f"[vexcite]   {source.stem[:2]} |") if progress else contextlib.nullcontext()
         kernel_env = _environment({CHAPTER_ENV: source.stem, STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG),
-                                   **({PROGRESS_FILE_ENV: str(progress_file)} if progress else {})})
+                                   RUN_ID_ENV: run_id, **({PROGRESS_FILE_ENV: str(progress_file)} if progress else {})})
         status = "failed"
         try:
             with kernel_env, relay:
@@ -197,8 +197,8 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
                             status = "interrupted"  # the kernel was interrupted: a run stopped to go on later
                         raise  # a cell failed: a real error, no retry
                     except Exception as e:  # the kernel failed to start (e.g. a port race): retry once
-                        if attempt == 2:
-                            raise
+                        if attempt == 2 or _cells_ran(tmp):
+                            raise  # a kernel that died after it ran cells (or a stop by Ctrl-C) is no start failure
                         print(f"[vexcite] kernel start failed ({type(e).__name__}: {e}); retrying", flush=True)
             nb = nbformat.read(tmp, as_version=4)
             _hide_parameter_cells(nb)
@@ -210,7 +210,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
             raise
         finally:
             times[source.stem] = time.perf_counter() - t0
-            log_chapter(p, source.stem, times[source.stem], status)
+            log_chapter(p, source.stem, times[source.stem], status, run_id)
             if status != "done" and Path(tmp).exists():
                 failed = out_dir / f"{source.stem}.failed.ipynb"
                 os.replace(tmp, failed)
@@ -223,6 +223,17 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
             print(f"[vexcite]   {c.stem:<34s} {_fmt_s(times[c.stem]):>14s}", flush=True)
         print(f"[vexcite]   {'all':<34s} {_fmt_s(time.perf_counter() - t_all):>14s}", flush=True)
     return done
+
+
+def _cells_ran(notebook: str | Path) -> bool:
+    """Whether papermill's partial output ``notebook`` shows an executed code cell."""
+    import nbformat
+
+    try:
+        nb = nbformat.read(str(notebook), as_version=4)
+    except Exception:  # not written yet, or cut: nothing ran
+        return False
+    return any(c.cell_type == "code" and c.get("execution_count") for c in nb.cells)
 
 
 def _expected_times(p, chapters: list[str], last: dict[str, float]) -> tuple[dict[str, float], str]:

@@ -20,7 +20,7 @@ import re
 import time
 from collections.abc import Iterable, Iterator
 
-__all__ = ["PROGRESS_FILE_ENV", "STAGE_LOG_ENV", "CHAPTER_ENV", "bar", "stage", "announce"]
+__all__ = ["PROGRESS_FILE_ENV", "STAGE_LOG_ENV", "CHAPTER_ENV", "RUN_ID_ENV", "bar", "stage", "announce"]
 
 PROGRESS_FILE_ENV = "VEXCITE_PROGRESS_FILE"
 """Environment variable: a file that receives progress lines instead of the notebook's output."""
@@ -28,6 +28,8 @@ STAGE_LOG_ENV = "VEXCITE_STAGE_LOG"
 """Environment variable: a JSON-lines file to which every finished stage appends its wall time."""
 CHAPTER_ENV = "VEXCITE_CHAPTER"
 """Environment variable: the chapter a kernel runs (recorded with its stages)."""
+RUN_ID_ENV = "VEXCITE_RUN_ID"
+"""Environment variable: the run (one ``vexcite run``) a kernel's stages belong to."""
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 
@@ -114,9 +116,9 @@ def stage(name: str) -> Iterator[None]:
     Notes
     -----
     Where ``VEXCITE_STAGE_LOG`` names a file, each stage appends one JSON line to it: chapter,
-    stage, seconds, status and date. The status is "done", "failed" (an exception) or
-    "interrupted" (a keyboard interrupt, as when a long run is stopped to go on later from its
-    artifacts); the time of every piece counts.
+    stage, seconds, status, date and (where ``VEXCITE_RUN_ID`` is set) the run it belongs to. The
+    status is "done", "failed" (an exception) or "interrupted" (a keyboard interrupt, as when a long
+    run is stopped to go on later from its artifacts); the time of every piece counts.
     """
     announce(f">> {name}")
     t0 = time.perf_counter()
@@ -134,5 +136,7 @@ def stage(name: str) -> Iterator[None]:
         if log:
             entry = {"chapter": os.environ.get(CHAPTER_ENV, ""), "stage": name, "seconds": round(seconds, 3),
                      "status": status, "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
+            if os.environ.get(RUN_ID_ENV):
+                entry["run_id"] = os.environ[RUN_ID_ENV]
             with open(log, "a", encoding="utf-8") as f:
                 f.write(json.dumps(entry) + "\n")

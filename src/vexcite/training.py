@@ -478,7 +478,6 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
             for v in m.state_dict().values():
                 h.update(v.detach().cpu().numpy().tobytes())
         key["init"] = h.hexdigest()
-    step = _StackedEpoch(net, opt, members, sets[0].horizon, device)
     n_epochs = max(t.epochs for t in tss)
     loop = EpochLoop(checkpoint, key, device, total=n_epochs, desc=desc or f"{M} MLPs", progress=progress,
                      stop_after=stop_after)
@@ -490,6 +489,7 @@ def train_stacked(settings: ModelSettings | list[ModelSettings], members: list, 
             st.log, st.best_val, st.best_epoch = ck["logs"][m], ck["best_val"][m], ck["best_epoch"][m]
             st.best_state = ck["best_state"][m]
         active = ck["active"]
+    step = _StackedEpoch(net, opt, members, sets[0].horizon, device)  # after resuming: it reads the buffers
     params = dict(net.named_parameters())
     for epoch in loop.epochs(lambda e: any(active) and e < n_epochs):
         tot, n = step.train(epoch)

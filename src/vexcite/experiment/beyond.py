@@ -18,8 +18,8 @@ from vexcite.buildings import source_population
 from vexcite.datasets import generate_source_data, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.experiment.profiles import PAPER_TRAINING, Lever, NeuralMPCPlan, Profile, TrainingConfig, get_profile
-from vexcite.experiment.stages_loops import (CopyJob, batched_loops, closed_loop, loop_path, neural_loops,
-                                             neural_setup)
+from vexcite.experiment.stages_loops import (CopyJob, batched_loops, closed_loop, loop_path, loop_signature,
+                                             neural_loops, neural_setup)
 from vexcite.experiment.stages_models import (DATA_SETTINGS, TARGET_SETTINGS, TrainedModel, TrainJob,
                                               generalized_models, populations, source_datasets, source_weather,
                                               stored_dataset, target_weather, train_models)
@@ -266,7 +266,10 @@ def finetuned_models(profile: str | Profile, progress: bool = True) -> dict[int,
     dec = december_dataset(p)
     ids = list(dict.fromkeys(dec["id"]))
     ts0 = dataclasses.replace(plan.train, stride=1, val_stride=1, epochs=b.finetune_epochs, lr=b.finetune_lr)
-    key = artifact_key(sorted(base[s].path.name for s in seeds), ts0, b.finetune_split, p.settings(*TARGET_SETTINGS))
+    # the December comes from the PI loop's history: its signature keys the models (plant, physics, ...)
+    pi = loop_signature(closed_loop(p, "pi", progress=False))
+    key = artifact_key(sorted(base[s].path.name for s in seeds), ts0, b.finetune_split, p.settings(*TARGET_SETTINGS),
+                       pi)
     d = artifact_dir(p) / "models"
 
     def windows(bid):

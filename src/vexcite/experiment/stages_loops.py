@@ -77,6 +77,10 @@ def batched_loops(jobs: Sequence[CopyJob], controller: Callable[[list], object],
     """
     from vexcite.mpc.loop import run_closed_loop, save_loop, split_copies
 
+    if isinstance(plant, BuiltInPlant) and plant != BuiltInPlant():
+        raise ValueError(f"plant {plant!r}: stored loops are keyed by the default built-in plant (loop_path); "
+                         "run other built-in plants with vexcite.mpc.run_closed_loop directly")
+
     def run(missing: list[int]) -> dict:
         todo = [jobs[i] for i in missing]
         with stage(f"{what}: {len(todo)} run{'s' if len(todo) > 1 else ''} in one batch"):

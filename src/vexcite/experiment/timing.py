@@ -22,6 +22,7 @@ import json
 import os
 import platform
 import subprocess
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -84,20 +85,25 @@ def _append(profile: str | Profile, entry: dict) -> dict:
 
 
 def log_run(profile: str | Profile) -> dict:
-    """Log the start of a run (one piece of a run made in pieces): commit, date, machine and whether
+    """Log the start of a run (one piece of a run made in pieces): its ``id`` (for the stage and
+    chapter lines, through :data:`vexcite.progress.RUN_ID_ENV`), commit, date, machine and whether
     the artifact store held nothing of the profile yet (``fresh``); returns the entry."""
     d = artifact_dir(profile)
     fresh = not any(f.name != STAGE_LOG for f in d.iterdir())
-    return _append(profile, {"run": {"commit": git_commit(), "date": now(), "machine": machine_facts(),
-                                     "fresh": fresh}})
+    date = now()
+    return _append(profile, {"run": {"id": f"{date}-{uuid.uuid4().hex[:8]}", "commit": git_commit(), "date": date,
+                                     "machine": machine_facts(), "fresh": fresh}})
 
 
-def log_chapter(profile: str | Profile, chapter: str, seconds: float, status: str) -> dict:
-    """Log the end of a chapter: its wall time [s] and status ("done", "failed" or "interrupted")."""
+def log_chapter(profile: str | Profile, chapter: str, seconds: float, status: str, run_id: str | None = None) -> dict:
+    """Log the end of a chapter: its wall time [s], status ("done", "failed" or "interrupted") and
+    the run it belongs to (the ``id`` of :func:`log_run`'s entry)."""
     if status not in ("done", "failed", "interrupted"):
         raise ValueError(f"status must be 'done', 'failed' or 'interrupted', got {status!r}")
-    return _append(profile, {"chapter": chapter, "chapter_seconds": round(float(seconds), 3), "status": status,
-                             "date": now()})
+    entry = {"chapter": chapter, "chapter_seconds": round(float(seconds), 3), "status": status, "date": now()}
+    if run_id is not None:
+        entry["run_id"] = run_id
+    return _append(profile, entry)
 
 
 def _entries(profile: str | Profile) -> list[dict]:
@@ -134,42 +140,50 @@ def stage_seconds(profile: str | Profile) -> list[dict]:
 class BuildTimes:
     """The last time each chapter of a profile ran (:func:`latest_build`)."""
 
-    #: per chapter: chapter, seconds, status, date, and the run's commit, cpu, cores, torch_threads, fresh
+    #: per chapter: chapter, seconds, status, date, and its run's id, commit, cpu, cores, torch_threads, fresh
     chapters: pd.DataFrame
     #: per chapter and stage of those chapter runs: chapter, stage, seconds, status
     stages: pd.DataFrame
+    #: chapter -> wall time [s] of its last run that finished ("done")
+    done: dict
 
     def seconds(self) -> dict[str, float]:
         """Chapter -> wall time [s] of its last finished run."""
-        done = self.chapters[self.chapters.status == "done"]
-        return dict(zip(done.chapter, done.seconds.astype(float)))
+        return dict(self.done)
 
 
 def latest_build(profile: str | Profile) -> BuildTimes:
     """Per chapter, its latest logged run (done or not) with the stages logged during it and the
-    machine of the run it belonged to."""
-    run: dict = {}
-    pending: dict[str, list[dict]] = {}
+    machine of the run it belonged to (matched by run id; lines of logs without ids belong to the
+    run logged last before them)."""
+    runs: dict[str, dict] = {}
+    current = ""
+    pending: dict[tuple[str, str], list[dict]] = {}
     chapters: dict[str, dict] = {}
     stages: dict[str, list[dict]] = {}
-    for e in _entries(profile):
-        if "run" in e:
-            run, pending = e["run"], {}
+    done: dict[str, float] = {}
+    for i, e in enumerate(_entries(profile)):
+        if isinstance(e.get("run"), dict):
+            current = e["run"].get("id") or f"line {i}"
+            runs[current] = e["run"]
         elif "stage" in e:
-            pending.setdefault(e["chapter"], []).append(
+            pending.setdefault((e.get("run_id", current), e["chapter"]), []).append(
                 {"chapter": e["chapter"], "stage": e["stage"], "seconds": float(e["seconds"]), "status": e["status"]})
         elif "chapter_seconds" in e:
-            c = e["chapter"]
+            c, rid = e["chapter"], e.get("run_id", current)
+            run = runs.get(rid, {})
             m = run.get("machine", {})
             chapters[c] = {"chapter": c, "seconds": float(e["chapter_seconds"]), "status": e["status"],
-                           "date": e["date"], "commit": run.get("commit", "unknown"), "cpu": m.get("cpu"),
-                           "cores": m.get("cores"), "torch_threads": m.get("torch_threads"),
+                           "date": e["date"], "run_id": rid, "commit": run.get("commit", "unknown"),
+                           "cpu": m.get("cpu"), "cores": m.get("cores"), "torch_threads": m.get("torch_threads"),
                            "fresh": run.get("fresh")}
-            stages[c] = pending.pop(c, [])
-    cols = ["chapter", "seconds", "status", "date", "commit", "cpu", "cores", "torch_threads", "fresh"]
+            stages[c] = pending.pop((rid, c), [])
+            if e["status"] == "done":
+                done[c] = float(e["chapter_seconds"])
+    cols = ["chapter", "seconds", "status", "date", "run_id", "commit", "cpu", "cores", "torch_threads", "fresh"]
     ch = pd.DataFrame([chapters[c] for c in sorted(chapters)], columns=cols)
     st = pd.DataFrame([s for c in sorted(stages) for s in stages[c]], columns=["chapter", "stage", "seconds", "status"])
-    return BuildTimes(ch, st)
+    return BuildTimes(ch, st, done)
 
 
 def estimate(chapters: list[str], last: dict[str, float]) -> tuple[float, list[str]]:
@@ -266,10 +280,20 @@ def save_reference_times(profile: str | Profile, chapters: list[str], root: Path
     if not_fresh:
         raise ValueError(f"chapters {not_fresh} of profile {p.name!r} last ran with results already in the store; "
                          "reference times need a build from an empty store (a new VEXCITE_ARTIFACTS folder)")
-    runs = {ch.loc[c, "date"][:10] for c in chapters}
+    run_ids = sorted({ch.loc[c, "run_id"] for c in chapters})
+    if len(run_ids) > 1:
+        raise ValueError(f"the chapters of profile {p.name!r} last ran in {len(run_ids)} runs; reference times need "
+                         "one build of all of them")
+    here = machine_facts()
+    row = ch.loc[chapters[0]]
+    if any(row[k] != here[k] for k in ("cpu", "cores", "torch_threads")):
+        raise ValueError(f"the build ran on {row['cpu']} ({row['cores']} cores, {row['torch_threads']} torch threads), "
+                         f"this is {here['cpu']} ({here['cores']} cores, {here['torch_threads']} torch threads): "
+                         "calibrate on the build's machine")
+    build_machine = next((r["machine"] for r in run_pieces(p) if r.get("id") == run_ids[0]), here)
     doc = {"profile": p.name, "chapters": {c: float(ch.loc[c, "seconds"]) for c in chapters},
-           "calibration": calibrate(), "machine": machine_facts(), "commit": str(ch.loc[chapters[0], "commit"]),
-           "date": sorted(runs)[-1]}
+           "calibration": calibrate(), "machine": build_machine, "commit": str(ch.loc[chapters[0], "commit"]),
+           "date": max(ch.loc[c, "date"] for c in chapters)[:10]}
     path = Path(root or repo_root()) / TIMINGS_DIR / f"{p.name}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(doc, indent=1)))
