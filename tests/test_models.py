@@ -209,6 +209,27 @@ def test_stacked_training_equals_separate_training(data, tmp_path):
                       progress=False)
 
 
+def test_a_member_that_stops_leaves_the_stack_without_changing_the_others(data, tmp_path):
+    """Stopped members leave the training stack; the others' training is bitwise what it is when
+    every member stays to the end, also across a resume from a checkpoint of the smaller stack."""
+    from vexcite.training import train_stacked
+
+    tr = WindowDataset(data, "A", stride=25)
+    va = WindowDataset(data, "B", stride=50)
+    s = ModelSettings("mlp", hidden=32, layers=3)
+    ts = lambda seed, epochs: TrainSettings(batch_size=8, lr=1e-2, epochs=epochs, patience=10, seed=seed,  # noqa: E731
+                                            device="cpu")
+    long = train_stacked(s, [(tr, va, ts(1, 4)), (tr, va, ts(2, 4)), (tr, va, ts(3, 4))], progress=False)
+    ck = tmp_path / "group.ckpt"
+    short = [(tr, va, ts(1, 1)), (tr, va, ts(2, 4)), (tr, va, ts(3, 2))]  # members 1 and 3 leave early
+    train_stacked(s, short, checkpoint=ck, progress=False, stop_after=3)
+    resumed = train_stacked(s, short, checkpoint=ck, progress=False)
+    assert [len(r.log) for r in resumed] == [1, 4, 2]
+    assert torch.equal(_weights(resumed[1].model), _weights(long[1].model))
+    assert [r["val_loss"] for r in resumed[1].log] == [r["val_loss"] for r in long[1].log]
+    assert [r["val_loss"] for r in resumed[2].log] == [r["val_loss"] for r in long[2].log][:2]
+
+
 def test_fused_adam_is_the_same_algorithm(data):
     """Adam's fused kernel and its per-tensor loop train the same model up to float rounding."""
     tr = WindowDataset(data, "A", stride=25)
