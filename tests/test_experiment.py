@@ -107,7 +107,7 @@ def test_closed_loop_stage_is_cached_and_unknown_controller_raises(store):
 def test_interrupted_training_resumes_and_corrupt_models_are_refused(store, monkeypatch):
     """An interrupt mid-stage leaves only a checkpoint; the rerun resumes from it and ends where an
     uninterrupted run ends. A corrupt model file is refused with a clear error, never overwritten."""
-    import vexcite.training as tr
+    import vexcite.training.stacked as tr
     from vexcite.models import CheckpointError
 
     real = tr._evaluate_stacked
