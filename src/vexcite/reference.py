@@ -132,8 +132,7 @@ def mapping_check(profile: str | Profile) -> pd.DataFrame:
     p = get_profile(profile)
     cities = sorted(CITIES)
     n = p.reference.check_buildings
-    files = {c: _sha(Path(w.attrs["source"])) for c, w in reference_weather([cities[i % len(cities)]
-                                                                             for i in range(n)]).items()}
+    files = {c: _sha(f) for c, f in builda_weather_files(sorted({cities[i % len(cities)] for i in range(n)})).items()}
     key = artifact_key(p.target_seed, n, files, _sha(builda_fmu()))
     return cached(artifact_dir(p) / f"reference_mapping_check-{key}.csv", lambda: _mapping_check(p), write_table,
                   read_table)

@@ -250,8 +250,9 @@ def validation_metrics(profile: str | Profile, models: dict) -> pd.DataFrame:
         with stage(f"validation metrics of {len(models)} models"):
             for (s, a, seed), m in models.items():
                 stride = p.training.get(a).train.val_stride
-                va = sets.get((s, stride)) or sets.setdefault((s, stride), WindowDataset(data[s], "B", stride=stride))
-                ev = evaluate(m.model, va)
+                if (s, stride) not in sets:
+                    sets[(s, stride)] = WindowDataset(data[s], "B", stride=stride)
+                ev = evaluate(m.model, sets[(s, stride)])
                 rows.append({"arch": a, "scheme": s, "seed": seed, "val_loss": m.best_val, "val_mae": ev["mae"],
                              "val_mae_1h": ev["mae_1h"], "epochs": len(m.log), "minutes": m.seconds / 60})
         return pd.DataFrame(rows)
