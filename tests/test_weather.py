@@ -135,9 +135,9 @@ def test_bad_weather_input(tmp_path):
 
 def test_package_lists_what_it_offers():
     """Every name in the package's and its modules' ``__all__`` exists; the grid is 15 min."""
-    from vexcite.weather import cities, frames, generator, io, solar
+    from vexcite.weather import cities, epw, frames, generator, io, solar
 
-    for mod in (W, cities, frames, generator, io, solar):
+    for mod in (W, cities, epw, frames, generator, io, solar):
         missing = [n for n in mod.__all__ if not hasattr(mod, n)]
         assert not missing, (mod.__name__, missing)
     assert W.STEP_S == 900 and W.STEPS_PER_YEAR == 35040

@@ -35,7 +35,7 @@ from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
-from vexcite.weather import STEP_S, cor_g_coefficients, facade_irradiance, interval_slopes, year_positions
+from vexcite.weather import STEP_S, check_period, check_weather_frame, cor_g_coefficients, facade_irradiance, interval_slopes, year_positions
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
 
@@ -47,15 +47,26 @@ H_EQ = 25.0  # outdoor heat-transfer coefficient of the equivalent temperature [
 def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
     """One weather frame per building from a frame, a ``{city: frame}`` dict or a list of frames."""
     if isinstance(weather, pd.DataFrame):
+        check_weather_frame(weather)
         return [weather] * len(buildings)
     if isinstance(weather, dict):
         missing = sorted({b.city for b in buildings} - set(weather))
         if missing:
             raise ValueError(f"weather has no frame for the cities {missing}; it has {sorted(weather)}")
+        for city in sorted({b.city for b in buildings}):
+            check_weather_frame(weather[city], f"weather[{city!r}]")
         return [weather[b.city] for b in buildings]
+    if isinstance(weather, (str, bytes)) or not hasattr(weather, "__iter__"):
+        raise TypeError("weather must be a weather frame, a {city: frame} dict or a list of frames, "
+                        f"got {type(weather).__name__}")
     frames = list(weather)
     if len(frames) != len(buildings):
         raise ValueError(f"weather must give one frame per building ({len(buildings)}), got {len(frames)}")
+    seen = set()
+    for i, fr in enumerate(frames):
+        if id(fr) not in seen:
+            seen.add(id(fr))
+            check_weather_frame(fr, f"weather[{i}]")
     return frames
 
 
@@ -87,10 +98,8 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
     """
     buildings = as_buildings(buildings)
     frames = resolve_weather(buildings, weather)
-    start, end = pd.Timestamp(start), pd.Timestamp(end)
+    start, end = check_period(start, end)
     index = pd.date_range(start, end, freq=pd.Timedelta(seconds=STEP_S), inclusive="left")
-    if len(index) == 0:
-        raise ValueError(f"the period [start, end) is empty: start={start}, end={end}")
     K = len(index)
     N = len(buildings)
     parts = ("",) + (("_slope",) if slopes else ())

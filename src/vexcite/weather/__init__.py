@@ -11,8 +11,10 @@ The package, by job (as pvlib splits ``iotools`` / ``solarposition`` / ``irradia
 
 - :mod:`vexcite.weather.cities`: the cities' figures and monthly climate (package data);
 - :mod:`vexcite.weather.frames`: the 15-min grid, calendar, slicing, values within an interval;
-- :mod:`vexcite.weather.io`: the reference reader (hourly table -> weather frame), EPW and
-  ``.mos`` readers and writers;
+- :mod:`vexcite.weather.io`: the reference reader (hourly table -> weather frame), the ``.mos``
+  reader and writer;
+- :mod:`vexcite.weather.epw`: the EPW reader (by the file's calendar; leap days dropped, short
+  gaps of missing values filled) and writer;
 - :mod:`vexcite.weather.generator`: weather years generated from a city's monthly figures;
 - :mod:`vexcite.weather.solar`: solar position, the Perez sky model, facade irradiance, CorG.
 
@@ -20,12 +22,13 @@ Everything listed in ``__all__`` here can be imported from :mod:`vexcite.weather
 """
 
 from vexcite.weather.cities import CITIES, city_info, city_table, monthly_climate
-from vexcite.weather.frames import (REFERENCE_YEAR, SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR,
-                                    WEATHER_COLUMNS, interval_slopes, slice_weather, year_index,
-                                    year_positions)
+from vexcite.weather.frames import (IRRADIANCE_MAX, REFERENCE_YEAR, SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR,
+                                    T_OUT_RANGE, WEATHER_COLUMNS, check_period, check_weather_frame,
+                                    interval_slopes, slice_weather, year_index, year_positions)
 from vexcite.weather.generator import (clear_synthetic_cache, lag1_autocorr, synthetic_hourly,
                                        synthetic_weather)
-from vexcite.weather.io import WeatherFileError, read_epw, read_mos, weather_from_hourly, write_epw, write_mos
+from vexcite.weather.epw import MAX_FILLED_GAP_H, WeatherFileWarning, read_epw, write_epw
+from vexcite.weather.io import WeatherFileError, check_hourly_table, read_mos, weather_from_hourly, write_mos
 from vexcite.weather.solar import cor_g, cor_g_coefficients, facade_irradiance, solar_position
 
 __all__ = [
@@ -39,6 +42,10 @@ __all__ = [
     "year_positions",
     "slice_weather",
     "interval_slopes",
+    "check_weather_frame",
+    "check_period",
+    "T_OUT_RANGE",
+    "IRRADIANCE_MAX",
     # cities
     "CITIES",
     "city_info",
@@ -46,6 +53,9 @@ __all__ = [
     "monthly_climate",
     # files
     "WeatherFileError",
+    "WeatherFileWarning",
+    "MAX_FILLED_GAP_H",
+    "check_hourly_table",
     "weather_from_hourly",
     "read_mos",
     "read_epw",

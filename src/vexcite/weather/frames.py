@@ -31,6 +31,10 @@ __all__ = [
     "year_positions",
     "slice_weather",
     "check_full_year",
+    "check_weather_frame",
+    "check_period",
+    "T_OUT_RANGE",
+    "IRRADIANCE_MAX",
     "interval_nodes",
     "interval_slopes",
 ]
@@ -46,6 +50,12 @@ STEPS_PER_YEAR = SECONDS_PER_YEAR // STEP_S
 #: Columns of a weather frame, in order: dry-bulb ``T_out`` [degC], direct normal ``Q_dir``,
 #: diffuse horizontal ``Q_dif`` and global horizontal ``Q_glo`` irradiance [W/m2].
 WEATHER_COLUMNS = ("T_out", "Q_dir", "Q_dif", "Q_glo")
+
+#: Dry-bulb temperatures a weather source may hold [degC] (EnergyPlus's limits for EPW files).
+T_OUT_RANGE = (-70.0, 70.0)
+#: Largest irradiance a weather source may hold [W/m2]: above the solar constant at perihelion
+#: (about 1413 W/m2), so only nonsense is refused.
+IRRADIANCE_MAX = 1500.0
 
 #: Days of each month of the non-leap year (12,).
 DAYS_IN_MONTH = np.array([31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31])
@@ -120,6 +130,92 @@ def check_full_year(weather: pd.DataFrame) -> None:
     """Raise ``ValueError`` unless ``weather`` holds one year of 15-min rows (:data:`STEPS_PER_YEAR`)."""
     if len(weather) != STEPS_PER_YEAR:
         raise ValueError(f"weather must hold one year of 15-min rows ({STEPS_PER_YEAR}), got {len(weather)}")
+
+
+def check_weather_frame(weather, name: str = "weather") -> None:
+    """Raise unless ``weather`` is a weather frame the simulator can use.
+
+    A weather frame is a DataFrame of one year of 15-min rows (:data:`STEPS_PER_YEAR`) with the
+    columns :data:`WEATHER_COLUMNS`, all finite, dry-bulb within :data:`T_OUT_RANGE` and irradiance
+    within ``[0, IRRADIANCE_MAX]``.
+
+    Parameters
+    ----------
+    weather : object
+        The frame to check.
+    name : str, default "weather"
+        How the error messages name it (e.g. ``"weather['Berlin']"``).
+
+    Raises
+    ------
+    TypeError
+        If ``weather`` is not a DataFrame.
+    ValueError
+        If a column is missing, the length is not one year, or a value is not finite or out of range
+        (the message names the column, the first offending row and its value).
+    """
+    if not isinstance(weather, pd.DataFrame):
+        raise TypeError(f"{name} must be a weather frame (pandas DataFrame), got {type(weather).__name__}")
+    missing = [c for c in WEATHER_COLUMNS if c not in weather.columns]
+    if missing:
+        raise ValueError(f"{name} lacks the columns {missing}; a weather frame has {list(WEATHER_COLUMNS)}")
+    if len(weather) != STEPS_PER_YEAR:
+        raise ValueError(f"{name} must hold one year of 15-min rows ({STEPS_PER_YEAR}), got {len(weather)}")
+    for c in WEATHER_COLUMNS:
+        try:
+            v = weather[c].to_numpy(float)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name}[{c!r}] must be numeric, got dtype {weather[c].dtype}") from None
+        lo, hi = T_OUT_RANGE if c == "T_out" else (0.0, IRRADIANCE_MAX)
+        bad = ~(np.isfinite(v) & (v >= lo) & (v <= hi))
+        if bad.any():
+            i = int(np.argmax(bad))
+            unit = "degC" if c == "T_out" else "W/m2"
+            raise ValueError(f"{name}[{c!r}] holds {int(bad.sum())} value(s) that are not finite or outside "
+                             f"[{lo:g}, {hi:g}] {unit}; the first is {float(v[i])!r} at row {i} ({weather.index[i]})")
+
+
+def check_period(start, end, *, max_steps: int | None = None) -> tuple[pd.Timestamp, pd.Timestamp]:
+    """``(start, end)`` as timestamps, checked: naive (local standard time), on the 15-min grid,
+    ``end`` after ``start`` and, with ``max_steps``, at most that many 15-min steps apart.
+
+    Parameters
+    ----------
+    start, end : timestamp-like
+        First interval start (inclusive) and end (exclusive), local standard time.
+    max_steps : int, optional
+        Largest number of 15-min steps allowed.
+
+    Returns
+    -------
+    tuple of pandas.Timestamp
+
+    Raises
+    ------
+    ValueError
+        If a value is not a timestamp, has a time zone, is off the 15-min grid, the period is empty,
+        or longer than ``max_steps``.
+    """
+    out = []
+    for label, t in (("start", start), ("end", end)):
+        try:
+            ts = pd.Timestamp(t)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{label} must be a timestamp (local standard time), got {t!r} ({e})") from None
+        if ts is pd.NaT:
+            raise ValueError(f"{label} must be a timestamp, got NaT")
+        if ts.tzinfo is not None:
+            raise ValueError(f"{label} must be naive local standard time (no time zone, no DST), got {ts}")
+        if ts != ts.floor(f"{STEP_S}s"):
+            raise ValueError(f"{label} must lie on the 15-min grid, got {ts}")
+        out.append(ts)
+    start, end = out
+    if end <= start:
+        raise ValueError(f"end must be after start, got start={start}, end={end}")
+    n = int((end - start) // pd.Timedelta(seconds=STEP_S))
+    if max_steps is not None and n > max_steps:
+        raise ValueError(f"the period {start} to {end} has {n} 15-min steps, more than the {max_steps} allowed")
+    return start, end
 
 
 def slice_weather(weather: pd.DataFrame, start, end) -> pd.DataFrame:

@@ -13,9 +13,10 @@ book's Methods page, *Weather*): an hourly table (row ``i`` at ``t_i = 3600 i`` 
 at ``t`` and radiation at ``t + 1800 s`` (radiation clipped at 0 afterwards), linearly extrapolated
 with the spline's end slope after the last row up to 1 Jan 00:00 of the next year, where the table
 restarts. 15-min interval means are exact 3-point Gauss-Legendre means of the spline (the 15-min
-intervals never straddle a knot). :func:`weather_from_hourly` is that path; :func:`read_mos` and
-:func:`read_epw` feed it from files, :func:`write_mos` and :func:`write_epw` write hourly tables
-(e.g. generated ones, to drive the reference FMU).
+intervals never straddle a knot). :func:`weather_from_hourly` is that path; :func:`read_mos` (here)
+and :func:`~vexcite.weather.epw.read_epw` feed it from files, :func:`write_mos` and
+:func:`~vexcite.weather.epw.write_epw` write hourly tables (e.g. generated ones, to drive the
+reference FMU). Every table is checked by :func:`check_hourly_table` before it is read or written.
 """
 
 from __future__ import annotations
@@ -31,17 +32,17 @@ from scipy import interpolate
 
 from vexcite.io import atomic_write_text
 from vexcite.weather.cities import CITIES, check_city, city_info
-from vexcite.weather.frames import (MONTH_OF_DAY, MONTH_START_DAY, REFERENCE_YEAR, SECONDS_PER_YEAR,
-                                    STEP_S, STEPS_PER_YEAR, WEATHER_COLUMNS, year_index)
+from vexcite.weather.frames import (IRRADIANCE_MAX, REFERENCE_YEAR, SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR,
+                                    T_OUT_RANGE, WEATHER_COLUMNS, year_index)
 
 __all__ = [
     "WeatherFileError",
     "HOURLY_COLUMNS",
     "weather_from_hourly",
     "read_mos",
-    "read_epw",
     "write_mos",
-    "write_epw",
+    "check_hourly_table",
+    "location_kwargs",
 ]
 
 
@@ -94,7 +95,7 @@ def weather_from_hourly(table: pd.DataFrame, *, city: str | None = None, lat: fl
     table : pandas.DataFrame
         Hourly table with the columns :data:`HOURLY_COLUMNS`: ``time`` [s since 1 Jan 00:00],
         ``T_out`` [degC] and the hourly sums (= hour means in W/m2) ``Q_glo``, ``Q_dir``,
-        ``Q_dif``; 8760 rows, strictly increasing time.
+        ``Q_dif``; 8760 rows, row ``i`` at ``3600 i`` s.
     city : str, optional
         One of :data:`~vexcite.weather.cities.CITIES`; gives ``lat``, ``lon``, ``utc_offset`` and
         ``altitude`` where they are not passed.
@@ -119,23 +120,12 @@ def weather_from_hourly(table: pd.DataFrame, *, city: str | None = None, lat: fl
     Raises
     ------
     WeatherFileError
-        If the table lacks columns, is truncated, its time is not increasing or it holds
-        non-finite values.
+        If the table is not an hourly table of one year (:func:`check_hourly_table`).
     ValueError
         If neither ``city`` nor ``lat``, ``lon`` and ``utc_offset`` are given.
     """
-    need = HOURLY_COLUMNS
-    missing = [c for c in need if c not in table.columns]
-    if missing:
-        raise WeatherFileError(f"hourly table lacks columns {missing}; needs {list(need)}")
+    check_hourly_table(table, source or "table")
     t = table["time"].to_numpy(float)
-    if len(t) < 8760:
-        raise WeatherFileError(f"weather table is truncated: {len(t)} hourly rows, expected 8760")
-    if np.any(np.diff(t) <= 0):
-        raise WeatherFileError("weather table time column must be strictly increasing")
-    vals = table[list(need[1:])].to_numpy(float)
-    if not np.all(np.isfinite(vals)):
-        raise WeatherFileError("weather table contains non-finite values")
     if city is not None:
         info = city_info(city)
         lat = info["lat"] if lat is None else lat
@@ -160,6 +150,47 @@ def weather_from_hourly(table: pd.DataFrame, *, city: str | None = None, lat: fl
                         "utc_offset": float(utc_offset), "altitude": float(altitude),
                         "source": source})
     return frame
+
+
+def check_hourly_table(table, name: str = "table") -> None:
+    """Raise :class:`WeatherFileError` unless ``table`` is an hourly table of one year.
+
+    An hourly table is a DataFrame with the columns :data:`HOURLY_COLUMNS`, 8760 rows, row ``i``
+    at ``time = 3600 i`` s (seconds of the year; 0.5 s tolerance), ``T_out`` within
+    :data:`~vexcite.weather.frames.T_OUT_RANGE` [degC] and the radiation within
+    ``[0, IRRADIANCE_MAX]`` [W/m2], all finite.
+
+    Parameters
+    ----------
+    table : object
+        The table to check.
+    name : str, default "table"
+        How the messages name it (a file name, for a file's table).
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise WeatherFileError(f"{name}: an hourly table must be a pandas DataFrame, got {type(table).__name__}")
+    missing = [c for c in HOURLY_COLUMNS if c not in table.columns]
+    if missing:
+        raise WeatherFileError(f"{name}: hourly table lacks columns {missing}; needs {list(HOURLY_COLUMNS)}")
+    if len(table) != 8760:
+        raise WeatherFileError(f"{name}: {len(table)} hourly rows, expected 8760 (one non-leap year)")
+    try:
+        t = table["time"].to_numpy(float)
+        vals = {c: table[c].to_numpy(float) for c in HOURLY_COLUMNS[1:]}
+    except (TypeError, ValueError) as e:
+        raise WeatherFileError(f"{name}: hourly table columns must be numeric ({e})") from None
+    off = np.flatnonzero(~(np.abs(t - 3600.0 * np.arange(8760)) <= 0.5))
+    if len(off):
+        i = off[0]
+        raise WeatherFileError(f"{name}: the time column must be seconds of the year, row i at 3600 i s "
+                               f"(0, 3600, ..., 31532400); row {i} has {float(t[i])!r}")
+    for c, v in vals.items():
+        lo, hi = T_OUT_RANGE if c == "T_out" else (0.0, IRRADIANCE_MAX)
+        bad = np.flatnonzero(~(np.isfinite(v) & (v >= lo) & (v <= hi)))
+        if len(bad):
+            i = bad[0]
+            raise WeatherFileError(f"{name}: column {c} holds {len(bad)} value(s) that are not finite or outside "
+                                   f"[{lo:g}, {hi:g}]; the first is {float(v[i])!r} at row {i} (t = {t[i]:g} s)")
 
 
 def _check_path(path) -> Path:
@@ -232,11 +263,14 @@ def read_mos(path, *, city: str | None = None, year: int = REFERENCE_YEAR) -> pd
         raise WeatherFileError(f"{p.name}: rows have {data.shape[1]} columns, need at least 11")
     table = pd.DataFrame({"time": data[:, 0], "T_out": data[:, 1], "Q_glo": data[:, 8],
                           "Q_dir": data[:, 9], "Q_dif": data[:, 10]})
-    kw = _location_kwargs(loc, city, p.name)
+    kw = location_kwargs(loc, city, p.name)
     return weather_from_hourly(table, year=year, source=str(p), **kw)
 
 
-def _location_kwargs(loc, city, name) -> dict:
+def location_kwargs(loc, city, name) -> dict:
+    """Keyword arguments of :func:`weather_from_hourly` for a file's location: ``city`` if given,
+    else the city the LOCATION fields ``loc`` name, else their latitude, longitude, UTC offset and
+    altitude (EPW order); ``name`` (the file) is named in errors."""
     if city is not None:
         check_city(city)
         return {"city": city}
@@ -250,57 +284,6 @@ def _location_kwargs(loc, city, name) -> dict:
                 "altitude": float(loc[9])}
     except ValueError:
         raise WeatherFileError(f"{name}: malformed LOCATION line {','.join(loc)!r}") from None
-
-
-def read_epw(path, *, city: str | None = None, year: int = REFERENCE_YEAR) -> pd.DataFrame:
-    """Read an EnergyPlus EPW file into a 15-min weather frame.
-
-    The 8760 data rows (after the 8 header lines) become the hourly table of the reference reader
-    (:func:`weather_from_hourly`), row ``i`` at ``t_i = 3600 i`` s as the Modelica weather converter
-    writes it: dry-bulb (field 7) [degC], GHI (14), DNI (15), DHI (16) [Wh/m2 hourly sums].
-
-    Parameters
-    ----------
-    path : str or path-like
-        The ``.epw`` file.
-    city : str, optional
-        The city the file is for, one of :data:`~vexcite.weather.cities.CITIES`. Without it, the
-        LOCATION line names the city if it is one of them, else gives latitude, longitude, UTC
-        offset and altitude.
-    year : int, default :data:`~vexcite.weather.frames.REFERENCE_YEAR`
-        Calendar year of the timestamps (non-leap).
-
-    Returns
-    -------
-    pandas.DataFrame
-        Weather frame: 35040 rows, ``T_out`` [degC], ``Q_dir``, ``Q_dif``, ``Q_glo`` [W/m2]
-        interval means; ``attrs["source"]`` is the path.
-
-    Raises
-    ------
-    FileNotFoundError
-        If ``path`` is not a file.
-    WeatherFileError
-        If the LOCATION header is missing, the file has fewer than 8760 data rows, a row is
-        malformed, or the location cannot be found.
-    """
-    p = _check_path(path)
-    lines = p.read_text(errors="replace").splitlines()
-    if not lines or not lines[0].upper().startswith("LOCATION"):
-        raise WeatherFileError(f"{p.name}: first line must be the EPW LOCATION header")
-    loc = lines[0].split(",")
-    rows = [ln for ln in lines[8:] if ln.strip()]
-    if len(rows) < 8760:
-        raise WeatherFileError(f"{p.name}: truncated EPW: {len(rows)} data rows, expected 8760")
-    try:
-        fields = [r.split(",") for r in rows[:8760]]
-        arr = np.array([[float(f[6]), float(f[13]), float(f[14]), float(f[15])] for f in fields])
-    except (ValueError, IndexError) as e:
-        raise WeatherFileError(f"{p.name}: malformed EPW data row ({e})") from None
-    table = pd.DataFrame({"time": 3600.0 * np.arange(8760), "T_out": arr[:, 0], "Q_glo": arr[:, 1],
-                          "Q_dir": arr[:, 2], "Q_dif": arr[:, 3]})
-    kw = _location_kwargs(loc, city, p.name)
-    return weather_from_hourly(table, year=year, source=str(p), **kw)
 
 
 def write_mos(table: pd.DataFrame, path, *, city: str, name: str | None = None) -> Path:
@@ -325,8 +308,14 @@ def write_mos(table: pd.DataFrame, path, *, city: str, name: str | None = None) 
     -------
     pathlib.Path
         The path written.
+
+    Raises
+    ------
+    WeatherFileError
+        If the table is not one the reader accepts (:func:`check_hourly_table`).
     """
     info = city_info(city)
+    check_hourly_table(table, "table")
     data = np.zeros((len(table), 30))
     data[:, 0] = table["time"].to_numpy(float)
     data[:, 1] = table["T_out"].to_numpy(float)
@@ -347,43 +336,3 @@ def write_mos(table: pd.DataFrame, path, *, city: str, name: str | None = None) 
     buf = StringIO()
     np.savetxt(buf, data, fmt="%.6g", delimiter="\t")
     return atomic_write_text(path, "\n".join(head) + "\n" + buf.getvalue())
-
-
-def write_epw(table: pd.DataFrame, path, *, city: str) -> Path:
-    """Write an hourly table as a minimal EnergyPlus EPW file (8 header lines, 8760 rows).
-
-    Row ``i`` is hour ``i % 24 + 1`` of its day; fields 7 (dry-bulb [degC]), 14-16 (GHI, DNI, DHI
-    [Wh/m2]) carry the data, the rest are EPW's missing-value codes or zeros. Written to a temporary
-    name and renamed.
-
-    Parameters
-    ----------
-    table : pandas.DataFrame
-        Hourly table with the columns :data:`HOURLY_COLUMNS` (see :func:`weather_from_hourly`).
-    path : str or path-like
-        File to write.
-    city : str
-        One of :data:`~vexcite.weather.cities.CITIES`; its figures fill the LOCATION line.
-
-    Returns
-    -------
-    pathlib.Path
-        The path written.
-    """
-    info = city_info(city)
-    lines = [
-        f"LOCATION,{city},-,{info['country']},{info['source']},{info['station_wmo']},{info['lat']},"
-        f"{info['lon']},{info['utc_offset_h']},{info['alt_m']}",
-        "DESIGN CONDITIONS,0", "TYPICAL/EXTREME PERIODS,0", "GROUND TEMPERATURES,0",
-        "HOLIDAYS/DAYLIGHT SAVINGS,No,0,0,0", "COMMENTS 1,generated by vexcite",
-        "COMMENTS 2,", "DATA PERIODS,1,1,Data,Wednesday, 1/ 1,12/31",
-    ]
-    days = np.repeat(np.arange(365), 24)
-    month = MONTH_OF_DAY[days] + 1
-    dom = days - MONTH_START_DAY[month - 1] + 1
-    T, G, B, D = (table[c].to_numpy(float) for c in ("T_out", "Q_glo", "Q_dir", "Q_dif"))
-    for i in range(len(table)):
-        f = [REFERENCE_YEAR, month[i], dom[i], i % 24 + 1, 0, "?", f"{T[i]:.3f}", 0.0, 80, 101325,
-             9999, 9999, 9999, f"{G[i]:.3f}", f"{B[i]:.3f}", f"{D[i]:.3f}"] + [0] * 19
-        lines.append(",".join(str(x) for x in f))
-    return atomic_write_text(path, "\n".join(lines) + "\n")

@@ -1,0 +1,128 @@
+"""One regression test per defect of the bad-input audit (issue 16): each failed before the checks.
+
+The property-based suite over the public API is ``test_properties.py``.
+"""
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vexcite import weather as W
+
+
+@pytest.fixture(scope="module")
+def hourly():
+    return W.synthetic_hourly("Munich", 3, 0)
+
+
+@pytest.fixture(scope="module")
+def epw_lines(hourly, tmp_path_factory):
+    p = W.write_epw(hourly, tmp_path_factory.mktemp("epw") / "m.epw", city="Munich")
+    return p.read_text().splitlines()
+
+
+def _write(tmp_path, name, lines):
+    p = tmp_path / name
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def _set_field(line: str, field: int, value) -> str:
+    f = line.split(",")
+    f[field] = str(value)
+    return ",".join(f)
+
+
+# ---- weather files -------------------------------------------------------------------------------
+
+def test_leap_year_epw_is_read_by_its_own_calendar(tmp_path, epw_lines):
+    """8784 rows with 29 February: that day is dropped, every other day keeps its own weather
+    (read by position, from 1 March every day held the previous day's weather)."""
+    plain = W.read_epw(_write(tmp_path, "plain.epw", epw_lines), city="Munich")
+    head, data = epw_lines[:8], epw_lines[8:]
+    feb28 = data[58 * 24: 59 * 24]  # day 59 (0-based 58) is 28 February
+    feb29 = [_set_field(_set_field(r, 2, 29), 6, 35.0) for r in feb28]  # a hot day that must not be used
+    leap = head + data[:59 * 24] + feb29 + data[59 * 24:]
+    assert len(leap) - 8 == 8784
+    frame = W.read_epw(_write(tmp_path, "leap.epw", leap), city="Munich")
+    pd.testing.assert_frame_equal(frame, plain, check_like=False, check_exact=True, check_freq=False,
+                                  check_names=True, obj="frame", check_flags=True, check_index_type=True)
+    assert frame.attrs["dropped_days"] == 1 and plain.attrs["dropped_days"] == 0
+    assert frame.loc["2025-12-31"].shape[0] == 96
+
+
+def test_epw_rows_out_of_calendar_order_are_refused(tmp_path, epw_lines):
+    rows = epw_lines[:8] + epw_lines[8 + 24: 8 + 48] + epw_lines[8: 8 + 24] + epw_lines[8 + 48:]
+    with pytest.raises(W.WeatherFileError, match="month 1, day 2, hour 1, expected month 1, day 1"):
+        W.read_epw(_write(tmp_path, "swapped.epw", rows), city="Munich")
+
+
+def test_epw_missing_codes_are_filled_or_refused(tmp_path, epw_lines, hourly):
+    """EPW's missing-value codes (99.9 dry-bulb, 9999 radiation) are not data: short gaps are
+    interpolated with a warning, long ones refused (read as data: 94 degC, 9488 W/m2)."""
+    rows = list(epw_lines)
+    for h in range(4000, 4003):  # 3 h of missing dry-bulb
+        rows[8 + h] = _set_field(rows[8 + h], 6, 99.9)
+    noon = 4000 + 12 - 4000 % 24
+    for h in (noon, noon + 1):
+        rows[8 + h] = _set_field(rows[8 + h], 13, 9999)
+    with pytest.warns(W.WeatherFileWarning, match="filled"):
+        frame = W.read_epw(_write(tmp_path, "gaps.epw", rows), city="Munich")
+    assert frame.attrs["filled_hours"] == {"T_out": 3, "Q_glo": 2}
+    assert frame["T_out"].max() < hourly["T_out"].max() + 1 and frame["Q_glo"].max() < hourly["Q_glo"].max() + 50
+    T = hourly["T_out"].to_numpy()
+    mid = frame["T_out"].to_numpy()[4001 * 4]  # interpolated between the neighbours of the gap
+    assert min(T[3999], T[4003]) - 1e-6 <= mid <= max(T[3999], T[4003]) + 1e-6
+    long = list(epw_lines)
+    for h in range(100, 110):
+        long[8 + h] = _set_field(long[8 + h], 6, 99.9)
+    with pytest.raises(W.WeatherFileError, match=r"field 7 \(T_out\) is missing .* for 10 consecutive hours"):
+        W.read_epw(_write(tmp_path, "long.epw", long), city="Munich")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a complete file is read without a warning
+        W.read_epw(_write(tmp_path, "ok.epw", epw_lines), city="Munich")
+
+
+def test_subhourly_epw_is_refused(tmp_path, epw_lines):
+    rows = list(epw_lines)
+    rows[7] = "DATA PERIODS,1,4,Data,Wednesday, 1/ 1,12/31"
+    with pytest.raises(W.WeatherFileError, match="4 records per hour"):
+        W.read_epw(_write(tmp_path, "sub.epw", rows), city="Munich")
+
+
+def test_mos_time_column_must_be_seconds_of_the_year(tmp_path, hourly):
+    """A .mos whose time column is in hours was extrapolated linearly (4e6 degC)."""
+    lines = W.write_mos(hourly, tmp_path / "m.mos", city="Munich").read_text().splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("double")) + 1
+    hours = [str(i) + ln[ln.index("\t"):] for i, ln in enumerate(lines[start:])]
+    with pytest.raises(W.WeatherFileError, match=r"time column must be seconds of the year.*row 1 has 1\.0"):
+        W.read_mos(_write(tmp_path, "hours.mos", lines[:start] + hours))
+
+
+def test_writers_refuse_tables_their_readers_refuse(tmp_path, hourly):
+    bad = hourly.copy()
+    bad.loc[10, "T_out"] = np.nan
+    for write in (W.write_mos, W.write_epw):
+        with pytest.raises(W.WeatherFileError, match="column T_out .* nan at row 10"):
+            write(bad, tmp_path / "x", city="Munich")
+        with pytest.raises(W.WeatherFileError, match="8759 hourly rows"):
+            write(hourly.iloc[:-1], tmp_path / "x", city="Munich")
+    assert not list(tmp_path.iterdir())
+
+
+# ---- weather frames ------------------------------------------------------------------------------
+
+def test_weather_frame_with_nan_or_missing_column_is_refused(bldg_A):
+    from vexcite.sim import simulate
+
+    w = W.synthetic_weather("Munich", 0, 0)
+    nan = w.copy()
+    nan.iloc[100, 0] = np.nan
+    with pytest.raises(ValueError, match=r"weather\['T_out'\] holds 1 value.* nan at row 100"):
+        simulate([bldg_A], nan, 0.3, "2025-01-01", "2025-01-03")
+    with pytest.raises(ValueError, match=r"weather\['Munich'\] lacks the columns \['Q_dif'\]"):
+        simulate([bldg_A], {"Munich": w.drop(columns="Q_dif")}, 0.3, "2025-01-01", "2025-01-03")
+    with pytest.raises(ValueError, match="start must lie on the 15-min grid"):
+        simulate([bldg_A], w, 0.3, "2025-01-01 00:07", "2025-01-03")
