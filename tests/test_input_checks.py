@@ -126,3 +126,39 @@ def test_weather_frame_with_nan_or_missing_column_is_refused(bldg_A):
         simulate([bldg_A], {"Munich": w.drop(columns="Q_dif")}, 0.3, "2025-01-01", "2025-01-03")
     with pytest.raises(ValueError, match="start must lie on the 15-min grid"):
         simulate([bldg_A], w, 0.3, "2025-01-01 00:07", "2025-01-03")
+
+
+# ---- buildings -----------------------------------------------------------------------------------
+
+_A = dict(U_wall=0.25, c_wall=150, f_win=0.16, A_ground=100, city="Munich")
+
+
+@pytest.mark.parametrize("field, value, error, message", [
+    ("U_floor", -0.5, ValueError, r"U_floor must be a finite number > 0, got -0.5"),
+    ("c_roof", -1.0, ValueError, r"c_roof must be a finite number > 0"),
+    ("c_floor", 0.0, ValueError, r"c_floor must be a finite number > 0"),
+    ("T_ground", float("nan"), ValueError, r"T_ground must be a finite number in \[-70, 70\], got nan"),
+    ("design_temperature", 25.0, ValueError, r"design_temperature must be a finite number in \[-70, 22\)"),
+    ("g_win", "0.7", TypeError, r"g_win must be a real number, got '0.7' \(str\)"),
+    ("U_wall", "0.3", TypeError, r"U_wall must be a real number"),
+    ("n_floors", 2.5, TypeError, r"n_floors must be an integer, got 2.5"),
+    ("n_floors", True, TypeError, r"n_floors must be an integer"),
+    ("Rsi_floor", 2.5, ValueError, r"U_floor=0.514 is too high"),
+    ("U_int", 4.0, ValueError, r"U_int \(both sides\)=8.0 is too high"),
+    ("air_change_rate", float("inf"), ValueError, r"air_change_rate must be a finite number >= 0"),
+])
+def test_building_checks_every_field(field, value, error, message):
+    """Only the Table-1 fields were checked: negative U_floor or c_roof, NaN T_ground, a design
+    temperature above the set point (negative nominal power) and strings were accepted."""
+    from vexcite.buildings import Building
+
+    with pytest.raises(error, match=message):
+        Building(**{**_A, field: value})
+
+
+def test_building_stores_numbers_as_floats():
+    from vexcite.buildings import Building
+
+    b = Building(**{**_A, "g_win": np.float32(0.6), "n_floors": 3.0, "A_ground": 100})
+    assert type(b.g_win) is float and type(b.A_ground) is float and b.n_floors == 3 and type(b.n_floors) is int
+    assert b.P_nom > 0

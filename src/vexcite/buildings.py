@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from vexcite.weather import CITIES, city_info
+from vexcite.checks import integer, real_number
+from vexcite.weather import CITIES, T_OUT_RANGE, city_info
 
 __all__ = [
     "Building",
@@ -67,16 +68,20 @@ _ROOF_R_SPLIT = (1.1085, 1.1085, 0.1, 0.0001)
 _FLOOR_C_SPLIT = (478800.0, 5040.0, 0.001)
 _FLOOR_R_SPLIT = (0.0525, 0.0525, 0.1579, 0.0001)
 
-
-def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
-    return v
+#: Allowed range of every real-valued field of :class:`Building` (keyword arguments of
+#: :func:`vexcite.checks.real_number`): U-values, capacities, areas and heights positive, the
+#: design temperature below the 22 degC of the sizing (else the nominal power is not positive).
+_FIELD_RANGES = {
+    "U_wall": {"lo": 0.0, "lo_open": True}, "c_wall": {"lo": 0.0, "lo_open": True},
+    "f_win": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True}, "A_ground": {"lo": 0.0, "lo_open": True},
+    "U_win": {"lo": 0.0, "lo_open": True}, "floor_height": {"lo": 0.0, "lo_open": True},
+    "air_change_rate": {"lo": 0.0}, "g_win": {"lo": 0.0, "hi": 1.0},
+    "design_temperature": {"lo": T_OUT_RANGE[0], "hi": 22.0, "hi_open": True},
+    "Rsi_wall": {"lo": 0.0}, "Rse_wall": {"lo": 0.0}, "Rsi_roof": {"lo": 0.0}, "Rse_roof": {"lo": 0.0},
+    "c_roof": {"lo": 0.0, "lo_open": True}, "U_floor": {"lo": 0.0, "lo_open": True}, "Rsi_floor": {"lo": 0.0},
+    "c_floor": {"lo": 0.0, "lo_open": True}, "T_ground": {"lo": T_OUT_RANGE[0], "hi": T_OUT_RANGE[1]},
+    "U_int": {"lo": 0.0, "lo_open": True}, "Rse_win": {"lo": 0.0},
+}
 
 
 @dataclass(frozen=True)
@@ -85,8 +90,9 @@ class Building:
 
     The four parameters of paper §2.1 (Table 1) and the city come first; every other field is a
     constant of BuilDa's construction with its default (see the book's Methods page, *The building
-    model*). The dataclass is frozen and validated on construction: a value outside its range
-    raises ``ValueError`` (``TypeError`` for a non-number) naming the field and the range.
+    model*). The dataclass is frozen and validated on construction, every field: a value outside
+    its range raises ``ValueError``, a value that is not a real number (a string, a bool)
+    ``TypeError``, naming the field, the value and the range. Numbers are stored as floats.
 
     Parameters
     ----------
@@ -116,10 +122,12 @@ class Building:
     g_win : float
         Solar energy transmittance of the glazing at normal incidence [-], in [0, 1] (0.7).
     design_temperature : float or None
-        Outdoor design temperature theta_e [degC] of the nominal power; ``None`` (default) takes
-        the city's, the lowest hourly dry-bulb of its typical weather year.
+        Outdoor design temperature theta_e [degC] of the nominal power, in [-70, 22) (below the
+        22 degC of the sizing, so the nominal power is positive); ``None`` (default) takes the
+        city's, the lowest hourly dry-bulb of its typical weather year.
     Rsi_wall : float
         Inner surface resistance of exterior walls, windows and interior walls [m2 K/W] (0.1333).
+        All surface resistances are >= 0, capacities and U-values > 0.
     Rse_wall : float
         Outer surface resistance of the exterior wall [m2 K/W] (0.04).
     Rsi_roof : float
@@ -135,7 +143,7 @@ class Building:
     c_floor : float
         Area-specific heat capacity of the floor [J/(m2 K)] (483840).
     T_ground : float
-        Ground temperature below the floor [degC], constant (9.85).
+        Ground temperature below the floor [degC], constant, in [-70, 70] (9.85).
     U_int : float
         U-value of an interior wall seen from one side [W/(m2 K)] (1.0); the interior mass has
         ``R = (1 / (2 U_int) - Rsi_wall) / (A_int + 2 A_floor (n_floors - 1))``.
@@ -146,9 +154,9 @@ class Building:
     -----
     Every element must keep a positive conduction resistance, ``1 / U > Rsi + Rse``: the exterior
     wall ``U_wall < 1 / (Rsi_wall + Rse_wall)`` (about 5.77), the roof ``U_wall < 1 / (Rsi_roof +
-    Rse_roof)`` (about 7.14) and the window ``U_win < 1 / (Rsi_wall + Rse_win)`` (about 5.45); a
-    U-value too high for that raises ``ValueError`` with the bound. The construction constants are not
-    range-checked beyond that.
+    Rse_roof)`` (about 7.14), the window ``U_win < 1 / (Rsi_wall + Rse_win)`` (about 5.45), the
+    floor ``U_floor < 1 / Rsi_floor`` and the interior walls ``2 U_int < 1 / Rsi_wall``; a U-value
+    too high for that raises ``ValueError`` with the bound.
 
     Examples
     --------
@@ -184,30 +192,22 @@ class Building:
     Rse_win: float = field(default=0.05, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "U_wall", _positive("U_wall", self.U_wall))
-        object.__setattr__(self, "c_wall", _positive("c_wall", self.c_wall))
-        object.__setattr__(self, "A_ground", _positive("A_ground", self.A_ground))
-        f = float(self.f_win)
-        if not (0.0 < f < 1.0):
-            raise ValueError(f"f_win must lie in the open interval (0, 1), got {self.f_win!r}")
-        object.__setattr__(self, "f_win", f)
-        if self.city not in CITIES:
+        set_ = lambda name, v: object.__setattr__(self, name, v)  # noqa: E731 - frozen dataclass
+        for name, kw in _FIELD_RANGES.items():
+            v = getattr(self, name)
+            if v is None and name in ("U_win", "design_temperature"):
+                continue
+            set_(name, real_number(name, v, **kw))
+        set_("n_floors", integer("n_floors", self.n_floors, lo=1))
+        if not isinstance(self.city, str) or self.city not in CITIES:
             raise ValueError(f"city must be one of {sorted(CITIES)}, got {self.city!r}")
-        if self.U_win is not None:
-            object.__setattr__(self, "U_win", _positive("U_win", self.U_win))
-        if int(self.n_floors) != self.n_floors or self.n_floors < 1:
-            raise ValueError(f"n_floors must be an integer >= 1, got {self.n_floors!r}")
-        object.__setattr__(self, "n_floors", int(self.n_floors))
-        _positive("floor_height", self.floor_height)
-        _positive("air_change_rate", self.air_change_rate, allow_zero=True)
-        g = float(self.g_win)
-        if not (0.0 <= g <= 1.0):
-            raise ValueError(f"g_win must lie in [0, 1], got {self.g_win!r}")
         # every element must keep a positive conduction resistance
         for name, u, rs in (
             ("U_wall", self.U_wall, self.Rsi_wall + self.Rse_wall),
             ("U_wall (roof)", self.U_wall, self.Rsi_roof + self.Rse_roof),
             ("U_win", self.U_window, self.Rsi_wall + self.Rse_win),
+            ("U_floor", self.U_floor, self.Rsi_floor),
+            ("U_int (both sides)", 2.0 * self.U_int, self.Rsi_wall),
         ):
             if 1.0 / u <= rs:
                 raise ValueError(
@@ -215,7 +215,7 @@ class Building:
                     f"(U < {1 / rs:.2f} W/(m2K))"
                 )
         if not isinstance(self.id, str):
-            object.__setattr__(self, "id", str(self.id))
+            set_("id", str(self.id))
 
     # ----- geometry (the book's Methods page, *The building model*) ---------------------------
     @property
