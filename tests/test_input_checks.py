@@ -162,3 +162,36 @@ def test_building_stores_numbers_as_floats():
     b = Building(**{**_A, "g_win": np.float32(0.6), "n_floors": 3.0, "A_ground": 100})
     assert type(b.g_win) is float and type(b.A_ground) is float and b.n_floors == 3 and type(b.n_floors) is int
     assert b.P_nom > 0
+
+
+# ---- datasets ------------------------------------------------------------------------------------
+
+def _table(lengths, *, gap_at=None):
+    rows = []
+    for k, n in enumerate(lengths):
+        t = pd.date_range("2025-01-01", periods=n, freq="15min")
+        if gap_at is not None:
+            t = t.where(np.arange(n) < gap_at, t + pd.Timedelta("1h"))
+        rng = np.random.default_rng(k)
+        rows.append(pd.DataFrame({"id": f"S{k}", "winter": "A", "time": t, "T": 20 + rng.normal(size=n),
+                                  "u": rng.uniform(size=n), "T_out": rng.normal(size=n), "Q_dir": 0.0,
+                                  "Q_dif": 0.0}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_window_dataset_refuses_series_that_windows_would_cross():
+    """Series of different lengths (whose total divides evenly) or with time gaps were spliced into
+    windows that cross from one building into the next."""
+    from vexcite.datasets import DatasetError
+    from vexcite.windows import WindowDataset
+
+    WindowDataset(_table([300, 300]), "A")  # equal, gap-free: fine
+    with pytest.raises(DatasetError, match=r"unequal length \(200 to 400 rows; series 'S1' has 400"):
+        WindowDataset(_table([200, 400]), "A")
+    with pytest.raises(DatasetError, match=r"series 'S0' is not on a gap-free 15-min grid: 4500 s from "
+                                           r"2025-01-02 13:15:00"):
+        WindowDataset(_table([300, 300], gap_at=150), "A")
+    nan = _table([300, 300])
+    nan.loc[310, "T_out"] = np.nan
+    with pytest.raises(DatasetError, match=r"column 'T_out' holds 1 non-finite value\(s\), the first in series 'S1'"):
+        WindowDataset(nan, "A")

@@ -17,8 +17,41 @@ import numpy as np
 import pandas as pd
 
 from vexcite.datasets import FUTURE_FEATURES, LOOKBACK_FEATURES, SERIES, DatasetError, normalization_stats
+from vexcite.weather import STEP_S
 
 __all__ = ["WindowDataset", "StackedWindows", "StackedInputs"]
+
+
+def _check_series(d: pd.DataFrame, ids: list, split: str, feats: list) -> int:
+    """The common length of the series of ``d`` (rows sorted by winter, id, time), checked: every
+    series equally long, on the 15-min grid without gaps or repeats, finite values; a window must
+    never cross from one building (or winter) into another."""
+    if len(ids) == 0:
+        raise DatasetError(f"split {split!r} has no rows")
+    sizes = d.groupby(["winter", "id"], sort=False).size().to_numpy()
+    if len(sizes) != len(ids) or sizes.min() != sizes.max():
+        i = int(np.argmax(sizes != sizes[0])) if len(sizes) == len(ids) else 0
+        raise DatasetError(f"split {split!r}: series of unequal length ({sizes.min()} to {sizes.max()} rows; "
+                           f"series {ids[i]!r} has {sizes[i]}, the first {sizes[0]}); windows would cross "
+                           "from one series into the next")
+    n = int(sizes[0])
+    try:
+        t = pd.DatetimeIndex(d["time"]).to_numpy("datetime64[s]").astype(np.int64).reshape(len(ids), n)
+    except (TypeError, ValueError) as e:
+        raise DatasetError(f"split {split!r}: the time column must hold timestamps ({e})") from None
+    step = np.diff(t, axis=1) != STEP_S
+    if step.any():
+        s, k = np.unravel_index(int(np.argmax(step)), step.shape)
+        gap = t[s, k + 1] - t[s, k]
+        raise DatasetError(f"split {split!r}: series {ids[s]!r} is not on a gap-free 15-min grid: "
+                           f"{gap:g} s from {pd.Timestamp(t[s, k], unit='s')} to the next row (must be {STEP_S} s)")
+    vals = d[feats].to_numpy(float)
+    bad = ~np.isfinite(vals)
+    if bad.any():
+        r, c = np.unravel_index(int(np.argmax(bad)), bad.shape)
+        raise DatasetError(f"split {split!r}: column {feats[c]!r} holds {int(bad.sum())} non-finite value(s), the "
+                           f"first in series {ids[r // n]!r} at {pd.Timestamp(t.ravel()[r], unit='s')}")
+    return n
 
 
 class WindowDataset:
@@ -68,15 +101,13 @@ class WindowDataset:
         d = pd.concat(parts) if len(parts) > 1 else parts[0]
         ids = [(f"{w}:{i}" if len(split) > 1 else str(i)) for w, p_ in zip(split, parts)
                for i in p_["id"].astype(str).unique()]
-        n = len(d) // max(len(ids), 1)
-        if len(ids) == 0 or n * len(ids) != len(d):
-            raise DatasetError(f"split {split!r} has no rows or series of unequal length")
+        feats = list(dict.fromkeys(LOOKBACK_FEATURES + FUTURE_FEATURES + ("u",)))
+        n = _check_series(d, ids, split, feats)
         self.ids = ids
         self.lookback, self.horizon, self.stride = int(lookback), int(horizon), int(stride)
         W = self.lookback + self.horizon
         if n < W:
             raise ValueError(f"series of {n} steps are shorter than one window ({W} steps)")
-        feats = list(dict.fromkeys(LOOKBACK_FEATURES + FUTURE_FEATURES + ("u",)))
         arr = d[feats].to_numpy(np.float32).reshape(len(ids), n, len(feats))
         self._data = torch.from_numpy(np.ascontiguousarray(arr))
         self._lb_cols = _columns([feats.index(c) for c in LOOKBACK_FEATURES])
