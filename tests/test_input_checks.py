@@ -195,3 +195,47 @@ def test_window_dataset_refuses_series_that_windows_would_cross():
     nan.loc[310, "T_out"] = np.nan
     with pytest.raises(DatasetError, match=r"column 'T_out' holds 1 non-finite value\(s\), the first in series 'S1'"):
         WindowDataset(nan, "A")
+
+
+# ---- checkpoints ---------------------------------------------------------------------------------
+
+class _Payload:
+    """Unpickling this runs code (it touches a marker file): what a hostile checkpoint would do."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        import pathlib
+
+        return (pathlib.Path.touch, (pathlib.Path(self.marker),))
+
+
+def test_training_checkpoints_are_read_weights_only(tmp_path):
+    """A .ckpt placed in the artifact store ran arbitrary code when training resumed
+    (``torch.load(weights_only=False)``); now nothing in it runs, it is set aside and training
+    starts over; a truncated checkpoint is set aside the same way."""
+    import torch
+
+    from conftest import source_winters
+    from vexcite.datasets import DatasetSettings, generate_source_data
+    from vexcite.models import ModelSettings
+    from vexcite.training import CheckpointWarning, TrainSettings, train
+    from vexcite.windows import WindowDataset
+
+    pop, wA, wB = source_winters(2, seed=4)
+    data = generate_source_data(pop, wA, wB, schemes=["ramp"],
+                                settings=DatasetSettings(start="2025-01-01", end="2025-01-05", warmup_days=1))["ramp"]
+    tr, va = WindowDataset(data, "A", stride=40), WindowDataset(data, "B", stride=80)
+    ms, ts = ModelSettings("mlp", hidden=8, layers=1), TrainSettings(batch_size=8, epochs=2, device="cpu")
+    clean = train(ms, tr, va, ts, progress=False)
+    marker, ck = tmp_path / "pwned", tmp_path / "mlp.ckpt"
+    torch.save({"key": None, "epoch": 0, "elapsed": 0.0, "x": _Payload(marker)}, ck)
+    with pytest.warns(CheckpointWarning, match="not a readable training checkpoint.*moved to mlp.ckpt.corrupt"):
+        again = train(ms, tr, va, ts, checkpoint=ck, progress=False)
+    assert not marker.exists()
+    assert (tmp_path / "mlp.ckpt.corrupt").is_file() and ck.is_file()  # set aside; a fresh one written
+    assert [r["val_loss"] for r in again.log] == [r["val_loss"] for r in clean.log]
+    ck.write_bytes(ck.read_bytes()[:100])  # truncated
+    with pytest.warns(CheckpointWarning):
+        train(ms, tr, va, ts, checkpoint=ck, progress=False)

@@ -3,7 +3,9 @@ Appendix A; see the package docstring)."""
 
 from __future__ import annotations
 
+import re
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,7 +18,7 @@ from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ModelSettings, Predictor, build_model
 
 __all__ = ["TrainSettings", "TrainResult", "Member", "train", "evaluate", "resolve_device", "EarlyStopping",
-           "EpochLoop", "batch_to", "adam"]
+           "EpochLoop", "batch_to", "adam", "CheckpointWarning"]
 
 
 @dataclass(frozen=True)
@@ -116,11 +118,35 @@ def adam(params, ts: TrainSettings) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=ts.lr, fused=ts.fused_adam)
 
 
+class CheckpointWarning(UserWarning):
+    """A training checkpoint could not be read and was set aside; training starts over."""
+
+
+#: What every training checkpoint holds besides the caller's state.
+_CHECKPOINT_FIELDS = ("key", "epoch", "elapsed")
+
+
 def _load_checkpoint(checkpoint, key, device) -> dict | None:
-    """The checkpoint's contents if it exists and was written for ``key``, else None."""
+    """The checkpoint's contents if it exists and was written for ``key``, else None.
+
+    Read weights-only (tensors and plain data; nothing in the file is executed). A file that does
+    not read as a checkpoint is renamed ``<name>.corrupt`` with a :class:`CheckpointWarning`, so the
+    training starts over instead of staying blocked, and nothing is lost for inspection.
+    """
     if checkpoint is None or not Path(checkpoint).is_file():
         return None
-    ck = torch.load(checkpoint, map_location=device, weights_only=False)
+    path = Path(checkpoint)
+    try:
+        ck = torch.load(path, map_location=device, weights_only=True)
+        if not isinstance(ck, dict) or any(k not in ck for k in _CHECKPOINT_FIELDS):
+            raise ValueError(f"not a training checkpoint (needs the entries {list(_CHECKPOINT_FIELDS)})")
+    except Exception as e:  # noqa: BLE001 - any unreadable file: set aside, train from the start
+        aside = path.with_name(path.name + ".corrupt")
+        path.replace(aside)
+        why = re.sub(r"\x1b\[[0-9;]*m", "", (str(e).splitlines() or [""])[0])[:160]
+        warnings.warn(f"{path} is not a readable training checkpoint ({type(e).__name__}: {why}); "
+                      f"moved to {aside.name}, training starts from epoch 0", CheckpointWarning, stacklevel=3)
+        return None
     return ck if ck.get("key") == key else None
 
 
