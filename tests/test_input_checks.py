@@ -239,3 +239,100 @@ def test_training_checkpoints_are_read_weights_only(tmp_path):
     ck.write_bytes(ck.read_bytes()[:100])  # truncated
     with pytest.warns(CheckpointWarning):
         train(ms, tr, va, ts, checkpoint=ck, progress=False)
+
+
+# ---- MPC -----------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def qp_problem():
+    from vexcite.buildings import buildings_from_frame, target_population
+    from vexcite.control import epoch_seconds
+    from vexcite.mpc import horizon_band
+    from vexcite.mpc.plant import PlantModel
+    from vexcite.sim import Simulator
+
+    targets = buildings_from_frame(target_population(3, seed=1))
+    w = {c: W.synthetic_weather(c, 2, 0) for c in sorted({b.city for b in targets})}
+    sim = Simulator(targets, w, "2025-01-01", "2025-01-03")
+    sim.run(np.full(60, 0.3), 60)
+    G, c = PlantModel(sim).affine(sim.x, sim.w[:, sim.k:sim.k + 48])
+    lo, hi = horizon_band(epoch_seconds(sim.time), 48)
+    return targets, w, G, c, lo, hi, np.full(3, 0.3)
+
+
+def test_qp_mpc_row_with_non_finite_model_falls_back_alone(qp_problem):
+    """One target's NaN prediction made the whole batch fall back (and counted once); a NaN u_prev
+    gave a NaN plan."""
+    from vexcite.mpc import QPMPC
+
+    _, _, G, c, lo, hi, up = qp_problem
+    ref, _ = QPMPC(3).solve(G, c, lo, hi, up)
+    Gb = G.copy()
+    Gb[1, 5, 2] = np.nan
+    qp = QPMPC(3)
+    plan, info = qp.solve(Gb, c, lo, hi, up)
+    assert info["fallback"].tolist() == [False, True, False] and qp.n_fallback == 1
+    np.testing.assert_array_equal(plan[1], np.full(48, 0.3))  # holds u_prev
+    np.testing.assert_allclose(plan[[0, 2]], ref[[0, 2]], atol=1e-3)
+    with pytest.raises(ValueError, match=r"u_prev must be finite.*nan at index \(2,\)"):
+        QPMPC(3).solve(G, c, lo, hi, np.array([0.3, 0.3, np.nan]))
+    with pytest.raises(ValueError, match=r"T_low must be finite"):
+        QPMPC(3).solve(G, c, np.full(48, np.nan), hi, up)
+
+
+def test_gradient_mpc_refuses_nan_inputs_and_falls_back_on_nan_state():
+    import torch
+
+    from vexcite.models import ModelSettings, build_model
+    from vexcite.mpc import GradientMPC, GradientSettings
+
+    norm = {"T": (20.0, 2.0), "T_out": (0.0, 5.0), "Q_dir": (50.0, 80.0), "Q_dif": (30.0, 40.0), "u": (0.3, 0.3)}
+    torch.manual_seed(0)
+    model = build_model(ModelSettings("mlp", hidden=8, layers=1), norm)
+    mpc = GradientMPC(model, settings=GradientSettings(iterations=3))
+    rng = np.random.default_rng(0)
+    lb = np.concatenate([20 + rng.normal(size=(2, 96, 1)), rng.normal(size=(2, 96, 1)),
+                         np.zeros((2, 96, 2)), np.full((2, 96, 1), 0.3)], axis=2)
+    fw = np.zeros((2, 48, 3))
+    lo, hi = np.full(48, 20.0), np.full(48, 23.0)
+    with pytest.raises(ValueError, match="u_prev must be finite"):
+        mpc.plan(lb, fw, lo, hi, np.array([0.3, np.nan]))
+    with pytest.raises(ValueError, match="T_up must be finite"):
+        mpc.plan(lb, fw, lo, np.full(48, np.inf), np.array([0.3, 0.3]))
+    bad = lb.copy()
+    bad[1, -1, 0] = np.nan  # a failed sensor in one target's lookback
+    plan, info = mpc.plan(bad, fw, lo, hi, np.array([0.3, 0.3]))
+    assert info["fallback"].tolist() == [False, True] and np.isfinite(plan).all()
+    assert ((plan >= 0) & (plan <= 1)).all()
+
+
+class _BrokenController:
+    """A user's MPC that returns NaN for one target at every step."""
+
+    name = "broken"
+
+    def __init__(self):
+        from vexcite.mpc.controllers import ControllerKind
+
+        self.kind = ControllerKind.MPC
+
+    def warmup_steps(self, settings):
+        return 0
+
+    def step(self, c):
+        from vexcite.mpc.controllers import MPCStep
+
+        plan = np.full((c.sim.n, c.settings.horizon), 0.4)
+        plan[0] = np.nan
+        return MPCStep(plan, np.full_like(plan, 21.0), {})
+
+
+def test_closed_loop_holds_the_previous_signal_where_a_plan_is_not_finite(qp_problem):
+    """A controller's NaN plan was clipped to NaN and applied: every later temperature NaN."""
+    from vexcite.mpc import LoopSettings, run_closed_loop
+
+    targets, w, *_ = qp_problem
+    s = LoopSettings(warmup_start="2024-12-30", start="2025-01-01", end="2025-01-01 03:00")
+    r = run_closed_loop(targets, w, _BrokenController(), s)
+    assert np.isfinite(r.T).all() and r.fallbacks == 12
+    assert np.all(r.u[0] == r.u[0, 0]) and np.allclose(r.u[1:], 0.4)

@@ -57,7 +57,7 @@ def test_qp_optimum_respects_constraints(problem):
     G, c, lo, hi, up = problem
     qp = QPMPC(4)
     plan, info = qp.solve(G, c, lo, hi, up)
-    assert info["status"] == "solved" and not info["fallback"]
+    assert info["status"] == "solved" and not info["fallback"].any()
     assert plan.min() >= 0 and plan.max() <= 1
     z = qp._last_z.reshape(4, 2, 48)
     assert z[:, 1].min() >= -1e-6  # eps >= 0

@@ -104,8 +104,9 @@ class MPCStep(NamedTuple):
     plan: np.ndarray
     #: predicted air temperature at the end of each horizon interval under the plan (N, H) [degC]
     T_hat: np.ndarray
-    #: solver information; ``info["fallback"]`` (bool or (N,) bool), where present, counts the rows
-    #: that fell back to a default plan
+    #: solver information; ``info["fallback"]`` (bool or (N,) bool), where present, marks the rows
+    #: that fell back to a default plan (the loop counts them per target, and also holds the
+    #: previous heating signal, counted the same way, wherever ``plan[:, 0]`` is not finite)
     info: dict
 
 

@@ -39,6 +39,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from vexcite.checks import finite_array
 from vexcite.mpc.objective import Weights, cost_and_grads_torch, cost_torch
 
 __all__ = ["GradientSettings", "GradientMPC", "AdamStep", "SGDStep"]
@@ -200,7 +201,9 @@ class GradientMPC:
         Raises
         ------
         ValueError
-            If the band has ``T_low > T_up`` somewhere.
+            If a shape is wrong, the band or ``u_prev`` is not finite, or ``T_low > T_up`` somewhere.
+            (A non-finite lookback or forecast is not refused: it makes the prediction of its row
+            non-finite, and that row falls back.)
 
         Notes
         -----
@@ -216,11 +219,16 @@ class GradientMPC:
         lb = torch.as_tensor(np.asarray(lookback), dtype=dt, device=dev)
         fw = torch.as_tensor(np.asarray(future_weather), dtype=dt, device=dev)
         B = lb.shape[0]
-        lo = torch.as_tensor(np.broadcast_to(np.asarray(T_low, float), (B, self.H)).copy(), dtype=dt, device=dev)
-        hi = torch.as_tensor(np.broadcast_to(np.asarray(T_up, float), (B, self.H)).copy(), dtype=dt, device=dev)
+        if lb.ndim != 3 or fw.shape[:2] != (B, self.H):
+            raise ValueError(f"lookback must be (B, lb, 5) and future_weather (B, {self.H}, 3); got "
+                             f"{tuple(lb.shape)}, {tuple(fw.shape)}")
+        band = [finite_array(name, np.broadcast_to(np.asarray(v, float), (B, self.H)))
+                for name, v in (("T_low", T_low), ("T_up", T_up))]
+        lo, hi = (torch.as_tensor(b.copy(), dtype=dt, device=dev) for b in band)
         if torch.any(lo > hi):
             raise ValueError("comfort band has T_low > T_up")
-        up = torch.as_tensor(np.asarray(u_prev, float).reshape(B), dtype=dt, device=dev)
+        u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(B,))
+        up = torch.as_tensor(u_prev, dtype=dt, device=dev)
         rw = self.row_weights if row_weights is None else row_weights
         if rw is not None:
             rw = torch.as_tensor(np.asarray(rw, float).reshape(B, 3), dtype=dt, device=dev)
@@ -261,7 +269,7 @@ class GradientMPC:
         if failed.any():
             fb = np.clip(self.initial_plan(B), 0, 1)
             if self._prev is None:
-                fb = np.repeat(np.asarray(u_prev, float).reshape(B, 1), self.H, axis=1)
+                fb = np.repeat(u_prev.reshape(B, 1), self.H, axis=1)
             plan[failed] = fb[failed]
             self.n_fallback += int(failed.sum())
         self._prev = plan.copy()

@@ -177,13 +177,18 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
             t0 = time.perf_counter()
             plan, T_hat, info = controller.step(ctx)
             secs[k - k0] = time.perf_counter() - t0
-            fb = info.get("fallback")
-            if fb is not None:
-                fb = np.broadcast_to(np.asarray(fb, bool), (sim.n,))
-                fallbacks += int(fb.sum())
-                fb_rows += fb
+            plan = np.asarray(plan, float)
+            if plan.ndim != 2 or plan.shape[0] != sim.n:
+                raise ValueError(f"controller {controller.name!r} returned a plan of shape {plan.shape}, "
+                                 f"expected ({sim.n}, horizon)")
+            fb = np.broadcast_to(np.asarray(info.get("fallback", False), bool), (sim.n,)).copy()
+            # last line of defence: a non-finite first value holds the previous heating signal
+            broken = ~np.isfinite(plan[:, 0])
+            fb |= broken
+            fallbacks += int(fb.sum())
+            fb_rows += fb
             preds[:, k - k0] = T_hat
-            um = np.clip(plan[:, 0], 0.0, 1.0)
+            um = np.clip(np.where(broken, ctx.u_prev, plan[:, 0]), 0.0, 1.0)
             T = sim.step(um)
             u2 = um * um
         hist.T[:, k], hist.u[:, k], hist.u2[:, k] = T, um, u2

@@ -10,8 +10,10 @@ a convex QP in ``z = [u, eps]`` per building with explicit slacks:
 
 All buildings form one block-diagonal problem (one OSQP solve per MPC step, no Python loop over
 buildings); the sparsity pattern is fixed (G's full lower triangle), so a refitted model only
-updates the matrix values, and every solve is warm-started from the previous one. A solve that
-does not reach ``solved`` falls back to the shifted previous plan, and the fallback is counted.
+updates the matrix values, and every solve is warm-started from the previous one. Fail-safe: a
+row whose predictor is not finite falls back alone, a solve that does not reach ``solved`` (or
+raises) makes every row fall back; the fallback holds the previous heating signal (or the plan the
+caller passes), is always finite and in [0, 1], and is counted per row.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from vexcite.checks import finite_array
 from vexcite.mpc.objective import Weights
 
 __all__ = ["QPMPC"]
@@ -75,8 +78,10 @@ class QPMPC:
         self._P = P
         self._setup = False
         self._last_z = None
+        #: rows (building-steps) that fell back, and solves
         self.n_fallback = 0
         self.n_solves = 0
+        self._iterations = 0
 
     def _coo_values(self, G: np.ndarray) -> np.ndarray:
         H, N = self.H, self.n
@@ -89,58 +94,100 @@ class QPMPC:
     def solve(self, G, c, T_low, T_up, u_prev, u_fallback=None) -> tuple[np.ndarray, dict]:
         """Optimal plans (N, H) and info for the predictor ``T_hat = G u + c``.
 
-        ``G`` (N, H, H), ``c`` (N, H), ``T_low``/``T_up`` (H,) or (N, H) [degC], ``u_prev`` (N,).
-        ``u_fallback`` (N, H): plans used where the solve fails (default: hold ``u_prev``).
+        Parameters
+        ----------
+        G : array (N, H, H)
+            Sensitivity of the predicted temperatures to the plan [K per unit u].
+        c : array (N, H)
+            Predicted temperatures under u = 0 [degC].
+        T_low, T_up : array (H,) or (N, H)
+            Comfort band [degC], finite, ``T_low <= T_up``.
+        u_prev : array (N,)
+            Last applied heating signal [-], finite.
+        u_fallback : array (N, H), optional
+            Plans for the rows that fall back (default: hold ``u_prev``); non-finite entries hold
+            ``u_prev`` too.
+
+        Returns
+        -------
+        plan : ndarray (N, H)
+            In [0, 1], always finite.
+        info : dict
+            ``status`` (OSQP's), ``fallback`` (N,) bool: the rows whose plan is the fallback, because
+            their predictor is not finite (those rows alone) or the solve failed (all rows);
+            ``seconds``; ``iterations`` where solved.
+
+        Raises
+        ------
+        ValueError
+            If a shape is wrong, the band or ``u_prev`` is not finite, or ``T_low > T_up``.
         """
         N, H = self.n, self.H
         G = np.asarray(G, float)
         c = np.asarray(c, float)
         if G.shape != (N, H, H) or c.shape != (N, H):
             raise ValueError(f"G must be ({N}, {H}, {H}) and c ({N}, {H}); got {G.shape}, {c.shape}")
-        T_low = np.broadcast_to(np.asarray(T_low, float), (N, H))
-        T_up = np.broadcast_to(np.asarray(T_up, float), (N, H))
+        T_low = finite_array("T_low", np.broadcast_to(np.asarray(T_low, float), (N, H)))
+        T_up = finite_array("T_up", np.broadcast_to(np.asarray(T_up, float), (N, H)))
         if np.any(T_low > T_up):
             raise ValueError("comfort band has T_low > T_up")
-        u_prev = np.asarray(u_prev, float).reshape(N)
+        u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(N,))
+        hold = np.repeat(u_prev[:, None], H, axis=1)
+        fallback_plan = hold if u_fallback is None else np.where(np.isfinite(u_fallback), u_fallback, hold)
+        # rows whose predictor is not finite fall back alone: a neutral row (G = 0, c inside the
+        # band) stands in for them in the solve, so the other rows' problem is unchanged
+        bad = ~(np.isfinite(G).all(axis=(1, 2)) & np.isfinite(c).all(axis=1))
+        if bad.any():
+            G, c = G.copy(), c.copy()
+            G[bad], c[bad] = 0.0, T_low[bad]
         q = np.zeros((N, 2 * H))
         q[:, 0] = -2.0 * self.w.w2 * u_prev
         inf = np.inf
         l = np.concatenate([np.zeros((N, H)), np.zeros((N, H)), T_low - c, c - T_up], axis=1).ravel()
         u = np.concatenate([np.ones((N, H)), np.full((N, H), inf), np.full((N, H), inf),
                             np.full((N, H), inf)], axis=1).ravel()
-        finite = np.all(np.isfinite(G)) and np.all(np.isfinite(c))
         t0 = time.perf_counter()
-        status = "non-finite model"
+        status = "all rows non-finite" if bad.all() else "not solved"
         z = None
-        if finite:
-            Ax = self._coo_values(G)[self._perm]
-            if not self._setup:
-                A = sp.csc_matrix((Ax, self._A.indices, self._A.indptr), shape=self._A_shape)
-                self._prob.setup(self._P, q.ravel(), A, l, u, **self._settings)
-                self._setup = True
-            else:
-                if self._G is None or not np.array_equal(G, self._G):
-                    self._prob.update(q=q.ravel(), l=l, u=u, Ax=Ax)
-                else:
-                    self._prob.update(q=q.ravel(), l=l, u=u)
-                if self._last_z is not None:
-                    zs = self._last_z.reshape(N, 2, H)
-                    zs = np.concatenate([zs[:, :, 1:], zs[:, :, -1:]], axis=2)  # shift the plans
-                    self._prob.warm_start(x=zs.ravel())
-            self._G = G.copy()
-            res = self._prob.solve(raise_error=False)
-            status = str(res.info.status)
-            if res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x)):
-                z = np.asarray(res.x)
+        if not bad.all():
+            try:
+                z, status = self._solve_osqp(G, q, l, u)
+            except (ValueError, RuntimeError, ArithmeticError) as e:  # OSQP's own failures
+                status, z = f"OSQP error: {e}", None
         dt = time.perf_counter() - t0
         self.n_solves += 1
         if z is None:
-            self.n_fallback += 1
-            plan = (np.repeat(u_prev[:, None], H, axis=1) if u_fallback is None
-                    else np.asarray(u_fallback, float))
+            self.n_fallback += N
             self._last_z = None
-            return np.clip(plan, 0.0, 1.0), {"status": status, "fallback": True, "seconds": dt}
+            return np.clip(fallback_plan, 0.0, 1.0), {"status": status, "fallback": np.ones(N, bool), "seconds": dt}
         self._last_z = z
         plan = np.clip(z.reshape(N, 2, H)[:, 0, :], 0.0, 1.0)
-        return plan, {"status": status, "fallback": False, "seconds": dt,
-                      "iterations": int(res.info.iter)}
+        if bad.any():
+            plan[bad] = np.clip(fallback_plan[bad], 0.0, 1.0)
+            self.n_fallback += int(bad.sum())
+        return plan, {"status": status, "fallback": bad, "seconds": dt, "iterations": self._iterations}
+
+    def _solve_osqp(self, G, q, l, u) -> tuple[np.ndarray | None, str]:
+        """One OSQP solve (set up on the first call, updated and warm-started after): the solution
+        where solved (or solved inaccurately) and finite, else None; and the status."""
+        N, H = self.n, self.H
+        Ax = self._coo_values(G)[self._perm]
+        if not self._setup:
+            A = sp.csc_matrix((Ax, self._A.indices, self._A.indptr), shape=self._A_shape)
+            self._prob.setup(self._P, q.ravel(), A, l, u, **self._settings)
+            self._setup = True
+        else:
+            if self._G is None or not np.array_equal(G, self._G):
+                self._prob.update(q=q.ravel(), l=l, u=u, Ax=Ax)
+            else:
+                self._prob.update(q=q.ravel(), l=l, u=u)
+            if self._last_z is not None:
+                zs = self._last_z.reshape(N, 2, H)
+                zs = np.concatenate([zs[:, :, 1:], zs[:, :, -1:]], axis=2)  # shift the plans
+                self._prob.warm_start(x=zs.ravel())
+        self._G = G.copy()
+        res = self._prob.solve(raise_error=False)
+        self._iterations = int(res.info.iter)
+        if res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x)):
+            return np.asarray(res.x), str(res.info.status)
+        return None, str(res.info.status)
