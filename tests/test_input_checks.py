@@ -336,3 +336,40 @@ def test_closed_loop_holds_the_previous_signal_where_a_plan_is_not_finite(qp_pro
     r = run_closed_loop(targets, w, _BrokenController(), s)
     assert np.isfinite(r.T).all() and r.fallbacks == 12
     assert np.all(r.u[0] == r.u[0, 0]) and np.allclose(r.u[1:], 0.4)
+
+
+# ---- sizes ---------------------------------------------------------------------------------------
+
+def test_a_period_too_large_for_memory_is_refused_before_allocating(bldg_A):
+    """400 buildings over 235 years (about 900 GiB of inputs) are refused with the size they would
+    need, before any array is allocated (it used to start allocating)."""
+    from vexcite.sim import Simulator
+
+    w = W.synthetic_weather("Munich", 0, 0)
+    with pytest.raises(MemoryError, match=r"the inputs of 400 building\(s\) over \d+ 15-min steps would need "
+                                          r"\d+\.\d GiB, more than the"):
+        Simulator([bldg_A] * 400, w, "2025-01-01", "2260-01-01")
+
+
+def test_dataset_and_loop_writers_refuse_what_their_readers_refuse(tmp_path, qp_problem):
+    from vexcite.datasets import DatasetError, load_dataset, save_dataset
+    from vexcite.mpc import LoopSettings, PIBaseline, run_closed_loop
+    from vexcite.mpc.results import load_loop, save_loop
+
+    df = _table([300, 300])
+    df.attrs["scheme"] = "ramp"
+    save_dataset(df, tmp_path / "ok.parquet")
+    assert len(load_dataset(tmp_path / "ok.parquet")) == 600
+    bad = df.copy()
+    bad.loc[7, "u"] = 1.5
+    with pytest.raises(DatasetError, match=r"column 'u' holds 1 value\(s\) that are not finite or outside \[0, 1\]"):
+        save_dataset(bad, tmp_path / "bad.parquet")
+    targets, w, *_ = qp_problem
+    r = run_closed_loop(targets, w, PIBaseline(), LoopSettings(warmup_start="2024-12-31", start="2025-01-01",
+                                                               end="2025-01-01 02:00"))
+    save_loop(r, tmp_path / "ok.npz")
+    assert np.array_equal(load_loop(tmp_path / "ok.npz").T, r.T)
+    r.T[1, 3] = np.nan
+    with pytest.raises(ValueError, match=r"result: T holds 1 value\(s\) that are not finite"):
+        save_loop(r, tmp_path / "bad.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.npz", "ok.parquet"]

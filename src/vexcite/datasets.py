@@ -36,6 +36,7 @@ from vexcite.weather import STEP_S
 
 __all__ = ["DatasetSettings", "signal_rng", "generate_source_data", "save_dataset", "load_dataset",
            "normalization_stats", "LOOKBACK_FEATURES", "FUTURE_FEATURES", "DatasetError", "SERIES",
+           "check_dataset_table",
            "PROPERTY_COLUMNS", "mix_datasets", "plan_mean_range"]
 
 #: Logged series of a dataset: T [degC] (end of the interval), u [-] (interval mean), T_out [degC],
@@ -299,6 +300,31 @@ def plan_mean_range(df: pd.DataFrame, split: str = "A", horizon: int = 48,
     return float(lo), float(hi)
 
 
+def check_dataset_table(df, name: str = "dataset") -> None:
+    """Raise :class:`DatasetError` unless ``df`` is a dataset table: a DataFrame with the columns
+    ``id``, ``winter``, ``time`` and :data:`SERIES`, the series finite, ``u`` in [0, 1].
+
+    Parameters
+    ----------
+    df : object
+        The table.
+    name : str
+        How the messages name it (a file name, for a file's table).
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise DatasetError(f"{name} must be a dataset table (DataFrame), got {type(df).__name__}")
+    missing = [c for c in ("id", "winter", "time", *SERIES) if c not in df.columns]
+    if missing:
+        raise DatasetError(f"{name} lacks the dataset columns {missing}")
+    for c in SERIES:
+        v = df[c].to_numpy(float)
+        bad = ~np.isfinite(v) | (((v < 0) | (v > 1)) if c == "u" else False)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DatasetError(f"{name}: column {c!r} holds {int(bad.sum())} value(s) that are not finite"
+                               f"{' or outside [0, 1]' if c == 'u' else ''}; the first {float(v[i])!r} at row {i}")
+
+
 def save_dataset(df: pd.DataFrame, path) -> Path:
     """Write a source dataset as Parquet (zstd) atomically, with settings, row count and statistics.
 
@@ -313,10 +339,16 @@ def save_dataset(df: pd.DataFrame, path) -> Path:
     -------
     pathlib.Path
         The written file.
+
+    Raises
+    ------
+    DatasetError
+        If the table is not one :func:`load_dataset` would accept (:func:`check_dataset_table`).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    check_dataset_table(df, "df")
     meta = {
         "format_version": FORMAT_VERSION,
         "scheme": df.attrs.get("scheme"),
@@ -356,7 +388,8 @@ def load_dataset(path, *, scheme: str | None = None, settings: DatasetSettings |
         No file at ``path``.
     DatasetError
         The file is truncated, not a vexcite dataset, of another format version, scheme or
-        settings, or its row count disagrees with its metadata.
+        settings, its row count disagrees with its metadata, or its table fails
+        :func:`check_dataset_table`.
     """
     import pyarrow.parquet as pq
 
@@ -383,6 +416,7 @@ def load_dataset(path, *, scheme: str | None = None, settings: DatasetSettings |
         df = pf.read().to_pandas()
     except Exception as e:
         raise DatasetError(f"{path.name} could not be read completely ({e})") from None
+    check_dataset_table(df, path.name)
     df.attrs = {k: meta[k] for k in ("scheme", "settings", "n_buildings", "steps_per_series")}
     df.attrs["normalization"] = {k: tuple(v) for k, v in meta["normalization"].items()}
     return df

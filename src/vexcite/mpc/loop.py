@@ -30,6 +30,7 @@ from vexcite.mpc.controllers import (ControllerKind, LinearMPC, LoopController, 
 from vexcite.mpc.objective import Weights
 from vexcite.mpc.results import LoopResult, load_loop, save_loop, split_copies
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
+from vexcite.checks import check_memory
 from vexcite.weather import STEP_S
 
 __all__ = ["LoopSettings", "run_closed_loop",
@@ -159,6 +160,8 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
     H = s.horizon
     is_mpc = controller.kind is ControllerKind.MPC
     law = None if is_mpc else controller.law(std.p_law)
+    if is_mpc:
+        check_memory(f"the logged predictions of {sim.n} rows x {K} steps x {H} horizon steps", 4.0 * sim.n * K * H)
     preds = np.full((sim.n, K, H), np.nan, dtype=np.float32) if is_mpc else None
     secs = np.zeros(K)
     fallbacks = 0

@@ -20,7 +20,7 @@ import pandas as pd
 from vexcite.control import StandardSchedule
 from vexcite.io import atomic_write
 
-__all__ = ["LoopResult", "save_loop", "load_loop", "split_copies", "LOOP_FORMAT"]
+__all__ = ["LoopResult", "save_loop", "load_loop", "split_copies", "LOOP_FORMAT", "check_loop_arrays"]
 
 #: format tag of the files :func:`save_loop` writes
 LOOP_FORMAT = "vexcite-loop-1"
@@ -80,8 +80,26 @@ class LoopResult:
         return float(self.seconds.mean() / len(self.ids))
 
 
+def check_loop_arrays(T, u, u2, index, ids, name: str = "result") -> None:
+    """Raise ``ValueError`` unless a closed loop's logs fit together: ``T``, ``u``, ``u2`` of shape
+    (len(ids), len(index)), ``T`` finite [degC], ``u`` and ``u2`` in [0, 1]."""
+    shape = (len(ids), len(index))
+    for label, a, lo, hi in (("T", T, None, None), ("u", u, 0.0, 1.0), ("u2", u2, 0.0, 1.0)):
+        a = np.asarray(a, float)
+        if a.shape != shape:
+            raise ValueError(f"{name}: {label} has shape {a.shape}, expected (targets, steps) = {shape}")
+        bad = ~np.isfinite(a)
+        if lo is not None:
+            bad |= (a < lo - 1e-12) | (a > hi + 1e-12)
+        if bad.any():
+            raise ValueError(f"{name}: {label} holds {int(bad.sum())} value(s) that are not finite"
+                             f"{' or outside [0, 1]' if lo is not None else ''}")
+
+
 def save_loop(result: LoopResult, path) -> Path:
-    """Write a LoopResult as a compressed .npz atomically (predictions in float32)."""
+    """Write a LoopResult as a compressed .npz atomically (predictions in float32); a result whose
+    logs :func:`load_loop` would refuse (:func:`check_loop_arrays`) raises ``ValueError``."""
+    check_loop_arrays(result.T, result.u, result.u2, result.index, result.ids, "result")
     h = result.history or {}
     sched = h.get("schedule")
     arrays = {
@@ -131,6 +149,10 @@ def load_loop(path) -> LoopResult:
         hist["index"] = pd.DatetimeIndex(z["h_index"].astype("datetime64[ns]"))
     if "sched_day" in z:
         hist["schedule"] = StandardSchedule(z["sched_day"], z["sched_setback"])
+    for k in ("T", "u", "u2", "index"):
+        if k not in z:
+            raise ValueError(f"{path.name} is not a complete closed-loop result (no {k!r})")
+    check_loop_arrays(z["T"], z["u"], z["u2"], z["index"], meta["ids"], path.name)
     extra = dict(meta.get("extra") or {})
     if "thetas" in z:
         extra["thetas"] = {int(k): t for k, t in zip(z["theta_steps"], z["thetas"])}

@@ -35,6 +35,7 @@ from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
+from vexcite.checks import check_memory
 from vexcite.weather import STEP_S, check_period, check_weather_frame, cor_g_coefficients, facade_irradiance, interval_slopes, year_positions
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
@@ -99,10 +100,13 @@ def exogenous_inputs(buildings: list[Building], weather, start, end, *,
     buildings = as_buildings(buildings)
     frames = resolve_weather(buildings, weather)
     start, end = check_period(start, end)
-    index = pd.date_range(start, end, freq=pd.Timedelta(seconds=STEP_S), inclusive="left")
-    K = len(index)
+    K = int((end - start) // pd.Timedelta(seconds=STEP_S))
     N = len(buildings)
     parts = ("",) + (("_slope",) if slopes else ())
+    # the inputs, the logged weather and the per-frame work arrays, before anything is allocated
+    check_memory(f"the inputs of {N} building(s) over {K} 15-min steps", 8.0 * N * K * (N_EXO * len(parts) + 4)
+                 + 8.0 * K * (N_EXO * len(parts) * N + 64))
+    index = pd.date_range(start, end, freq=pd.Timedelta(seconds=STEP_S), inclusive="left")
     w = np.empty((N, K, N_EXO * len(parts)))
     logged = {k: np.zeros((N, K)) for k in ("T_out", "Q_dir", "Q_dif", "Q_glo")}
     # rows of the weather year each interval maps to (the year repeats)
