@@ -35,3 +35,28 @@ def source_winters(n: int, seed: int):
     cities = sorted(set(pop.city))
     return (pop, {c: synthetic_weather(c, 0, 0) for c in cities},
             {c: synthetic_weather(c, 1, 0) for c in cities})
+
+
+def energy_balance(sim, u):
+    """Run ``sim`` under ``u`` (N, K) and account its energy [J] per building: heat in (heater and
+    transmitted solar), stored (capacities times the change of the states) and lost through every
+    boundary link (exact integrals of the node temperatures over each step)."""
+    from vexcite.sim import discretize
+
+    ss = sim.model
+    n = sim.n
+    di = discretize(ss, 900.0, integrals=True)
+    x0 = sim.x.copy()
+    heat_in, lost = np.zeros(n), np.zeros(n)
+    for k in range(u.shape[1]):
+        # interval means (with u) and the inputs' linear parts within the interval (u held)
+        w = np.concatenate([sim.w_mean[:, k], u[:, k:k + 1]], axis=1)
+        s = np.concatenate([sim.w_slope[:, k], np.zeros((n, 1))], axis=1)
+        xi = (np.einsum("nij,nj->ni", di.Fx, sim.x) + np.einsum("nij,nj->ni", di.Fw, w)
+              + np.einsum("nij,nj->ni", di.Fw1, s))  # int x dt (the linear parts integrate to 0 elsewhere)
+        alg = np.einsum("nij,nj->ni", ss.K_alg, xi) + np.einsum("nij,nj->ni", ss.L_alg, w) * 900.0
+        nodes_int = np.concatenate([xi, alg], axis=1)  # int T_node dt, (N, 18)
+        lost += np.einsum("nib,ni->n", ss.G_bound, nodes_int) - np.einsum("nib,nb->n", ss.G_bound, w[:, :4]) * 900.0
+        heat_in += 900.0 * (ss.P_nom * u[:, k] + w[:, 4:8].sum(axis=1))
+        sim.step(u[:, k])
+    return heat_in, (ss.C * (sim.x - x0)).sum(axis=1), lost

@@ -5,6 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import energy_balance
+
 import vexcite.builda
 from vexcite.buildings import Building, buildings_from_frame, source_population
 from vexcite.control import PLaw, PILaw, draw_standard_schedules
@@ -107,26 +109,8 @@ def test_weather_inputs_carry_their_linear_part(bldg_A, weather_AC):
 def test_energy_balance_over_a_month(bldg_A, bldg_C, weather_AC):
     """Heat in (heater + transmitted solar) = stored + lost through all boundary links, to 1e-6."""
     sim = Simulator([bldg_A, bldg_C], weather_AC, "2025-01-01", "2025-02-01")
-    ss = sim.model
-    di = discretize(ss, 900.0, integrals=True)
-    rng = np.random.default_rng(1)
-    u = rng.uniform(0, 1, (2, sim.n_steps))
-    x0 = sim.x.copy()
-    heat_in = np.zeros(2)
-    lost = np.zeros(2)
-    for k in range(sim.n_steps):
-        # interval means (with u) and the inputs' linear parts within the interval (u held)
-        w = np.concatenate([sim.w_mean[:, k], u[:, k:k + 1]], axis=1)
-        s = np.concatenate([sim.w_slope[:, k], np.zeros((2, 1))], axis=1)
-        xi = (np.einsum("nij,nj->ni", di.Fx, sim.x) + np.einsum("nij,nj->ni", di.Fw, w)
-              + np.einsum("nij,nj->ni", di.Fw1, s))  # int x dt (the linear parts integrate to 0 elsewhere)
-        alg = np.einsum("nij,nj->ni", ss.K_alg, xi) + np.einsum("nij,nj->ni", ss.L_alg, w) * 900.0
-        nodes_int = np.concatenate([xi, alg], axis=1)  # int T_node dt, (N, 18)
-        Tb = w[:, :4]
-        lost += np.einsum("nib,ni->n", ss.G_bound, nodes_int) - np.einsum("nib,nb->n", ss.G_bound, Tb) * 900.0
-        heat_in += 900.0 * (ss.P_nom * u[:, k] + w[:, 4:8].sum(axis=1))
-        sim.step(u[:, k])
-    stored = (ss.C * (sim.x - x0)).sum(axis=1)
+    u = np.random.default_rng(1).uniform(0, 1, (2, sim.n_steps))
+    heat_in, stored, lost = energy_balance(sim, u)
     np.testing.assert_allclose(heat_in, stored + lost, rtol=1e-6)
     assert np.all(heat_in > 0) and np.all(lost > 0)
 
