@@ -373,3 +373,43 @@ def test_dataset_and_loop_writers_refuse_what_their_readers_refuse(tmp_path, qp_
     with pytest.raises(ValueError, match=r"result: T holds 1 value\(s\) that are not finite"):
         save_loop(r, tmp_path / "bad.npz")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.npz", "ok.parquet"]
+
+
+# ---- settings, control laws, artifact names ------------------------------------------------------
+
+@pytest.mark.parametrize("what, kwargs, error, message", [
+    ("LoopSettings", {"start": "2025-01-01 00:05"}, ValueError, "start must lie on the 15-min grid"),
+    ("LoopSettings", {"warmup_start": "2025-01-05"}, ValueError, "warmup_start must not be after start"),
+    ("LoopSettings", {"horizon": 0}, ValueError, "horizon must be an integer >= 1"),
+    ("LoopSettings", {"lookback": 9.5}, TypeError, "lookback must be an integer"),
+    ("DatasetSettings", {"prbs_combiner": "nand"}, ValueError, "prbs_combiner must be one of"),
+    ("DatasetSettings", {"warmup_days": -1}, ValueError, "warmup_days must be an integer >= 0"),
+    ("DatasetSettings", {"start": "2025-01-01 06:00"}, ValueError, "must be midnights"),
+    ("PLaw", {"setpoint": 21.0, "k": "1"}, TypeError, r"k must be a real number, got '1'"),
+    ("PILaw", {"kp": float("nan")}, ValueError, "kp must be a finite number >= 0"),
+])
+def test_settings_and_laws_check_their_fields(what, kwargs, error, message):
+    """These were accepted (a period off the grid was floored silently; a string gain raised from
+    inside numpy)."""
+    from vexcite.control import PILaw, PLaw
+    from vexcite.datasets import DatasetSettings
+    from vexcite.mpc import LoopSettings
+
+    cls = {"LoopSettings": LoopSettings, "DatasetSettings": DatasetSettings, "PLaw": PLaw, "PILaw": PILaw}[what]
+    with pytest.raises(error, match=message):
+        cls(**kwargs)
+
+
+def test_artifact_names_and_folders_are_checked(tmp_path, monkeypatch):
+    from vexcite.experiment.store import ARTIFACTS_ENV, artifact_dir, save_table
+
+    monkeypatch.setenv(ARTIFACTS_ENV, str(tmp_path / "store"))
+    with pytest.raises(ValueError, match=r"artifact name must be .* got '\.\./\.\./escape'"):
+        save_table(pd.DataFrame({"a": [1]}), "../../escape", "smoke")
+    assert not (tmp_path / "escape.csv").exists()
+    save_table(pd.DataFrame({"a": [1]}), "ok_table", "smoke")
+    assert (tmp_path / "store" / "smoke" / "ok_table.csv").is_file()
+    (tmp_path / "file").write_text("x")
+    monkeypatch.setenv(ARTIFACTS_ENV, str(tmp_path / "file"))
+    with pytest.raises(NotADirectoryError, match=r"exists and is not a folder"):
+        artifact_dir("smoke")

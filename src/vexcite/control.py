@@ -27,6 +27,7 @@ from typing import Protocol
 import numpy as np
 import pandas as pd
 
+from vexcite.checks import real_number
 from vexcite.weather import STEP_S
 
 __all__ = [
@@ -174,9 +175,7 @@ class PLaw(_Stateless):
     """
 
     def __init__(self, setpoint, k: float = 1.0):
-        if not np.isfinite(k) or k <= 0:
-            raise ValueError(f"k must be a positive gain [1/K], got {k!r}")
-        self.k = float(k)
+        self.k = real_number("k", k, lo=0.0, lo_open=True)
         self._sp = _setpoint_fn(setpoint)
 
     def __call__(self, T, t) -> np.ndarray:
@@ -208,10 +207,8 @@ class PILaw:
 
     def __init__(self, setpoint=None, kp: float = 0.5, ki: float = 0.001, dt: float = SUBSTEP_S,
                  n: int | None = None):
-        for name, v in (("kp", kp), ("ki", ki), ("dt", dt)):
-            if not np.isfinite(v) or v < 0 or (name == "dt" and v == 0):
-                raise ValueError(f"{name} must be a finite number >= 0 (dt > 0), got {v!r}")
-        self.kp, self.ki, self.dt = float(kp), float(ki), float(dt)
+        self.kp, self.ki = real_number("kp", kp, lo=0.0), real_number("ki", ki, lo=0.0)
+        self.dt = real_number("dt", dt, lo=0.0, lo_open=True)
         self._sp = (lambda t: comfort_band_seconds(t)[0]) if setpoint is None else _setpoint_fn(setpoint)
         self.integral = None if n is None else np.zeros(n)
 

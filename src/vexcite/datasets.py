@@ -29,10 +29,11 @@ import pandas as pd
 
 from vexcite.buildings import buildings_from_frame
 from vexcite.control import PLaw, SignalLaw, epoch_seconds
-from vexcite.excitation import SCHEMES, check_scheme, prbs, ramp, random_walk, standard_schedules
+from vexcite.checks import integer
+from vexcite.excitation import COMBINERS, SCHEMES, check_scheme, prbs, ramp, random_walk, standard_schedules
 from vexcite.io import atomic_write
 from vexcite.progress import bar
-from vexcite.weather import STEP_S
+from vexcite.weather import STEP_S, check_period
 
 __all__ = ["DatasetSettings", "signal_rng", "generate_source_data", "save_dataset", "load_dataset",
            "normalization_stats", "LOOKBACK_FEATURES", "FUTURE_FEATURES", "DatasetError", "SERIES",
@@ -87,6 +88,16 @@ class DatasetSettings:
     substeps: int = 10
     #: how the two PRBS are combined (see :data:`vexcite.excitation.COMBINERS`)
     prbs_combiner: str = "xor"
+
+    def __post_init__(self) -> None:
+        start, end = check_period(self.start, self.end)
+        if start != start.normalize() or end != end.normalize():
+            raise ValueError(f"start and end must be midnights (whole days), got {start} and {end}")
+        integer("warmup_days", self.warmup_days, lo=0)
+        integer("seed", self.seed, lo=0)
+        integer("substeps", self.substeps, lo=1)
+        if self.prbs_combiner not in COMBINERS:
+            raise ValueError(f"prbs_combiner must be one of {sorted(COMBINERS)}, got {self.prbs_combiner!r}")
 
     def to_dict(self) -> dict:
         """The settings as a plain dict (stored in dataset files and compared on load)."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -24,7 +25,7 @@ from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.io import atomic_write, settings_dict
 from vexcite.sim import PHYSICS_REVISION
 
-__all__ = ["ARTIFACTS_ENV", "repo_root", "artifact_dir", "artifact_key", "cached", "cached_together",
+__all__ = ["ARTIFACTS_ENV", "repo_root", "artifact_dir", "artifact_key", "check_artifact_name", "cached", "cached_together",
            "save_table", "save_figure", "read_table", "write_table", "paper_table"]
 
 #: environment variable naming the root of the artifact store (default ``data/artifacts``)
@@ -44,12 +45,36 @@ def repo_root() -> Path:
 
 
 def artifact_dir(profile: str | Profile) -> Path:
-    """``data/artifacts/<profile>/`` (created)."""
+    """``data/artifacts/<profile>/`` (created); the root is ``$VEXCITE_ARTIFACTS`` where set.
+
+    Raises
+    ------
+    NotADirectoryError
+        If the root (or the profile's folder) exists and is not a folder, naming it.
+    """
     p = get_profile(profile)
-    root = Path(os.environ.get(ARTIFACTS_ENV, repo_root() / "data" / "artifacts"))
+    env = os.environ.get(ARTIFACTS_ENV)
+    root = Path(env) if env else repo_root() / "data" / "artifacts"
     d = root / p.name
+    for q in (root, d):
+        if q.exists() and not q.is_dir():
+            src = f" (from ${ARTIFACTS_ENV})" if env and q == root else ""
+            raise NotADirectoryError(f"the artifact store {str(q)!r}{src} exists and is not a folder")
     d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+#: Names a stage may give a table or figure: letters, digits, ``_``, ``-``, ``.`` and ``=``; no
+#: leading dot, no path separators (an artifact never lands outside its profile's folder).
+_NAME = re.compile(r"[A-Za-z0-9_=\-][A-Za-z0-9_.=\-]*")
+
+
+def check_artifact_name(name) -> str:
+    """``name`` if it can name a file in the store (see ``_NAME``), else ``ValueError`` naming it."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or ".." in name:
+        raise ValueError(f"artifact name must be letters, digits, '_', '-', '.', '=' (no path, no leading dot), "
+                         f"got {name!r}")
+    return name
 
 
 def artifact_key(*parts: Any) -> str:
@@ -99,7 +124,7 @@ def read_table(path: Path) -> pd.DataFrame:
 
 def save_table(df: pd.DataFrame, name: str, profile: str | Profile, *, index: bool = False) -> Path:
     """Write a table as ``<artifacts>/<profile>/<name>.csv`` atomically; returns the path."""
-    path = artifact_dir(profile) / f"{name}.csv"
+    path = artifact_dir(profile) / f"{check_artifact_name(name)}.csv"
     return atomic_write(path, lambda p: df.to_csv(p, index=index))
 
 
@@ -108,7 +133,7 @@ def save_figure(fig, name: str, profile: str | Profile, *, dpi: int = 110) -> Pa
     p = get_profile(profile)
     fig.text(0.995, 0.005, f"vexcite · profile: {p.name}", ha="right", va="bottom", fontsize=7,
              color="0.45")
-    path = artifact_dir(p) / f"{name}.png"
+    path = artifact_dir(p) / f"{check_artifact_name(name)}.png"
     return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png"))
 
 

@@ -28,10 +28,10 @@ from vexcite.control import comfort_band_seconds, epoch_seconds
 from vexcite.mpc.controllers import (ControllerKind, LinearMPC, LoopController, LoopHistory, NeuralMPC, OracleMPC,
                                      PIBaseline, StandardOperationBaseline, StandardOperationWarmup, StepContext)
 from vexcite.mpc.objective import Weights
+from vexcite.checks import check_memory, integer
 from vexcite.mpc.results import LoopResult, load_loop, save_loop, split_copies
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
-from vexcite.checks import check_memory
-from vexcite.weather import STEP_S
+from vexcite.weather import STEP_S, check_period
 
 __all__ = ["LoopSettings", "run_closed_loop",
            # from vexcite.mpc.controllers and vexcite.mpc.results
@@ -42,7 +42,11 @@ __all__ = ["LoopSettings", "run_closed_loop",
 @dataclass(frozen=True)
 class LoopSettings:
     """Period and protocol of a closed-loop experiment (paper §2.2, §2.4; see the book's Methods page,
-    *MPC* and *Evaluation*)."""
+    *MPC* and *Evaluation*).
+
+    Checked on construction: the three times are timestamps on the 15-min grid with
+    ``warmup_start <= start < end``, the step counts integers >= 1 (``ValueError``/``TypeError``
+    naming the field otherwise)."""
 
     #: start of the warm-up under standard operation, every state at 20 degC (local standard time)
     warmup_start: str = "2024-12-01"
@@ -60,6 +64,17 @@ class LoopSettings:
     schedule_seed: int = 1
     #: objective weights of the MPCs
     weights: Weights = field(default_factory=Weights)
+
+    def __post_init__(self) -> None:
+        start, end = check_period(self.start, self.end)
+        w0, _ = check_period(self.warmup_start, end)
+        if w0 > start:
+            raise ValueError(f"warmup_start must not be after start, got warmup_start={w0}, start={start}")
+        for name in ("horizon", "lookback", "substeps"):
+            integer(name, getattr(self, name), lo=1)
+        integer("schedule_seed", self.schedule_seed, lo=0)
+        if not isinstance(self.weights, Weights):
+            raise TypeError(f"weights must be a Weights, got {type(self.weights).__name__}")
 
     def to_dict(self) -> dict:
         return asdict(self)
