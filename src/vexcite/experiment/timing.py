@@ -212,7 +212,8 @@ def calibrate(repeats: int = 3) -> dict[str, float]:
     rng = np.random.default_rng(0)
     n, series = 1500, 4
     df = pd.DataFrame({"id": np.repeat(np.arange(series), n), "winter": "A",
-                       "time": np.tile(np.arange(n), series), "T": 20 + rng.normal(0, 1, n * series),
+                       "time": np.tile(pd.date_range("2025-01-01", periods=n, freq="15min"), series),
+                       "T": 20 + rng.normal(0, 1, n * series),
                        "T_out": rng.normal(0, 5, n * series), "Q_dir": np.abs(rng.normal(50, 50, n * series)),
                        "Q_dif": np.abs(rng.normal(30, 20, n * series)), "u": rng.uniform(0, 1, n * series)})
     norm = {f: (float(df[f].mean()), float(df[f].std())) for f in LOOKBACK_FEATURES}
