@@ -27,7 +27,7 @@ from typing import Protocol
 import numpy as np
 import pandas as pd
 
-from vexcite.checks import real_number
+from vexcite.checks import finite_array, integer, real_number
 from vexcite.weather import STEP_S
 
 __all__ = [
@@ -42,6 +42,7 @@ __all__ = [
     "PILaw",
     "COMFORT_BAND",
     "SignalLaw",
+    "T_SET_RANGE",
 ]
 
 #: Sub-step of BuilDa's control laws [s]: a tenth of the 15-min step (:data:`vexcite.weather.STEP_S`)
@@ -52,15 +53,51 @@ COMFORT_BAND = {
     "weekday_day": (17.0, 24.0),   # Mon-Fri 06:00-18:00
     "other": (20.0, 21.0),         # Mon-Fri 18:00-06:00, Sat-Sun all day
 }
+#: Set points a schedule may hold [degC] (standard operation draws 20-24)
+T_SET_RANGE = (5.0, 35.0)
 _EPOCH = pd.Timestamp("1970-01-01")
 
 
 def epoch_seconds(time) -> float | np.ndarray:
-    """Seconds since 1970-01-01 00:00 of a naive local-standard-time timestamp (or index)."""
+    """Seconds since 1970-01-01 00:00 of a naive local-standard-time timestamp (or index).
+
+    Raises
+    ------
+    ValueError
+        If ``time`` is not a timestamp (numbers are refused: they would be read as nanoseconds),
+        is NaT or has a time zone.
+    """
     if isinstance(time, (pd.DatetimeIndex, np.ndarray, list)):
-        idx = pd.DatetimeIndex(time)
+        if isinstance(time, (np.ndarray, list)) and np.asarray(time).dtype.kind in "iuf":
+            raise ValueError("time must be timestamps, not numbers (which would be read as nanoseconds)")
+        try:
+            idx = pd.DatetimeIndex(time)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"time must be timestamps (local standard time) ({e})") from None
+        if idx.tz is not None or idx.hasnans:
+            raise ValueError("time must be naive local standard time without NaT")
         return ((idx - _EPOCH) / pd.Timedelta(seconds=1)).to_numpy(float)
-    return float((pd.Timestamp(time) - _EPOCH) / pd.Timedelta(seconds=1))
+    if isinstance(time, (bool, int, float, np.number)) or time is None:
+        raise ValueError(f"time must be a timestamp (e.g. '2025-01-01'), got {time!r}")
+    try:
+        ts = pd.Timestamp(time)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"time must be a timestamp (local standard time), got {time!r} ({e})") from None
+    if ts is pd.NaT or ts.tzinfo is not None:
+        raise ValueError(f"time must be a naive timestamp (local standard time, no NaT), got {time!r}")
+    return float((ts - _EPOCH) / pd.Timedelta(seconds=1))
+
+
+def _seconds(t) -> np.ndarray:
+    """``t`` as finite float seconds since 1970 (timestamps are refused: they would be read as ns)."""
+    a = np.asarray(t)
+    if a.dtype.kind in "mMOUS":
+        raise TypeError(f"t must be seconds since 1970-01-01 (local standard time) as numbers, got dtype {a.dtype}; "
+                        "convert timestamps with vexcite.control.epoch_seconds")
+    a = a.astype(float)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"t must be finite seconds since 1970-01-01, got {int((~np.isfinite(a)).sum())} non-finite")
+    return a
 
 
 def comfort_band_seconds(t) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +106,7 @@ def comfort_band_seconds(t) -> tuple[np.ndarray, np.ndarray]:
     Mon-Fri 06:00-18:00: [17, 24] degC; Mon-Fri 18:00-06:00 and Sat-Sun: [20, 21] degC.
     The band at an instant belongs to the interval that starts there (06:00 is already [17, 24]).
     """
-    t = np.asarray(t, float)
+    t = _seconds(t)
     day = np.floor(t / 86400.0)
     weekday = (day + 3) % 7  # 1970-01-01 was a Thursday; Monday = 0
     hour = (t - day * 86400.0) / 3600.0
@@ -94,13 +131,22 @@ class StandardSchedule:
     """Per-building schedules of standard operation.
 
     ``day_setpoint`` (N,) [degC] from {20.0, 20.5, ..., 24.0}; ``setback`` (N,) [K], 0 or one of
-    {0.5, ..., 4.0}, applied 22:00-06:00 every day.
+    {0.5, ..., 4.0}, applied 22:00-06:00 every day. Checked on construction: finite set points
+    within :data:`T_SET_RANGE`, setbacks >= 0 of the same length, night hours in [0, 24).
     """
 
     day_setpoint: np.ndarray
     setback: np.ndarray
     night_start_h: float = 22.0
     night_end_h: float = 6.0
+
+    def __post_init__(self) -> None:
+        day = finite_array("day_setpoint", self.day_setpoint, ndim=1, lo=T_SET_RANGE[0], hi=T_SET_RANGE[1])
+        back = finite_array("setback", self.setback, shape=(len(day),), lo=0.0, hi=T_SET_RANGE[1] - T_SET_RANGE[0])
+        object.__setattr__(self, "day_setpoint", day)
+        object.__setattr__(self, "setback", back)
+        for name in ("night_start_h", "night_end_h"):
+            object.__setattr__(self, name, real_number(name, getattr(self, name), lo=0.0, hi=24.0, hi_open=True))
 
     def setpoint(self, t) -> np.ndarray:
         """Set point (N,) [degC] at time ``t`` [s since 1970-01-01, local standard time]."""
@@ -126,10 +172,8 @@ def draw_standard_schedules(n: int, rng: np.random.Generator, p_setback: float =
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    if not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    if not 0.0 <= p_setback <= 1.0:
-        raise ValueError(f"p_setback must lie in [0, 1], got {p_setback!r}")
+    n = integer("n", n, lo=1)
+    p_setback = real_number("p_setback", p_setback, lo=0.0, hi=1.0)
     day = 20.0 + 0.5 * rng.integers(0, 9, size=n)
     has = rng.random(n) < p_setback
     depth = 0.5 * rng.integers(1, 9, size=n)
@@ -210,7 +254,7 @@ class PILaw:
         self.kp, self.ki = real_number("kp", kp, lo=0.0), real_number("ki", ki, lo=0.0)
         self.dt = real_number("dt", dt, lo=0.0, lo_open=True)
         self._sp = (lambda t: comfort_band_seconds(t)[0]) if setpoint is None else _setpoint_fn(setpoint)
-        self.integral = None if n is None else np.zeros(n)
+        self.integral = None if n is None else np.zeros(integer("n", n, lo=1))
 
     def __call__(self, T, t) -> np.ndarray:
         T = np.asarray(T, float)
@@ -263,12 +307,11 @@ class SignalLaw(_Stateless):
     """
 
     def __init__(self, u: np.ndarray, t0: float, dt: float = SUBSTEP_S):
-        u = np.asarray(u, float)
-        if u.ndim != 2:
-            raise ValueError(f"u must have shape (buildings, sub-steps), got {u.shape}")
-        if not np.all(np.isfinite(u)) or u.min() < 0 or u.max() > 1:
-            raise ValueError("u must be finite and lie in [0, 1]")
-        self.u, self.t0, self.dt = u, float(t0), float(dt)
+        u = finite_array("u", u, ndim=2, lo=0.0, hi=1.0)
+        if u.size == 0:
+            raise ValueError(f"u must hold at least one sample per building, got shape {u.shape}")
+        self.u, self.t0 = u, real_number("t0", t0)
+        self.dt = real_number("dt", dt, lo=0.0, lo_open=True)
 
     def __call__(self, T, t) -> np.ndarray:
         i = (float(t) - self.t0) / self.dt

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vexcite.checks import integer, real_number
 from vexcite.control import StandardSchedule, draw_standard_schedules
 
 __all__ = ["SCHEMES", "lfsr", "prbs", "ramp", "random_walk", "standard_schedules",
@@ -65,9 +66,19 @@ def _check_rng(rng) -> np.random.Generator:
 
 
 def _check_len(n, name="length") -> int:
-    if not isinstance(n, (int, np.integer)) or n < 1:
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"{name} must be a positive integer, got {n!r}")
     return int(n)
+
+
+def _int_range(name: str, pair, lo: int = 1) -> tuple[int, int]:
+    """``pair`` as ``(a, b)``, integers with ``lo <= a <= b`` (an inclusive range of durations)."""
+    if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+        raise ValueError(f"{name} must be a pair (min, max) of integers, got {pair!r}")
+    a, b = (integer(f"{name}[{i}]", v, lo=lo) for i, v in enumerate(pair))
+    if a > b:
+        raise ValueError(f"{name} must satisfy min <= max, got {pair!r}")
+    return a, b
 
 
 def standard_schedules(n: int, rng: np.random.Generator) -> StandardSchedule:
@@ -159,11 +170,17 @@ def prbs(n_substeps: int, rng: np.random.Generator, *, dt: float = 90.0, t0: flo
     n_substeps = _check_len(n_substeps, "n_substeps")
     if combiner not in COMBINERS:
         raise ValueError(f"combiner must be one of {sorted(COMBINERS)}, got {combiner!r}")
+    dt = real_number("dt", dt, lo=0.0, lo_open=True)
+    t0 = real_number("t0", t0)
+    scales = []
+    for name, pair in (("short", short), ("long", long)):
+        if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+            raise ValueError(f"{name} must be a pair (LFSR order, bit duration [s]), got {pair!r}")
+        scales.append((integer(f"{name}[0] (LFSR order)", pair[0], lo=1),
+                       real_number(f"{name}[1] (bit duration lambda [s])", pair[1], lo=0.0, lo_open=True)))
     t = t0 + dt * np.arange(n_substeps)
     bits = []
-    for order, lam in (short, long):
-        if lam <= 0:
-            raise ValueError(f"PRBS bit duration lambda must be > 0 s, got {lam!r}")
+    for order, lam in scales:
         idx = np.floor(t / lam + 1e-9).astype(np.int64)
         period = 2**order - 1
         seq = lfsr(order, period, state=int(rng.integers(1, 2**order)))
@@ -187,9 +204,9 @@ def ramp(n_steps: int, rng: np.random.Generator, *, hold: tuple[int, int] = (1, 
     rng : numpy.random.Generator
         Draws the first level and the durations.
     hold : (int, int)
-        Inclusive range of a hold's duration [15-min steps] (paper: 1-8).
+        Inclusive range of a hold's duration [15-min steps], integers >= 1 (paper: 1-8).
     transition : (int, int)
-        Inclusive range of a transition's duration [15-min steps] (paper: 2-16).
+        Inclusive range of a transition's duration [15-min steps], integers >= 1 (paper: 2-16).
 
     Returns
     -------
@@ -198,6 +215,7 @@ def ramp(n_steps: int, rng: np.random.Generator, *, hold: tuple[int, int] = (1, 
     """
     _check_rng(rng)
     n_steps = _check_len(n_steps, "n_steps")
+    hold, transition = _int_range("hold", hold), _int_range("transition", transition)
     out = np.empty(n_steps)
     level = float(rng.integers(0, 2))
     k = 0
@@ -232,7 +250,8 @@ def random_walk(n_steps: int, rng: np.random.Generator, *, sigma: float = 0.01,
     sigma : float
         Standard deviation of an increment [-], >= 0 (paper: 0.01).
     reset : (int, int)
-        Inclusive range of a segment's duration before the restart [15-min steps] (paper: 4-96).
+        Inclusive range of a segment's duration before the restart [15-min steps], integers >= 1
+        (paper: 4-96).
 
     Returns
     -------
@@ -241,8 +260,8 @@ def random_walk(n_steps: int, rng: np.random.Generator, *, sigma: float = 0.01,
     """
     _check_rng(rng)
     n_steps = _check_len(n_steps, "n_steps")
-    if not sigma >= 0:
-        raise ValueError(f"sigma must be >= 0, got {sigma!r}")
+    sigma = real_number("sigma", sigma, lo=0.0)
+    reset = _int_range("reset", reset)
     out = np.empty(n_steps)
     k = 0
     while k < n_steps:

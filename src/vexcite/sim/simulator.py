@@ -35,8 +35,8 @@ from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
-from vexcite.checks import check_memory
-from vexcite.weather import STEP_S, check_period, check_weather_frame, cor_g_coefficients, facade_irradiance, interval_slopes, year_positions
+from vexcite.checks import check_memory, real_number
+from vexcite.weather import STEP_S, T_OUT_RANGE, check_period, check_weather_frame, cor_g_coefficients, facade_irradiance, interval_slopes, year_positions
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
 
@@ -213,7 +213,7 @@ class Simulator:
     Raises
     ------
     ValueError
-        If ``substeps`` is not an integer >= 1, ``T0`` is not finite, the period is empty, or the
+        If ``substeps`` is not an integer >= 1, ``T0`` is not in [-70, 70] degC, the period is empty, or the
         weather lacks a building's city; see also :func:`vexcite.sim.checks.as_buildings`.
 
     Notes
@@ -243,8 +243,7 @@ class Simulator:
         self.model: StateSpace = state_space(self.buildings)
         self.disc: Discrete = discretize(self.model, STEP_S)
         self.disc_sub: Discrete = discretize(self.model, STEP_S / self.substeps)
-        if not np.isfinite(T0):
-            raise ValueError(f"T0 must be a finite temperature [degC], got {T0!r}")
+        T0 = real_number("T0", T0, lo=T_OUT_RANGE[0], hi=T_OUT_RANGE[1])  # [degC]: 293.15 is a Kelvin mistake
         self.w, self.index, self.weather = exogenous_inputs(self.buildings, weather, start, end,
                                                             solar_model=solar_model, slopes=True)
         self.start = self.index[0]
@@ -376,7 +375,7 @@ class Simulator:
         tau = self._tau_sub
         t0 = self._t0 + self.k * STEP_S
         for s in range(S):
-            u = controller(z[:, 0, 0], t0 + s * dt)
+            u = controller(z[:, 0, 0].copy(), t0 + s * dt)  # a copy: a law must not reach the state
             U[s] = u
             z[:, 0, ns + 1] = tau[s]
             z[:, 0, ns + 2] = U[s]
@@ -384,7 +383,10 @@ class Simulator:
             z, zb = zb, z
         self._z, self._zb = z, zb
         if not (np.all(U >= 0.0) and np.all(U <= 1.0)):
-            raise ValueError("the controller returned u outside [0, 1]")
+            bad = ~((U >= 0.0) & (U <= 1.0))
+            j, i = np.unravel_index(int(np.argmax(bad)), bad.shape)
+            raise ValueError(f"the controller returned u outside [0, 1]: {float(U[j, i])!r} for building {i} at "
+                             f"sub-step {j} of step {self.k} ({pd.Timestamp(t0 + j * dt, unit='s')})")
         self.x = z[:, 0, :N_STATES].copy()
         self.k += 1
         return self.x[:, 0].copy(), U.mean(axis=0), (U * U).mean(axis=0)
@@ -413,6 +415,19 @@ class Simulator:
         return SimulationResult(index=self.index[sl], ids=self.ids, T=T, u=U,
                                 T_out=self.weather["T_out"][:, sl], Q_dir=self.weather["Q_dir"][:, sl],
                                 Q_dif=self.weather["Q_dif"][:, sl], x_end=self.x.copy(), u2=U2)
+
+
+def _warmup(warmup) -> pd.Timedelta:
+    """``warmup`` as a duration >= 0 on the 15-min grid (bare numbers are refused: pandas reads them as ns)."""
+    if isinstance(warmup, (bool, int, float, np.number)):
+        raise ValueError(f"warmup must be a duration such as '14D' or pd.Timedelta(days=14), got {warmup!r}")
+    try:
+        d = pd.Timedelta(warmup)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"warmup must be a duration such as '14D', got {warmup!r} ({e})") from None
+    if d is pd.NaT or d < pd.Timedelta(0) or d % pd.Timedelta(seconds=STEP_S) != pd.Timedelta(0):
+        raise ValueError(f"warmup must be a duration >= 0 in whole 15-min steps, got {warmup!r}")
+    return d
 
 
 def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0: float = 20.0,
@@ -465,8 +480,8 @@ def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0:
     within the interval (see the module docstring and the book's Methods page, *The building
     model*).
     """
-    start, end = pd.Timestamp(start), pd.Timestamp(end)
-    s0 = start - pd.Timedelta(warmup) if warmup is not None else start
+    start, end = check_period(start, end)
+    s0 = start - _warmup(warmup) if warmup is not None else start
     sim = Simulator(buildings, weather, s0, end, substeps=substeps, T0=T0, solar_model=solar_model)
     k_start = sim.step_index(start)
     if k_start:

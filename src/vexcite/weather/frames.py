@@ -57,6 +57,9 @@ T_OUT_RANGE = (-70.0, 70.0)
 #: (about 1413 W/m2), so only nonsense is refused.
 IRRADIANCE_MAX = 1500.0
 
+#: Location figures a weather frame carries in ``attrs``, and their ranges (deg, deg, h).
+_LOCATION_RANGES = {"lat": (-90.0, 90.0), "lon": (-180.0, 180.0), "utc_offset": (-12.0, 14.0)}
+
 #: Days of each month of the non-leap year (12,).
 DAYS_IN_MONTH = np.array([31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31])
 #: Day of year (0-based) on which each month starts (12,).
@@ -118,7 +121,12 @@ def year_positions(times) -> np.ndarray:
     ValueError
         If a timestamp falls on 29 February, which has no row.
     """
-    idx = pd.DatetimeIndex(times)
+    try:
+        idx = pd.DatetimeIndex(times)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"times must be timestamps (local standard time) ({e})") from None
+    if idx.tz is not None or idx.hasnans:
+        raise ValueError("times must be naive local standard time (no time zone) without NaT")
     if np.any((idx.month == 2) & (idx.day == 29)):
         raise ValueError("the reference calendar is non-leap: 29 February has no weather row")
     doy = MONTH_START_DAY[idx.month.to_numpy() - 1] + idx.day.to_numpy() - 1
@@ -135,9 +143,11 @@ def check_full_year(weather: pd.DataFrame) -> None:
 def check_weather_frame(weather, name: str = "weather") -> None:
     """Raise unless ``weather`` is a weather frame the simulator can use.
 
-    A weather frame is a DataFrame of one year of 15-min rows (:data:`STEPS_PER_YEAR`) with the
-    columns :data:`WEATHER_COLUMNS`, all finite, dry-bulb within :data:`T_OUT_RANGE` and irradiance
-    within ``[0, IRRADIANCE_MAX]``.
+    A weather frame is a DataFrame of one year of 15-min rows (:data:`STEPS_PER_YEAR`), indexed
+    by :func:`year_index` of its year, with the columns :data:`WEATHER_COLUMNS`, all finite,
+    dry-bulb within :data:`T_OUT_RANGE` and irradiance within ``[0, IRRADIANCE_MAX]``, and the
+    location in ``attrs``: ``lat`` in [-90, 90], ``lon`` in [-180, 180] [deg], ``utc_offset``
+    in [-12, 14] [h].
 
     Parameters
     ----------
@@ -161,6 +171,16 @@ def check_weather_frame(weather, name: str = "weather") -> None:
         raise ValueError(f"{name} lacks the columns {missing}; a weather frame has {list(WEATHER_COLUMNS)}")
     if len(weather) != STEPS_PER_YEAR:
         raise ValueError(f"{name} must hold one year of 15-min rows ({STEPS_PER_YEAR}), got {len(weather)}")
+    idx = weather.index
+    if not isinstance(idx, pd.DatetimeIndex) or idx.tz is not None or not idx.equals(year_index(idx[0].year)):
+        raise ValueError(f"{name} must be indexed by the 15-min interval starts of one non-leap year, 1 Jan 00:00 "
+                         "to 31 Dec 23:45 in order (vexcite.weather.year_index); its rows are used by position")
+    for key, (lo, hi) in _LOCATION_RANGES.items():
+        v = weather.attrs.get(key)
+        ok = isinstance(v, (int, float, np.number)) and not isinstance(v, bool) and np.isfinite(v) and lo <= v <= hi
+        if not ok:
+            raise ValueError(f"{name}.attrs[{key!r}] must be a finite number in [{lo:g}, {hi:g}] (the sun's position "
+                             f"depends on it), got {v!r}")
     for c in WEATHER_COLUMNS:
         try:
             v = weather[c].to_numpy(float)
@@ -198,6 +218,8 @@ def check_period(start, end, *, max_steps: int | None = None) -> tuple[pd.Timest
     """
     out = []
     for label, t in (("start", start), ("end", end)):
+        if isinstance(t, (bool, int, float, np.number)) or t is None:
+            raise ValueError(f"{label} must be a timestamp such as '2025-01-01' (local standard time), got {t!r}")
         try:
             ts = pd.Timestamp(t)
         except (TypeError, ValueError) as e:
@@ -239,11 +261,9 @@ def slice_weather(weather: pd.DataFrame, start, end) -> pd.DataFrame:
     Raises
     ------
     ValueError
-        If ``end`` is not after ``start`` or ``weather`` is not a full year.
+        If the period is not one :func:`check_period` accepts or ``weather`` is not a full year.
     """
-    start, end = pd.Timestamp(start), pd.Timestamp(end)
-    if end <= start:
-        raise ValueError(f"end must be after start, got start={start}, end={end}")
+    start, end = check_period(start, end)
     idx = pd.date_range(start, end, freq="15min", inclusive="left")
     check_full_year(weather)
     pos = year_positions(idx)

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy import interpolate
 
+from vexcite.checks import integer, real_number
 from vexcite.io import atomic_write_text
 from vexcite.weather.cities import CITIES, check_city, city_info
 from vexcite.weather.frames import (IRRADIANCE_MAX, REFERENCE_YEAR, SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR,
@@ -43,6 +44,7 @@ __all__ = [
     "write_mos",
     "check_hourly_table",
     "location_kwargs",
+    "check_location_name",
 ]
 
 
@@ -134,6 +136,11 @@ def weather_from_hourly(table: pd.DataFrame, *, city: str | None = None, lat: fl
         altitude = info["alt_m"] if altitude == 0.0 else altitude
     if lat is None or lon is None or utc_offset is None:
         raise ValueError("weather_from_hourly needs a city or lat, lon and utc_offset")
+    lat = real_number("lat", lat, lo=-90.0, hi=90.0)
+    lon = real_number("lon", lon, lo=-180.0, hi=180.0)
+    utc_offset = real_number("utc_offset", utc_offset, lo=-12.0, hi=14.0)
+    altitude = real_number("altitude", altitude, lo=-500.0, hi=9000.0)
+    year = integer("year", year)
     idx = year_index(year)
     start_s = np.arange(STEPS_PER_YEAR) * float(STEP_S)
     pts = start_s[:, None] + STEP_S / 2 * (1.0 + _GL3_TAU[None, :])  # (n, 3)
@@ -191,6 +198,17 @@ def check_hourly_table(table, name: str = "table") -> None:
             i = bad[0]
             raise WeatherFileError(f"{name}: column {c} holds {len(bad)} value(s) that are not finite or outside "
                                    f"[{lo:g}, {hi:g}]; the first is {float(v[i])!r} at row {i} (t = {t[i]:g} s)")
+
+
+def check_location_name(name, city: str) -> str:
+    """``name`` if a writer may put it in a LOCATION line for ``city``: text without commas or line
+    breaks (which would shift the line's fields), and not another of the known cities (the reader
+    would take the file for that city)."""
+    if not isinstance(name, str) or not name.strip() or any(ch in name for ch in ",\n\r"):
+        raise WeatherFileError(f"name must be text without commas or line breaks, got {name!r}")
+    if name.strip() in CITIES and name.strip() != city:
+        raise WeatherFileError(f"name {name!r} is another city than city={city!r}; the file would read back as {name}")
+    return name.strip()
 
 
 def _check_path(path) -> Path:
@@ -274,16 +292,27 @@ def location_kwargs(loc, city, name) -> dict:
     if city is not None:
         check_city(city)
         return {"city": city}
+    numbers = None
+    if loc is not None and len(loc) >= 10:
+        try:
+            numbers = {"lat": float(loc[6]), "lon": float(loc[7]), "utc_offset": float(loc[8]),
+                       "altitude": float(loc[9])}
+        except ValueError:
+            raise WeatherFileError(f"{name}: malformed LOCATION line {','.join(loc)!r}") from None
+        for key, (lo, hi) in (("lat", (-90, 90)), ("lon", (-180, 180)), ("utc_offset", (-12, 14))):
+            if not (np.isfinite(numbers[key]) and lo <= numbers[key] <= hi):
+                raise WeatherFileError(f"{name}: LOCATION {key} {numbers[key]!r} is outside [{lo}, {hi}]")
     if loc is not None and len(loc) >= 2 and loc[1].strip() in CITIES:
-        return {"city": loc[1].strip()}
-    if loc is None or len(loc) < 10:
+        named = loc[1].strip()
+        info = city_info(named)
+        if numbers is not None and (abs(numbers["lat"] - info["lat"]) > 0.5 or abs(numbers["lon"] - info["lon"]) > 0.5):
+            raise WeatherFileError(f"{name}: LOCATION names {named} but gives lat {numbers['lat']}, lon {numbers['lon']} "
+                                   f"({named} is at {info['lat']}, {info['lon']}); pass city= to say which it is")
+        return {"city": named}
+    if numbers is None:
         raise WeatherFileError(f"{name}: no LOCATION line with latitude, longitude, UTC offset and altitude; "
                                "pass city=")
-    try:
-        return {"lat": float(loc[6]), "lon": float(loc[7]), "utc_offset": float(loc[8]),
-                "altitude": float(loc[9])}
-    except ValueError:
-        raise WeatherFileError(f"{name}: malformed LOCATION line {','.join(loc)!r}") from None
+    return numbers
 
 
 def write_mos(table: pd.DataFrame, path, *, city: str, name: str | None = None) -> Path:
@@ -316,6 +345,7 @@ def write_mos(table: pd.DataFrame, path, *, city: str, name: str | None = None) 
     """
     info = city_info(city)
     check_hourly_table(table, "table")
+    label = check_location_name(name or city, city)
     data = np.zeros((len(table), 30))
     data[:, 0] = table["time"].to_numpy(float)
     data[:, 1] = table["T_out"].to_numpy(float)
@@ -324,7 +354,7 @@ def write_mos(table: pd.DataFrame, path, *, city: str, name: str | None = None) 
     data[:, 10] = table["Q_dif"].to_numpy(float)
     head = [
         "#1",
-        f"#LOCATION,{name or city},-,{info['country']},{info['source']},{info['station_wmo']},"
+        f"#LOCATION,{label},-,{info['country']},{info['source']},{info['station_wmo']},"
         f"{info['lat']},{info['lon']},{info['utc_offset_h']},{info['alt_m']}",
         "#C1 Time in seconds. Beginning of a year is 0s.",
         "#C2 Dry bulb temperature in Celsius at indicated time",
