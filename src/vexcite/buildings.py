@@ -407,15 +407,20 @@ def grid_frame(grid: dict[str, tuple]) -> pd.DataFrame:
         One column per key of ``grid`` (in its order), ``prod(len(v))`` rows in
         :func:`itertools.product` order; the row number is a building's ``grid_index``.
     """
+    if not isinstance(grid, dict) or not grid:
+        raise TypeError(f"grid must be a non-empty dict of parameter name to values, got {type(grid).__name__}")
+    for k, v in grid.items():
+        if isinstance(v, (str, bytes)) or not isinstance(v, (tuple, list, np.ndarray)) or len(v) == 0:
+            raise TypeError(f"grid[{k!r}] must be a non-empty tuple or list of values, got {v!r}")
     rows = list(itertools.product(*grid.values()))
     return pd.DataFrame(rows, columns=list(grid.keys()))
 
 
 def _sample(grid: dict[str, tuple], n: int, seed: int, prefix: str) -> pd.DataFrame:
     full = grid_frame(grid)
-    if not isinstance(n, (int, np.integer)) or not (1 <= n <= len(full)):
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or not (1 <= n <= len(full)):
         raise ValueError(f"n must be an integer in [1, {len(full)}] (the grid size), got {n!r}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(integer("seed", seed, lo=0))
     idx = np.sort(rng.choice(len(full), size=int(n), replace=False))
     df = full.iloc[idx].reset_index(drop=True)
     df.insert(0, "id", [f"{prefix}{i:03d}" for i in range(len(df))])
@@ -471,7 +476,17 @@ def buildings_from_frame(df: pd.DataFrame) -> list[Building]:
     df : pandas.DataFrame
         Needs the columns ``U_wall`` [W/(m2 K)], ``c_wall`` [kJ/(m2 K)], ``f_win`` [-],
         ``A_ground`` [m2] and ``city``; ``id`` is optional (default ``B000``, ``B001``, ...).
-        Other columns (``U_win``, ``P_nom``, ...) are ignored: every other field takes its default.
+        The columns :func:`population_frame` derives are read back: ``U_win`` [W/(m2 K)] and
+        ``theta_e`` [degC] set ``U_win`` and ``design_temperature`` where they differ from the
+        defaults, and a ``P_nom`` [W] column must equal the rebuilt building's (it does not when
+        the table lacks fields that a building had, e.g. ``n_floors``). Every other field takes
+        its default.
+
+    Raises
+    ------
+    ValueError
+        If a column is missing, a value is invalid (see :class:`Building`), or ``P_nom``
+        disagrees with the rebuilt building.
 
     Returns
     -------
@@ -484,10 +499,26 @@ def buildings_from_frame(df: pd.DataFrame) -> list[Building]:
     if missing:
         raise ValueError(f"population is missing the required columns {missing}; it needs {list(_REQUIRED)}")
     ids = df["id"].astype(str).tolist() if "id" in df.columns else [f"B{i:03d}" for i in range(len(df))]
+    u_win = df["U_win"].to_numpy(float) if "U_win" in df.columns else None
+    theta = df["theta_e"].to_numpy(float) if "theta_e" in df.columns else None
+    p_nom = df["P_nom"].to_numpy(float) if "P_nom" in df.columns else None
     out = []
     for i, row in enumerate(df[list(_REQUIRED)].itertuples(index=False)):
-        out.append(Building(U_wall=row.U_wall, c_wall=row.c_wall, f_win=row.f_win,
-                            A_ground=row.A_ground, city=row.city, id=ids[i]))
+        b = Building(U_wall=row.U_wall, c_wall=row.c_wall, f_win=row.f_win, A_ground=row.A_ground, city=row.city,
+                     id=ids[i])
+        # the derived columns of population_frame: kept where they differ from the defaults they derive from
+        extra = {}
+        if u_win is not None and not math.isclose(u_win[i], b.U_window, rel_tol=1e-12, abs_tol=1e-12):
+            extra["U_win"] = u_win[i]
+        if theta is not None and not math.isclose(theta[i], b.theta_e, rel_tol=1e-12, abs_tol=1e-12):
+            extra["design_temperature"] = theta[i]
+        if extra:
+            b = b.replace(**extra)
+        if p_nom is not None and not math.isclose(p_nom[i], b.P_nom, rel_tol=1e-9):
+            raise ValueError(f"population row {i} ({ids[i]}): P_nom {p_nom[i]:.6g} W in the table, {b.P_nom:.6g} W "
+                             "from its columns; the table lacks fields of the building (n_floors, g_win, ...): "
+                             "keep the Building objects, or drop the P_nom column to accept the defaults")
+        out.append(b)
     return out
 
 
@@ -503,4 +534,10 @@ def population_frame(buildings: list[Building]) -> pd.DataFrame:
     pandas.DataFrame
         One row per building, the columns of :meth:`Building.to_dict`.
     """
+    if isinstance(buildings, Building) or not hasattr(buildings, "__iter__"):
+        raise TypeError(f"buildings must be a list of Building, got {type(buildings).__name__}")
+    buildings = list(buildings)
+    for b in buildings:
+        if not isinstance(b, Building):
+            raise TypeError(f"buildings must be Building objects, got {type(b).__name__}")
     return pd.DataFrame([b.to_dict() for b in buildings])

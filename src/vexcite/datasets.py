@@ -28,8 +28,8 @@ import numpy as np
 import pandas as pd
 
 from vexcite.buildings import buildings_from_frame
-from vexcite.control import PLaw, SignalLaw, epoch_seconds
 from vexcite.checks import integer
+from vexcite.control import PLaw, SignalLaw, epoch_seconds
 from vexcite.excitation import COMBINERS, SCHEMES, check_scheme, prbs, ramp, random_walk, standard_schedules
 from vexcite.io import atomic_write
 from vexcite.progress import bar
@@ -93,9 +93,11 @@ class DatasetSettings:
         start, end = check_period(self.start, self.end)
         if start != start.normalize() or end != end.normalize():
             raise ValueError(f"start and end must be midnights (whole days), got {start} and {end}")
-        integer("warmup_days", self.warmup_days, lo=0)
-        integer("seed", self.seed, lo=0)
-        integer("substeps", self.substeps, lo=1)
+        for name, t in (("start", self.start), ("end", self.end)):
+            if not isinstance(t, str):  # stored as text (the settings go into JSON metadata and keys)
+                object.__setattr__(self, name, str(pd.Timestamp(t)))
+        for name, lo in (("warmup_days", 0), ("seed", 0), ("substeps", 1)):
+            object.__setattr__(self, name, integer(name, getattr(self, name), lo=lo))
         if self.prbs_combiner not in COMBINERS:
             raise ValueError(f"prbs_combiner must be one of {sorted(COMBINERS)}, got {self.prbs_combiner!r}")
 
@@ -124,7 +126,8 @@ def signal_rng(settings: DatasetSettings, scheme: str, row: int, winter: int) ->
         ``numpy.random.default_rng([seed, SCHEMES.index(scheme), row, winter])``: regenerates
         exactly the signal :func:`generate_source_data` applied.
     """
-    return np.random.default_rng([settings.seed, SCHEMES.index(scheme), row, winter])
+    return np.random.default_rng([settings.seed, SCHEMES.index(check_scheme(scheme)), integer("row", row, lo=0),
+                                  integer("winter", winter, lo=0)])
 
 
 def _check_population(population: pd.DataFrame) -> pd.DataFrame:
@@ -156,7 +159,8 @@ def generate_source_data(population: pd.DataFrame, weather_A, weather_B,
         Source buildings (:func:`vexcite.buildings.source_population`); needs unique ``id`` and the
         columns ``U_wall``, ``c_wall``, ``f_win``, ``A_ground``, ``city``.
     weather_A, weather_B : dict of str to pandas.DataFrame
-        ``{city: weather frame}`` of winter A (training) and winter B (validation).
+        ``{city: weather frame}`` of winter A (training) and winter B (validation) (or anything
+        :func:`vexcite.sim.resolve_weather` accepts: one frame for all, a list with one per building).
     schemes : str or sequence of str
         Schemes to simulate (default all four, :data:`vexcite.excitation.SCHEMES`).
     settings : DatasetSettings
@@ -175,13 +179,14 @@ def generate_source_data(population: pd.DataFrame, weather_A, weather_B,
         and steps per series.
     """
     from vexcite.sim import Simulator
+    from vexcite.sim.simulator import resolve_weather
 
     pop = _check_population(population)
     schemes = [check_scheme(s) for s in ([schemes] if isinstance(schemes, str) else schemes)]
     bs = buildings_from_frame(pop)
     N = len(bs)
     rows = bs + bs
-    frames = [weather_A[b.city] for b in bs] + [weather_B[b.city] for b in bs]
+    frames = resolve_weather(bs, weather_A) + resolve_weather(bs, weather_B)  # checked, named
     start = pd.Timestamp(settings.start)
     s0 = start - pd.Timedelta(days=settings.warmup_days)
     sim = Simulator(rows, frames, s0, settings.end, substeps=settings.substeps)
@@ -300,10 +305,18 @@ def plan_mean_range(df: pd.DataFrame, split: str = "A", horizon: int = 48,
     (float, float)
         Those quantiles of the mean of u [-] over every ``horizon``-step window of the series.
     """
-    if not (0 <= quantiles[0] < quantiles[1] <= 1):
-        raise ValueError(f"quantiles must satisfy 0 <= lo < hi <= 1, got {quantiles!r}")
+    check_dataset_table(df, "df")
+    if not isinstance(quantiles, (tuple, list)) or len(quantiles) != 2 or not (0 <= quantiles[0] < quantiles[1] <= 1):
+        raise ValueError(f"quantiles must be (lo, hi) with 0 <= lo < hi <= 1, got {quantiles!r}")
+    have = sorted(map(str, pd.unique(df["winter"])))
+    if not isinstance(split, str) or not split or any(w not in have for w in split):
+        raise ValueError(f"split must be one or several of the dataset's winters {have}, got {split!r}")
     d = df[df["winter"].isin(list(split))].sort_values(["winter", "id", "time"], kind="stable")
-    n_series = d.groupby(["winter", "id"], observed=True).ngroups
+    sizes = d.groupby(["winter", "id"], observed=True).size().to_numpy()
+    if sizes.min() != sizes.max():
+        raise DatasetError(f"split {split!r}: series of unequal length ({sizes.min()} to {sizes.max()} rows)")
+    horizon = integer("horizon", horizon, lo=1, hi=int(sizes[0]))
+    n_series = len(sizes)
     u = d["u"].to_numpy(float).reshape(n_series, -1)
     c = np.cumsum(np.pad(u, ((0, 0), (1, 0))), axis=1)
     means = (c[:, horizon:] - c[:, :-horizon]) / horizon
@@ -327,7 +340,11 @@ def check_dataset_table(df, name: str = "dataset") -> None:
     missing = [c for c in ("id", "winter", "time", *SERIES) if c not in df.columns]
     if missing:
         raise DatasetError(f"{name} lacks the dataset columns {missing}")
+    if not pd.api.types.is_datetime64_any_dtype(df["time"]):
+        raise DatasetError(f"{name}: column 'time' must hold timestamps, got dtype {df['time'].dtype}")
     for c in SERIES:
+        if not pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c]):
+            raise DatasetError(f"{name}: column {c!r} must be numeric, got dtype {df[c].dtype}")
         v = df[c].to_numpy(float)
         bad = ~np.isfinite(v) | (((v < 0) | (v > 1)) if c == "u" else False)
         if bad.any():

@@ -47,9 +47,12 @@ def _check_series(d: pd.DataFrame, ids: list, split: str, feats: list) -> int:
                            f"{gap:g} s from {pd.Timestamp(t[s, k], unit='s')} to the next row (must be {STEP_S} s)")
     vals = d[feats].to_numpy(float)
     bad = ~np.isfinite(vals)
+    ui = feats.index("u")
+    bad[:, ui] |= (vals[:, ui] < 0.0) | (vals[:, ui] > 1.0)
     if bad.any():
         r, c = np.unravel_index(int(np.argmax(bad)), bad.shape)
-        raise DatasetError(f"split {split!r}: column {feats[c]!r} holds {int(bad.sum())} non-finite value(s), the "
+        raise DatasetError(f"split {split!r}: column {feats[c]!r} holds {int(bad.sum())} value(s) that are not finite"
+                           f"{' or outside [0, 1]' if feats[c] == 'u' else ''}, the "
                            f"first in series {ids[r // n]!r} at {pd.Timestamp(t.ravel()[r], unit='s')}")
     return n
 
@@ -86,6 +89,8 @@ class WindowDataset:
                  stride: int = 1, n_windows: int | None = None):
         import torch
 
+        if not isinstance(df, pd.DataFrame):
+            raise TypeError(f"df must be a dataset table (pandas DataFrame), got {type(df).__name__}")
         missing = [c for c in ("id", "winter", "time", *SERIES) if c not in df.columns]
         if missing:
             raise ValueError(f"dataset table lacks columns {missing}")
@@ -144,7 +149,10 @@ class WindowDataset:
     def __getitems__(self, indices):
         import torch
 
-        idx = torch.as_tensor(indices, dtype=torch.long)
+        raw = np.asarray(indices)
+        if raw.dtype.kind not in "iu" and not (raw.size == 0 and raw.dtype.kind == "f"):
+            raise TypeError(f"window indices must be integers, got dtype {raw.dtype}")
+        idx = torch.as_tensor(raw.astype(np.int64), dtype=torch.long)
         if idx.numel() and (idx.min() < 0 or idx.max() >= len(self)):
             raise IndexError(f"window index out of range [0, {len(self)})")
         idx = self._raw(idx)

@@ -23,13 +23,13 @@ import numpy as np
 import pandas as pd
 
 from vexcite import progress as progress_bars
-from vexcite.buildings import buildings_from_frame
 from vexcite.control import comfort_band_seconds, epoch_seconds
 from vexcite.mpc.controllers import (ControllerKind, LinearMPC, LoopController, LoopHistory, NeuralMPC, OracleMPC,
                                      PIBaseline, StandardOperationBaseline, StandardOperationWarmup, StepContext)
 from vexcite.mpc.objective import Weights
 from vexcite.checks import check_memory, integer
 from vexcite.mpc.results import LoopResult, load_loop, save_loop, split_copies
+from vexcite.sim.checks import as_buildings
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
 from vexcite.weather import STEP_S, check_period
 
@@ -70,9 +70,8 @@ class LoopSettings:
         w0, _ = check_period(self.warmup_start, end)
         if w0 > start:
             raise ValueError(f"warmup_start must not be after start, got warmup_start={w0}, start={start}")
-        for name in ("horizon", "lookback", "substeps"):
-            integer(name, getattr(self, name), lo=1)
-        integer("schedule_seed", self.schedule_seed, lo=0)
+        for name, lo in (("horizon", 1), ("lookback", 1), ("substeps", 1), ("schedule_seed", 0)):
+            object.__setattr__(self, name, integer(name, getattr(self, name), lo=lo))
         if not isinstance(self.weights, Weights):
             raise TypeError(f"weights must be a Weights, got {type(self.weights).__name__}")
 
@@ -143,7 +142,7 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
     if not isinstance(getattr(controller, "kind", None), ControllerKind):
         raise TypeError(f"controller must follow the controller protocol of vexcite.mpc.controllers (a 'kind' "
                         f"that is a ControllerKind), got {type(controller).__name__}")
-    blds = buildings_from_frame(targets) if isinstance(targets, pd.DataFrame) else list(targets)
+    blds = as_buildings(targets)
     n_base = len(blds)
     if not isinstance(copies, (int, np.integer)) or copies < 1:
         raise ValueError(f"copies must be an integer >= 1, got {copies!r}")

@@ -29,6 +29,9 @@ def as_buildings(buildings) -> list[Building]:
         return buildings_from_frame(buildings)
     if isinstance(buildings, Building):
         return [buildings]
+    if isinstance(buildings, (str, bytes, dict)) or not hasattr(buildings, "__iter__"):
+        raise TypeError(f"buildings must be a Building, a list of Building or a population DataFrame, "
+                        f"got {type(buildings).__name__}")
     out = list(buildings)
     if not out:
         raise ValueError("buildings must contain at least one Building")

@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg
 
 from vexcite.buildings import Building
+from vexcite.sim.checks import as_buildings
 
 __all__ = ["STATES", "INPUTS", "N_STATES", "N_INPUTS", "StateSpace", "state_space", "Discrete",
            "discretize"]
@@ -176,10 +177,7 @@ def _network(b: Building):
 
 def state_space(buildings: list[Building]) -> StateSpace:
     """Reduced (11-state) continuous-time model of each building, stacked along axis 0."""
-    if isinstance(buildings, Building):
-        buildings = [buildings]
-    if len(buildings) == 0:
-        raise ValueError("buildings must contain at least one Building")
+    buildings = as_buildings(buildings)
     nd = N_STATES
     A, B, Cs, K_alg, L_alg, Gbs, P = [], [], [], [], [], [], []
     for b in buildings:
