@@ -193,7 +193,7 @@ def test_window_dataset_refuses_series_that_windows_would_cross():
         WindowDataset(_table([300, 300], gap_at=150), "A")
     nan = _table([300, 300])
     nan.loc[310, "T_out"] = np.nan
-    with pytest.raises(DatasetError, match=r"column 'T_out' holds 1 non-finite value\(s\), the first in series 'S1'"):
+    with pytest.raises(DatasetError, match=r"column 'T_out' holds 1 value\(s\) that are not finite, the first in series 'S1'"):
         WindowDataset(nan, "A")
 
 
