@@ -303,5 +303,5 @@ def test_controllers_declare_their_kind_and_warmup_through_the_protocol(targets,
         run_closed_loop(targets, tweather, object(), s)
     # the linear MPC needs 12 days of history before its first fit: a 3-day warm-up is refused
     assert LinearMPC().warmup_steps(s) == 12 * 96 + 8
-    with pytest.raises(ValueError, match="too short"):
+    with pytest.raises(ValueError, match="has 288 15-min steps, 'linear MPC' reads 1160"):
         run_closed_loop(targets, tweather, LinearMPC(), s)

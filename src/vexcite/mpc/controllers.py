@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
+from vexcite.checks import integer
 from vexcite.control import SUBSTEP_S, ControlLaw, PILaw, PLaw, StandardSchedule, draw_standard_schedules
 from vexcite.models.linear import ARXModel, fit_arx
 from vexcite.mpc.gradient import GradientMPC, GradientSettings
@@ -283,7 +284,7 @@ class LinearMPC:
 
     def __init__(self, weights: Weights = Weights(), fit_days: int = 12):
         self.weights = weights
-        self.fit_days = int(fit_days)
+        self.fit_days = integer("fit_days", fit_days, lo=1)
         self.qp = None
         self.model: ARXModel | None = None
         self.thetas: dict[int, np.ndarray] = {}  # step index of each fit -> coefficients
@@ -334,8 +335,14 @@ class NeuralMPC:
         self.name = name
         self.mpc = GradientMPC(predictor, weights, settings, row_weights=row_weights, trust_rows=trust_rows)
         self.predictor = predictor
+        #: the objective weights it plans with (the loop checks them against its settings')
+        self.weights = weights
 
     def warmup_steps(self, settings: LoopSettings) -> int:
+        own = getattr(getattr(self.predictor, "settings", None), "lookback", None)
+        if settings.horizon != self.mpc.H or (own is not None and own != settings.lookback):
+            raise ValueError(f"{self.name}: the loop's horizon {settings.horizon} and lookback {settings.lookback} "
+                             f"must be the predictor's ({self.mpc.H}, {own})")
         return settings.lookback
 
     def step(self, c: StepContext) -> MPCStep:

@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from vexcite.checks import finite_array
+from vexcite.checks import finite_array, integer, real_number
 from vexcite.mpc.objective import Weights, cost_and_grads_torch, cost_torch
 
 __all__ = ["GradientSettings", "GradientMPC", "AdamStep", "SGDStep"]
@@ -63,10 +63,11 @@ class GradientSettings:
     gradient: str = "auto"
 
     def __post_init__(self):
-        if not isinstance(self.iterations, int) or self.iterations < 1:
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 1:
             raise ValueError(f"iterations must be an integer >= 1, got {self.iterations!r}")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be > 0, got {self.lr!r}")
+        real_number("lr", self.lr, lo=0.0, lo_open=True)
+        if self.gradient not in ("auto", "autograd"):
+            raise ValueError(f"gradient must be 'auto' or 'autograd', got {self.gradient!r}")
         if self.optimizer not in ("adam", "sgd"):
             raise ValueError(f"optimizer must be 'adam' or 'sgd', got {self.optimizer!r}")
         if self.init not in ("shift", "zeros", "half"):
@@ -92,8 +93,9 @@ class GradientMPC:
         Objective weights (comfort w0, heating w1, smoothness w2; paper: 1, 1, 10).
     settings : GradientSettings
         Optimiser, step size, iterations, initialisation, dtype, gradient path.
-    horizon : int
-        Horizon H [15-min steps] (48: 12 h).
+    horizon : int or None
+        Horizon H [15-min steps]; default the predictor's (``predictor.settings.horizon``), else 48
+        (12 h). A value that differs from the predictor's raises ``ValueError``.
     device : str or None
         Torch device (default: the predictor's).
     row_weights, trust_rows : array (B, 3) or None
@@ -121,11 +123,21 @@ class GradientMPC:
     """
 
     def __init__(self, predictor, weights: Weights = Weights(), settings: GradientSettings = GradientSettings(),
-                 horizon: int = 48, device: str | None = None, row_weights=None, trust_rows=None):
+                 horizon: int | None = None, device: str | None = None, row_weights=None, trust_rows=None):
+        if not isinstance(weights, Weights):
+            raise TypeError(f"weights must be a Weights, got {type(weights).__name__}")
+        if not isinstance(settings, GradientSettings):
+            raise TypeError(f"settings must be a GradientSettings, got {type(settings).__name__}")
         self.model = predictor
         self.w = weights
         self.s = settings
-        self.H = int(horizon)
+        own = getattr(getattr(predictor, "settings", None), "horizon", None)  # a Predictor's horizon
+        H = own if horizon is None else integer("horizon", horizon, lo=1)
+        if H is None:
+            H = 48
+        if own is not None and H != own:
+            raise ValueError(f"horizon={H} differs from the predictor's horizon {own}")
+        self.H = int(H)
         self.dtype = getattr(torch, settings.dtype)
         params = list(predictor.parameters()) if hasattr(predictor, "parameters") else []
         self.device = torch.device(device) if device else (params[0].device if params else torch.device("cpu"))
@@ -219,27 +231,33 @@ class GradientMPC:
         lb = torch.as_tensor(np.asarray(lookback), dtype=dt, device=dev)
         fw = torch.as_tensor(np.asarray(future_weather), dtype=dt, device=dev)
         B = lb.shape[0]
-        if lb.ndim != 3 or fw.shape[:2] != (B, self.H):
-            raise ValueError(f"lookback must be (B, lb, 5) and future_weather (B, {self.H}, 3); got "
+        own_lb = getattr(getattr(self.model, "settings", None), "lookback", None)
+        if (lb.ndim != 3 or lb.shape[2] != 5 or fw.ndim != 3 or fw.shape != (B, self.H, 3)
+                or (own_lb is not None and lb.shape[1] != own_lb)):
+            raise ValueError(f"lookback must be (B, {own_lb or 'lb'}, 5) and future_weather (B, {self.H}, 3); got "
                              f"{tuple(lb.shape)}, {tuple(fw.shape)}")
         band = [finite_array(name, np.broadcast_to(np.asarray(v, float), (B, self.H)))
                 for name, v in (("T_low", T_low), ("T_up", T_up))]
         lo, hi = (torch.as_tensor(b.copy(), dtype=dt, device=dev) for b in band)
         if torch.any(lo > hi):
             raise ValueError("comfort band has T_low > T_up")
-        u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(B,))
+        u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(B,), lo=0.0, hi=1.0)
         up = torch.as_tensor(u_prev, dtype=dt, device=dev)
         rw = self.row_weights if row_weights is None else row_weights
         if rw is not None:
-            rw = torch.as_tensor(np.asarray(rw, float).reshape(B, 3), dtype=dt, device=dev)
+            rw = torch.as_tensor(finite_array("row_weights", np.asarray(rw, float).reshape(-1, 3), shape=(B, 3), lo=0.0),
+                                 dtype=dt, device=dev)
             wts = SimpleNamespace(w0=rw[:, 0:1], w1=rw[:, 1:2], w2=rw[:, 2:3])
         else:
             wts = self.w
         tr = None
         if self.trust_rows is not None:
-            tr = torch.as_tensor(np.asarray(self.trust_rows, float).reshape(B, 3), dtype=dt, device=dev)
+            t3 = finite_array("trust_rows", np.asarray(self.trust_rows, float).reshape(-1, 3), shape=(B, 3))
+            if np.any(t3[:, 0] < 0) or np.any(t3[:, 1] > t3[:, 2]):
+                raise ValueError("trust_rows must hold (weight >= 0, lo, hi) with lo <= hi in every row")
+            tr = torch.as_tensor(t3, dtype=dt, device=dev)
         u = torch.tensor(self.initial_plan(B), dtype=dt, device=dev)
-        n_it = self.s.iterations if iterations is None else int(iterations)
+        n_it = self.s.iterations if iterations is None else integer("iterations", iterations, lo=0)
         best_u = u.clone()
         best_c = torch.full((B,), float("inf"), dtype=dt, device=dev)
         curve = [] if record else None

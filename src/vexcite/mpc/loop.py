@@ -139,9 +139,17 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
     plant = BuiltInPlant() if plant is None else plant
     if not isinstance(plant, (BuiltInPlant, FMUPlant)):
         raise TypeError(f"plant must be a BuiltInPlant or an FMUPlant, got {type(plant).__name__}")
+    if isinstance(controller, type):
+        raise TypeError(f"controller must be an instance, e.g. {controller.__name__}(), got the class")
     if not isinstance(getattr(controller, "kind", None), ControllerKind):
         raise TypeError(f"controller must follow the controller protocol of vexcite.mpc.controllers (a 'kind' "
                         f"that is a ControllerKind), got {type(controller).__name__}")
+    if not isinstance(settings, LoopSettings):
+        raise TypeError(f"settings must be a LoopSettings, got {type(settings).__name__}")
+    cw = getattr(controller, "weights", None)
+    if isinstance(cw, Weights) and cw != settings.weights:
+        raise ValueError(f"controller {controller.name!r} plans with {cw}, but settings.weights is {settings.weights} "
+                         "(the weights its costs are read with); give both the same Weights")
     blds = as_buildings(targets)
     n_base = len(blds)
     if not isinstance(copies, (int, np.integer)) or copies < 1:
@@ -163,8 +171,11 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
     hist = LoopHistory(sim)
     k0 = sim.step_index(start)
     k1 = sim.step_index(end)
-    if k0 < max(s.lookback, controller.warmup_steps(s)):
-        raise ValueError("the warm-up before start is too short for the lookback / the linear model's fit window")
+    need = max(s.lookback, controller.warmup_steps(s))
+    if k0 < need:
+        raise ValueError(f"the warm-up before start has {k0} 15-min steps, {controller.name!r} reads {need} "
+                         f"(lookback {s.lookback}, the controller's {controller.warmup_steps(s)}): start the warm-up "
+                         f"at {start - pd.Timedelta(seconds=STEP_S * need)} or earlier")
     # December: standard operation, each target on its own schedule (the same in every copy)
     std = StandardOperationWarmup(n_base, s.schedule_seed, copies)
     for k in range(k0):

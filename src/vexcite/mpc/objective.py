@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from vexcite.checks import finite_array
 from vexcite.control import comfort_band_seconds
 from vexcite.weather import STEP_S
 
@@ -48,8 +49,31 @@ def horizon_band(t_now: float, horizon: int, step: float = STEP_S, band=comfort_
     return lo, hi
 
 
+def _band(name: str, v, B: int, H: int) -> np.ndarray:
+    """A comfort bound given as a number, (H,) or (B, H), as a finite (B, H) array."""
+    a = np.asarray(v, float)
+    if a.ndim == 1 and a.shape != (H,):
+        raise ValueError(f"{name} must be a number, ({H},) or ({B}, {H}), got shape {a.shape}")
+    return finite_array(name, np.broadcast_to(a, (B, H)) if a.ndim < 2 else a, shape=(B, H))
+
+
 def cost_numpy(T_hat, u, u_prev, T_low, T_up, w: Weights = Weights()) -> np.ndarray:
-    """Objective per building, numpy. Shapes: T_hat, u (B, H); u_prev (B,); band (H,) or (B, H)."""
+    """Objective per building, numpy. Shapes: T_hat, u (B, H); u_prev (B,); band (H,) or (B, H).
+
+    Raises
+    ------
+    ValueError
+        If a shape differs from those, a value is not finite, or ``T_low > T_up`` somewhere.
+    """
+    if not isinstance(w, Weights):
+        raise TypeError(f"w must be a Weights, got {type(w).__name__}")
+    T_hat = finite_array("T_hat", T_hat, ndim=2)
+    B, H = T_hat.shape
+    u = finite_array("u", u, shape=(B, H))
+    u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(B,))
+    T_low, T_up = _band("T_low", T_low, B, H), _band("T_up", T_up, B, H)
+    if np.any(T_low > T_up):
+        raise ValueError("comfort band has T_low > T_up")
     eps = np.maximum(0.0, np.maximum(T_low - T_hat, T_hat - T_up))
     du = np.diff(np.concatenate([np.asarray(u_prev)[:, None], u], axis=1), axis=1)
     return (w.w0 * eps**2 + w.w1 * u**2 + w.w2 * du**2).sum(axis=1)

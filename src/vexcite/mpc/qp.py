@@ -23,7 +23,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from vexcite.checks import finite_array
+from vexcite.checks import finite_array, integer, real_number
 from vexcite.mpc.objective import Weights
 
 __all__ = ["QPMPC"]
@@ -37,9 +37,13 @@ class QPMPC:
                  polish: bool = True):
         import osqp
 
-        if not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"n must be a positive integer, got {n!r}")
-        self.n, self.H, self.w = int(n), int(horizon), weights
+        n, horizon = integer("n", n, lo=1), integer("horizon", horizon, lo=1)
+        if not isinstance(weights, Weights):
+            raise TypeError(f"weights must be a Weights, got {type(weights).__name__}")
+        eps_abs = real_number("eps_abs", eps_abs, lo=0.0, lo_open=True)
+        eps_rel = real_number("eps_rel", eps_rel, lo=0.0, lo_open=True)
+        max_iter = integer("max_iter", max_iter, lo=1)
+        self.n, self.H, self.w = n, horizon, weights
         H, N = self.H, self.n
         nz = 2 * H
         # --- objective (constant)
@@ -131,7 +135,7 @@ class QPMPC:
         T_up = finite_array("T_up", np.broadcast_to(np.asarray(T_up, float), (N, H)))
         if np.any(T_low > T_up):
             raise ValueError("comfort band has T_low > T_up")
-        u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(N,))
+        u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(N,), lo=0.0, hi=1.0)
         hold = np.repeat(u_prev[:, None], H, axis=1)
         fallback_plan = hold if u_fallback is None else np.where(np.isfinite(u_fallback), u_fallback, hold)
         # rows whose predictor is not finite fall back alone: a neutral row (G = 0, c inside the
