@@ -29,7 +29,18 @@ FORMAT = "vexcite-model-1"
 
 
 def build_model(settings: ModelSettings, normalization: dict) -> Predictor:
-    """A freshly initialised predictor (seed torch's generator before calling for reproducibility)."""
+    """A freshly initialised predictor (seed torch's generator before calling for reproducibility).
+
+    ``normalization``: ``{feature: (mean, std)}`` for every feature of :data:`FEATURES`, finite,
+    std > 0 (a zero std stands for 1).
+    """
+    if not isinstance(settings, ModelSettings):
+        raise TypeError(f"settings must be a ModelSettings, got {type(settings).__name__}")
+    if not isinstance(normalization, dict):
+        raise TypeError(f"normalization must be a dict {{feature: (mean, std)}}, got {type(normalization).__name__}")
+    for f, v in normalization.items():
+        if f in FEATURES and (not isinstance(v, (tuple, list)) or len(v) != 2):
+            raise TypeError(f"normalization[{f!r}] must be (mean, std), got {v!r}")
     return _CLASSES[settings.arch](settings, normalization)
 
 
@@ -48,6 +59,13 @@ def load_model(path, settings: ModelSettings | None = None, map_location="cpu") 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"model file not found: {str(path)!r}")
+    if settings is not None and not isinstance(settings, ModelSettings):
+        raise TypeError(f"settings must be a ModelSettings or None, got {type(settings).__name__}")
+    try:
+        torch.device(map_location) if isinstance(map_location, str) else None
+    except RuntimeError as e:
+        raise ValueError(f"map_location must be a torch device such as 'cpu' or 'cuda', got {map_location!r} ({e})"
+                         ) from None
     try:
         blob = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:

@@ -27,8 +27,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
+
+from vexcite.checks import integer, real_number
 
 __all__ = ["ModelSettings", "Predictor", "FEATURES", "CheckpointError"]
 
@@ -70,8 +73,15 @@ class ModelSettings:
             raise ValueError(f"output must be one of {OUTPUTS}, got {self.output!r}")
         for name in ("hidden", "layers", "heads", "lookback", "horizon"):
             v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
+            object.__setattr__(self, name, int(v))
+        if self.ff is not None:
+            object.__setattr__(self, "ff", integer("ff", self.ff, lo=1))
+        object.__setattr__(self, "dropout", real_number("dropout", self.dropout, lo=0.0, hi=1.0, hi_open=True))
+        if not isinstance(self.causal, (bool, np.bool_)):
+            raise TypeError(f"causal must be True or False, got {self.causal!r}")
+        object.__setattr__(self, "causal", bool(self.causal))
         if self.arch == "transformer" and self.hidden % self.heads:
             raise ValueError(f"hidden ({self.hidden}) must be divisible by heads ({self.heads})")
 
@@ -135,6 +145,10 @@ class Predictor(nn.Module):
                                  f"got {tuple(x.shape)}")
             if nan and torch.isnan(x).any():
                 raise ValueError(f"{name} contains NaN")
+        sizes = {name: x.shape[0] for name, x in (("lookback", lookback), ("future_weather", future_weather),
+                                                   ("u", u)) if isinstance(x, torch.Tensor)}
+        if len(set(sizes.values())) > 1:
+            raise ValueError(f"the inputs must have the same batch size, got {sizes}")
 
     # ----- the interface ------------------------------------------------------------------------
     def encode(self, lookback, future_weather):

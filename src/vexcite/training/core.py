@@ -14,6 +14,7 @@ from typing import NamedTuple
 import torch
 
 from vexcite import progress as progress_bars
+from vexcite.checks import real_number
 from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ModelSettings, Predictor, build_model
 
@@ -51,18 +52,14 @@ class TrainSettings:
     acausal_penalty: float = optional_field(0.0)
 
     def __post_init__(self):
-        for name in ("batch_size", "epochs", "stride", "val_stride"):
+        for name, lo in (("batch_size", 1), ("epochs", 1), ("stride", 1), ("val_stride", 1), ("patience", 0),
+                         ("seed", 0)):
             v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-        if not isinstance(self.patience, int) or self.patience < 0:
-            raise ValueError(f"patience must be an integer >= 0, got {self.patience!r}")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be > 0, got {self.lr!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+        real_number("lr", self.lr, lo=0.0, lo_open=True)
         for name in ("input_noise", "horizon_tau", "acausal_penalty"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v >= 0):
-                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+            real_number(name, getattr(self, name), lo=0.0)
         if not isinstance(self.fused_adam, bool):
             raise ValueError(f"fused_adam must be True or False, got {self.fused_adam!r}")
         if self.device not in ("auto", "cpu", "cuda"):
