@@ -115,7 +115,8 @@ def finite_array(name: str, value, *, ndim: int | tuple[int, ...] | None = None,
         bad |= a > hi
     if bad.any():
         i = np.unravel_index(int(np.argmax(bad)), a.shape) if a.ndim else ()
-        raise ValueError(f"{name} must be finite and {_interval(lo, hi, False, False)}; it holds {int(bad.sum())} "
+        within = "" if lo is None and hi is None else f" and {_interval(lo, hi, False, False)}"
+        raise ValueError(f"{name} must be finite{within}; it holds {int(bad.sum())} "
                          f"value(s) that are not, the first {float(a[i])!r} at index {tuple(int(j) for j in i)}")
     return a
 

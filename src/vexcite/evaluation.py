@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from vexcite.checks import finite_array, integer, real_number
 from vexcite.mpc.objective import Weights
 
 __all__ = ["costs", "COST_COLUMNS", "cost_rows", "comfort_violations", "relative_improvement", "bootstrap_ci", "bootstrap_ci_seeds",
@@ -56,14 +57,15 @@ def costs(T, u2, T_low, T_up, weights: Weights = Weights(), ids=None) -> pd.Data
     ValueError
         If ``T`` and ``u2`` differ in shape, or the band has ``T_low > T_up`` somewhere.
     """
-    T = np.asarray(T, float)
-    u2 = np.asarray(u2, float)
+    if not isinstance(weights, Weights):
+        raise TypeError(f"weights must be a Weights, got {type(weights).__name__}")
+    T = finite_array("T", T, ndim=2)
+    u2 = finite_array("u2", u2, lo=0.0, hi=1.0)
     if T.shape != u2.shape:
         raise ValueError(f"T and u2 must have the same shape, got {T.shape} and {u2.shape}")
-    lo = np.broadcast_to(np.asarray(T_low, float), T.shape)
-    hi = np.broadcast_to(np.asarray(T_up, float), T.shape)
-    if np.any(lo > hi):
-        raise ValueError("comfort band has T_low > T_up")
+    lo, hi = _band(T_low, T_up, T.shape)
+    if ids is not None and len(ids) != len(T):
+        raise ValueError(f"ids must name the {len(T)} buildings, got {len(ids)}")
     eps = np.maximum(0.0, np.maximum(lo - T, T - hi))
     d = (eps**2).sum(axis=1)
     h = u2.sum(axis=1)
@@ -76,10 +78,24 @@ def costs(T, u2, T_low, T_up, weights: Weights = Weights(), ids=None) -> pd.Data
 def comfort_violations(T, T_low, T_up) -> tuple[np.ndarray, np.ndarray]:
     """The two sides of the discomfort per building: (too cold, too warm), each the sum over the
     instants of the squared distance below ``T_low`` / above ``T_up`` [K^2]; shapes as in :func:`costs`."""
-    T = np.asarray(T, float)
-    cold = (np.maximum(0.0, np.asarray(T_low) - T) ** 2).sum(1)
-    warm = (np.maximum(0.0, T - np.asarray(T_up)) ** 2).sum(1)
+    T = finite_array("T", T, ndim=2)
+    lo, hi = _band(T_low, T_up, T.shape)
+    cold = (np.maximum(0.0, lo - T) ** 2).sum(1)
+    warm = (np.maximum(0.0, T - hi) ** 2).sum(1)
     return cold, warm
+
+
+def _band(T_low, T_up, shape) -> tuple[np.ndarray, np.ndarray]:
+    """The comfort band as finite (N, K) arrays, checked against the temperatures' shape."""
+    out = []
+    for name, v in (("T_low", T_low), ("T_up", T_up)):
+        a = finite_array(name, v)
+        if a.shape not in ((), shape[1:], shape):
+            raise ValueError(f"{name} must be a number, (K,) = {shape[1:]} or (N, K) = {shape}, got shape {a.shape}")
+        out.append(np.broadcast_to(a, shape))
+    if np.any(out[0] > out[1]):
+        raise ValueError("comfort band has T_low > T_up")
+    return out[0], out[1]
 
 
 def cost_rows(result, weights: Weights = Weights(), *, labels: dict | None = None, columns=COST_COLUMNS,
@@ -112,15 +128,32 @@ def cost_rows(result, weights: Weights = Weights(), *, labels: dict | None = Non
 
 
 def relative_improvement(cost_benchmark: float, cost_model: float) -> float:
-    """(benchmark - model) / benchmark, on means over buildings (paper §2.4)."""
-    return (cost_benchmark - cost_model) / cost_benchmark
+    """(benchmark - model) / benchmark, on means over buildings (paper §2.4); the benchmark's cost
+    must be a finite number > 0 and the model's finite."""
+    b = real_number("cost_benchmark", cost_benchmark, lo=0.0, lo_open=True)
+    return (b - real_number("cost_model", cost_model)) / b
+
+
+def _check_bootstrap(bench, model, n, seed, level) -> tuple[np.ndarray, np.ndarray]:
+    bench, model = np.atleast_1d(np.asarray(bench, float)), np.atleast_1d(np.asarray(model, float))
+    for name, a in (("bench", bench), ("model", model)):
+        if a.ndim not in (1, 2) or a.shape[0] != bench.shape[0] or a.shape[0] == 0 or not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite costs of shape (targets,) or (targets, seeds) with the same "
+                             f"targets as bench, got shape {a.shape}")
+    integer("n", n, lo=1)
+    integer("seed", seed, lo=0)
+    real_number("level", level, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    return bench, model
 
 
 def bootstrap_ci(bench: np.ndarray, model: np.ndarray, n: int = 2000, seed: int = 0,
                  level: float = 0.95) -> tuple[float, float, float]:
     """Relative improvement of ``model`` over ``bench`` (paired per building) with a bootstrap
     interval over buildings: (estimate, low, high)."""
-    bench, model = np.asarray(bench, float), np.asarray(model, float)
+    bench, model = _check_bootstrap(bench, model, n, seed, level)
+    if bench.ndim != 1 or model.ndim != 1:
+        raise ValueError(f"bench and model must be one cost per building, got shapes {bench.shape}, {model.shape} "
+                         "(use bootstrap_ci_seeds for several seeds)")
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, len(bench), size=(n, len(bench)))
     b, m = bench[idx].mean(1), model[idx].mean(1)
@@ -153,11 +186,7 @@ def bootstrap_ci_seeds(bench: np.ndarray, model: np.ndarray, n: int = 2000, seed
         two-dimensional array its seeds with replacement, so the interval holds both the spread over
         buildings and the spread over training seeds.
     """
-    bench, model = np.atleast_1d(np.asarray(bench, float)), np.atleast_1d(np.asarray(model, float))
-    for name, a in (("bench", bench), ("model", model)):
-        if a.ndim not in (1, 2) or a.shape[0] != bench.shape[0] or not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite costs of shape (targets,) or (targets, seeds) with the same "
-                             f"targets as bench, got shape {a.shape}")
+    bench, model = _check_bootstrap(bench, model, n, seed, level)
     rng = np.random.default_rng(seed)
     T = bench.shape[0]
     idx_t = rng.integers(0, T, size=(n, T))
@@ -194,8 +223,16 @@ def prediction_bias(predict_fn, history: dict, k_from: int, k_to: int, step: int
 def prediction_errors(predict_fn, history: dict, k_from: int, k_to: int, lookback: int = 96,
                       horizon: int = 48, step: int = 4, chunk: int = 256) -> np.ndarray:
     """Signed errors (N, steps) of the ``step``-ahead prediction; see :func:`prediction_mae`."""
+    missing = [c for c in ("T", "u", "T_out", "Q_dir", "Q_dif") if c not in history]
+    if missing:
+        raise ValueError(f"history lacks the series {missing}")
     T, u = history["T"], history["u"]
-    N = T.shape[0]
+    N, K = np.shape(T)
+    lookback, horizon = integer("lookback", lookback, lo=1), integer("horizon", horizon, lo=1)
+    step, chunk = integer("step", step, lo=1, hi=horizon), integer("chunk", chunk, lo=1)
+    k_from, k_to = integer("k_from", k_from, lo=lookback), integer("k_to", k_to, hi=K)
+    if k_to - horizon < k_from:
+        raise ValueError(f"need k_from <= k_to - horizon, got k_from={k_from}, k_to={k_to}, horizon={horizon}")
     ks = np.arange(k_from, k_to - horizon + 1)
     err = np.zeros((N, len(ks)))
     lb_idx = np.arange(-lookback, 0)
@@ -207,8 +244,11 @@ def prediction_errors(predict_fn, history: dict, k_from: int, k_to: int, lookbac
         fw = feats[:, kk[:, None] + fu_idx][..., 1:4]  # (N, C, H, 3)
         uu = u[:, kk[:, None] + fu_idx]                # (N, C, H)
         C = len(kk)
-        pred = predict_fn(lb.reshape(N * C, lookback, 5), fw.reshape(N * C, horizon, 3),
-                          uu.reshape(N * C, horizon)).reshape(N, C, horizon)
+        pred = np.asarray(predict_fn(lb.reshape(N * C, lookback, 5), fw.reshape(N * C, horizon, 3),
+                                     uu.reshape(N * C, horizon)))
+        if pred.shape != (N * C, horizon):
+            raise ValueError(f"predict_fn must return (batch, horizon) = {(N * C, horizon)}, got {pred.shape}")
+        pred = pred.reshape(N, C, horizon)
         err[:, s:s + C] = pred[:, :, step - 1] - T[:, kk + step - 1]
     return err
 

@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
 import pandas as pd
 
 from vexcite.experiment.profiles import Profile, get_profile
@@ -82,11 +83,23 @@ def artifact_key(*parts: Any) -> str:
 
     ``parts``: settings dataclasses (hashed as :func:`vexcite.io.settings_dict`, so options added
     later and left at their default do not change the keys of what was computed without them),
-    dicts (e.g. :meth:`Profile.settings`), lists, strings and numbers. Every key also holds
+    dicts (e.g. :meth:`Profile.settings`), lists, strings and numbers; arrays, tables and sets are
+    refused (``TypeError``: their text is a summary or unordered, so different values would share
+    a key; pass a digest of their contents). Every key also holds
     :data:`vexcite.sim.PHYSICS_REVISION`, so results of older physics are recomputed.
     """
     doc = {"parts": [settings_dict(x) for x in parts], "physics_revision": PHYSICS_REVISION}
-    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=_key_text).encode()).hexdigest()[:12]
+
+
+def _key_text(x) -> str:
+    """The text of a value JSON does not encode: ``str(x)`` (numpy scalars, timestamps, paths), but
+    never for values whose ``str`` is a summary or varies between processes (two different arrays
+    would share a key)."""
+    if isinstance(x, (np.ndarray, pd.DataFrame, pd.Series, pd.Index, set, frozenset, bytes, bytearray)):
+        raise TypeError(f"artifact_key cannot key a {type(x).__name__} by its text (a summary, or unordered); "
+                        "pass a digest of its contents, e.g. hashlib.sha256(a.tobytes()).hexdigest()")
+    return str(x)
 
 
 def cached(path: Path, compute: Callable[[], V], save: Callable[[V, Path], Any], load: Callable[[Path], R]) -> R:
