@@ -165,11 +165,13 @@ class Predictor(nn.Module):
         rejects NaN in ``u``.
         """
         self._check(u=u, nan=False)
+        if u.shape[0] != context["T_last"].shape[0]:
+            raise ValueError(f"u has a batch of {u.shape[0]}, the context {context['T_last'].shape[0]}")
         out = self._predict(context, self._norm_u(u))
         return self.output_to_temperature(out, context["T_last"])
 
     def forward(self, lookback, future_weather, u):
-        self._check(u=u)
+        self._check(lookback, future_weather, u)
         return self.predict(self.encode(lookback, future_weather), u)
 
     def forward_normalised(self, lookback, future_weather, u):
