@@ -134,16 +134,19 @@ def test_population_round_trip_keeps_custom_buildings():
 
 # ---- MPC and closed loop -------------------------------------------------------------------------
 
-def test_loop_refuses_controller_weights_that_differ_from_its_settings(munich):
-    """``LoopSettings.weights`` was ignored: the oracle planned with its own weights."""
+def test_controllers_without_weights_plan_with_the_loops(munich):
+    """``LoopSettings.weights`` was ignored: ``OracleMPC()`` planned with the default weights."""
     from vexcite.buildings import target_population
     from vexcite.mpc import LoopSettings, OracleMPC, Weights, run_closed_loop
 
-    s = LoopSettings(warmup_start="2025-01-05", start="2025-01-06", end="2025-01-06 02:00",
-                     weights=Weights(100.0, 1.0, 10.0))
-    with pytest.raises(ValueError, match="plans with Weights.* but settings.weights is"):
-        run_closed_loop(target_population(2), {c: munich for c in ("Munich", "Amsterdam", "Bratislava")},
-                        OracleMPC(), s)
+    w = {c: munich for c in ("Munich", "Amsterdam", "Bratislava")}
+    kw = dict(warmup_start="2025-01-05", start="2025-01-06 06:00", end="2025-01-06 09:00")
+    comfort = Weights(1000.0, 1.0, 10.0)
+    a = run_closed_loop(target_population(2), w, OracleMPC(), LoopSettings(**kw, weights=comfort))
+    b = run_closed_loop(target_population(2), w, OracleMPC(comfort), LoopSettings(**kw))
+    c = run_closed_loop(target_population(2), w, OracleMPC(), LoopSettings(**kw))
+    np.testing.assert_array_equal(a.u, b.u)
+    assert not np.allclose(a.u, c.u)
 
 
 def test_neural_mpc_takes_the_predictors_horizon(munich):

@@ -123,9 +123,7 @@ def lfsr(n: int, length: int, state: int = 1) -> np.ndarray:
     if n not in _TAPS:
         raise ValueError(f"LFSR order n must be one of {sorted(_TAPS)}, got {n!r}")
     length = _check_len(length)
-    if not 0 < int(state) < 2**n:
-        raise ValueError(f"state must be a nonzero {n}-bit integer in [1, {2**n - 1}], got {state!r}")
-    reg = int(state)
+    reg = integer("state", state, lo=1, hi=2**n - 1)  # a nonzero n-bit register
     taps = _TAPS[n]
     out = np.empty(length, dtype=np.int8)
     for i in range(length):

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.datasets import FUTURE_FEATURES, LOOKBACK_FEATURES, SERIES, DatasetError, normalization_stats
+from vexcite.checks import integer
 from vexcite.weather import STEP_S
 
 __all__ = ["WindowDataset", "StackedWindows", "StackedInputs"]
@@ -179,7 +180,9 @@ class WindowDataset:
 
         if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
-        g = torch.Generator().manual_seed(int(seed))
+        if not isinstance(shuffle, (bool, np.bool_)) or not isinstance(drop_last, (bool, np.bool_)):
+            raise TypeError(f"shuffle and drop_last must be True or False, got {shuffle!r}, {drop_last!r}")
+        g = torch.Generator().manual_seed(integer("seed", seed, lo=0))
         base = RandomSampler(self, generator=g) if shuffle else SequentialSampler(self)
         return BatchSampler(base, batch_size=int(batch_size), drop_last=drop_last)
 

@@ -72,12 +72,20 @@ def load_model(path, settings: ModelSettings | None = None, map_location="cpu") 
         raise CheckpointError(f"{path} is not a readable model file ({e}); delete it to have it recomputed") from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise CheckpointError(f"{path.name} is not a vexcite model file")
-    s = ModelSettings(**blob["settings"])
+    try:
+        s = ModelSettings(**blob["settings"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(f"{path.name} holds no valid model settings ({e}); delete it to have it recomputed"
+                              ) from None
     if settings is not None and s != settings:
         diff = {k: (v, getattr(settings, k)) for k, v in s.to_dict().items() if getattr(settings, k) != v}
         raise CheckpointError(f"{path.name} holds a model with other settings (file vs asked): {diff}")
-    model = build_model(s, blob["normalization"])
-    model.load_state_dict(blob["state_dict"])
+    try:
+        model = build_model(s, blob["normalization"])
+        model.load_state_dict(blob["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{path.name}: its weights or normalisation do not fit its settings "
+                              f"({str(e).splitlines()[0][:160]}); delete it to have it recomputed") from None
     model.eval()
     return model, blob.get("extra", {})
 

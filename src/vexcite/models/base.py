@@ -140,6 +140,8 @@ class Predictor(nn.Module):
                 continue
             if not isinstance(x, torch.Tensor):
                 raise TypeError(f"{name} must be a torch.Tensor, got {type(x).__name__}")
+            if x.dtype != self.mean.dtype:
+                raise TypeError(f"{name} has dtype {x.dtype}, the model {self.mean.dtype} (convert one with .to())")
             if x.dim() != len(shape) + 1 or tuple(x.shape[1:]) != shape:
                 raise ValueError(f"{name} must have shape (batch, {', '.join(map(str, shape))}), "
                                  f"got {tuple(x.shape)}")

@@ -243,14 +243,22 @@ class PIBaseline:
 # ---------------------------------------------------------------------------------------------
 # MPC controllers
 # ---------------------------------------------------------------------------------------------
+def _weights(weights) -> Weights | None:
+    if weights is not None and not isinstance(weights, Weights):
+        raise TypeError(f"weights must be a Weights or None (the loop's settings.weights), got {type(weights).__name__}")
+    return weights
+
+
 class OracleMPC:
-    """Perfect model and forecast: the plant's affine prediction in an exact QP."""
+    """Perfect model and forecast: the plant's affine prediction in an exact QP; ``weights``
+    (None: the loop's ``settings.weights``) are its objective weights."""
 
     name = "oracle MPC"
     kind = ControllerKind.MPC
 
-    def __init__(self, weights: Weights = Weights()):
-        self.weights = weights
+    def __init__(self, weights: Weights | None = None):
+        #: objective weights; None: the loop's ``settings.weights``
+        self.weights = _weights(weights)
         self.qp = None
         self.plant = None
 
@@ -260,7 +268,7 @@ class OracleMPC:
     def step(self, c: StepContext) -> MPCStep:
         if self.qp is None:
             self.plant = PlantModel(c.sim, c.settings.horizon)
-            self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights)
+            self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights or c.settings.weights)
         H = c.settings.horizon
         G, cc = self.plant.affine(c.sim.x, c.sim.w[:, c.k:c.k + H])
         lo, hi = horizon_band(c.t, H)
@@ -273,8 +281,8 @@ class LinearMPC:
 
     Parameters
     ----------
-    weights : Weights
-        Objective weights.
+    weights : Weights or None
+        Objective weights; None (default): the loop's ``settings.weights``.
     fit_days : int
         Days of logged history each fit uses [days].
     """
@@ -282,8 +290,9 @@ class LinearMPC:
     name = "linear MPC"
     kind = ControllerKind.MPC
 
-    def __init__(self, weights: Weights = Weights(), fit_days: int = 12):
-        self.weights = weights
+    def __init__(self, weights: Weights | None = None, fit_days: int = 12):
+        #: objective weights; None: the loop's ``settings.weights``
+        self.weights = _weights(weights)
         self.fit_days = integer("fit_days", fit_days, lo=1)
         self.qp = None
         self.model: ARXModel | None = None
@@ -296,7 +305,7 @@ class LinearMPC:
     def step(self, c: StepContext) -> MPCStep:
         H = c.settings.horizon
         if self.qp is None:
-            self.qp = QPMPC(c.sim.n, H, self.weights)
+            self.qp = QPMPC(c.sim.n, H, self.weights or c.settings.weights)
         if self.model is None or (c.t % 86400.0) == 0.0:
             self.model = fit_arx(c.hist.series(c.k), c.k, self.fit_days * STEPS_PER_DAY)
             self.thetas[c.k] = self.model.theta.copy()
@@ -316,8 +325,8 @@ class NeuralMPC:
     ----------
     predictor : Predictor
         Any predictor of :mod:`vexcite.models` (or an object with ``encode``/``predict``).
-    weights : Weights
-        Objective weights.
+    weights : Weights or None
+        Objective weights; None (default): the loop's ``settings.weights``.
     settings : GradientSettings
         The optimiser's settings (paper defaults).
     name : str
@@ -330,13 +339,14 @@ class NeuralMPC:
 
     kind = ControllerKind.MPC
 
-    def __init__(self, predictor, weights: Weights = Weights(), settings: GradientSettings = GradientSettings(),
+    def __init__(self, predictor, weights: Weights | None = None, settings: GradientSettings = GradientSettings(),
                  name: str = "neural MPC", row_weights=None, trust_rows=None):
         self.name = name
-        self.mpc = GradientMPC(predictor, weights, settings, row_weights=row_weights, trust_rows=trust_rows)
+        #: objective weights; None: the loop's ``settings.weights`` (taken at the first step)
+        self.weights = _weights(weights)
+        self.mpc = GradientMPC(predictor, self.weights or Weights(), settings, row_weights=row_weights,
+                               trust_rows=trust_rows)
         self.predictor = predictor
-        #: the objective weights it plans with (the loop checks them against its settings')
-        self.weights = weights
 
     def warmup_steps(self, settings: LoopSettings) -> int:
         own = getattr(getattr(self.predictor, "settings", None), "lookback", None)
@@ -347,6 +357,8 @@ class NeuralMPC:
 
     def step(self, c: StepContext) -> MPCStep:
         H = c.settings.horizon
+        if self.weights is None:
+            self.mpc.w = c.settings.weights
         lb = c.hist.lookback(c.k, c.settings.lookback)
         fw = c.hist.future_weather(c.k, H)
         lo, hi = horizon_band(c.t, H)

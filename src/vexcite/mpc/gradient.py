@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from vexcite.checks import finite_array, integer, real_number
-from vexcite.mpc.objective import Weights, cost_and_grads_torch, cost_torch
+from vexcite.mpc.objective import Weights, band_rows, cost_and_grads_torch, cost_torch
 
 __all__ = ["GradientSettings", "GradientMPC", "AdamStep", "SGDStep"]
 
@@ -236,8 +236,7 @@ class GradientMPC:
                 or (own_lb is not None and lb.shape[1] != own_lb)):
             raise ValueError(f"lookback must be (B, {own_lb or 'lb'}, 5) and future_weather (B, {self.H}, 3); got "
                              f"{tuple(lb.shape)}, {tuple(fw.shape)}")
-        band = [finite_array(name, np.broadcast_to(np.asarray(v, float), (B, self.H)))
-                for name, v in (("T_low", T_low), ("T_up", T_up))]
+        band = [band_rows(name, v, B, self.H) for name, v in (("T_low", T_low), ("T_up", T_up))]
         lo, hi = (torch.as_tensor(b.copy(), dtype=dt, device=dev) for b in band)
         if torch.any(lo > hi):
             raise ValueError("comfort band has T_low > T_up")

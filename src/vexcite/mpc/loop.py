@@ -62,7 +62,8 @@ class LoopSettings:
     substeps: int = 10
     #: seed of the targets' standard-operation schedules (December)
     schedule_seed: int = 1
-    #: objective weights of the MPCs
+    #: objective weights of the MPCs that are given none of their own (``OracleMPC()``, ...), and of
+    #: the experiments' costs
     weights: Weights = field(default_factory=Weights)
 
     def __post_init__(self) -> None:
@@ -146,10 +147,6 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
                         f"that is a ControllerKind), got {type(controller).__name__}")
     if not isinstance(settings, LoopSettings):
         raise TypeError(f"settings must be a LoopSettings, got {type(settings).__name__}")
-    cw = getattr(controller, "weights", None)
-    if isinstance(cw, Weights) and cw != settings.weights:
-        raise ValueError(f"controller {controller.name!r} plans with {cw}, but settings.weights is {settings.weights} "
-                         "(the weights its costs are read with); give both the same Weights")
     blds = as_buildings(targets)
     n_base = len(blds)
     if not isinstance(copies, (int, np.integer)) or copies < 1:

@@ -14,11 +14,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from vexcite.checks import finite_array
+from vexcite.checks import finite_array, integer, real_number
 from vexcite.control import comfort_band_seconds
 from vexcite.weather import STEP_S
 
-__all__ = ["Weights", "horizon_band", "cost_numpy", "cost_torch", "cost_and_grads_torch"]
+__all__ = ["Weights", "horizon_band", "cost_numpy", "cost_torch", "cost_and_grads_torch", "band_rows"]
 
 
 @dataclass(frozen=True)
@@ -31,8 +31,9 @@ class Weights:
 
     def __post_init__(self):
         for k, v in asdict(self).items():
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"weight {k} must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, k, real_number(f"weight {k}", v, lo=0.0))
+        if self.w0 == 0 and self.w1 == 0:
+            raise ValueError("weights w0 (comfort) and w1 (heating) must not both be 0")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -41,6 +42,8 @@ class Weights:
 def horizon_band(t_now: float, horizon: int, step: float = STEP_S, band=comfort_band_seconds):
     """Band (T_low, T_up) [degC], each (H,), at the end instants ``t_now + (k+1) step`` of the horizon
     (``t_now`` [s since 1970-01-01 local standard time], ``step`` [s]; Table 2 of the paper)."""
+    t_now = real_number("t_now", t_now)
+    horizon, step = integer("horizon", horizon, lo=1), real_number("step", step, lo=0.0, lo_open=True)
     t = t_now + step * (np.arange(horizon) + 1.0)
     lo, hi = band(t)
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
@@ -49,8 +52,9 @@ def horizon_band(t_now: float, horizon: int, step: float = STEP_S, band=comfort_
     return lo, hi
 
 
-def _band(name: str, v, B: int, H: int) -> np.ndarray:
-    """A comfort bound given as a number, (H,) or (B, H), as a finite (B, H) array."""
+def band_rows(name: str, v, B: int, H: int) -> np.ndarray:
+    """A comfort bound [degC] given as a number, (H,) or (B, H), as a finite (B, H) array
+    (``ValueError`` naming ``name`` for another shape or a non-finite value)."""
     a = np.asarray(v, float)
     if a.ndim == 1 and a.shape != (H,):
         raise ValueError(f"{name} must be a number, ({H},) or ({B}, {H}), got shape {a.shape}")
@@ -71,7 +75,7 @@ def cost_numpy(T_hat, u, u_prev, T_low, T_up, w: Weights = Weights()) -> np.ndar
     B, H = T_hat.shape
     u = finite_array("u", u, shape=(B, H))
     u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(B,))
-    T_low, T_up = _band("T_low", T_low, B, H), _band("T_up", T_up, B, H)
+    T_low, T_up = band_rows("T_low", T_low, B, H), band_rows("T_up", T_up, B, H)
     if np.any(T_low > T_up):
         raise ValueError("comfort band has T_low > T_up")
     eps = np.maximum(0.0, np.maximum(T_low - T_hat, T_hat - T_up))

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from vexcite.checks import finite_array, integer, real_number
-from vexcite.mpc.objective import Weights
+from vexcite.mpc.objective import Weights, band_rows
 
 __all__ = ["QPMPC"]
 
@@ -131,12 +131,15 @@ class QPMPC:
         c = np.asarray(c, float)
         if G.shape != (N, H, H) or c.shape != (N, H):
             raise ValueError(f"G must be ({N}, {H}, {H}) and c ({N}, {H}); got {G.shape}, {c.shape}")
-        T_low = finite_array("T_low", np.broadcast_to(np.asarray(T_low, float), (N, H)))
-        T_up = finite_array("T_up", np.broadcast_to(np.asarray(T_up, float), (N, H)))
+        T_low, T_up = band_rows("T_low", T_low, N, H), band_rows("T_up", T_up, N, H)
         if np.any(T_low > T_up):
             raise ValueError("comfort band has T_low > T_up")
         u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(N,), lo=0.0, hi=1.0)
         hold = np.repeat(u_prev[:, None], H, axis=1)
+        if u_fallback is not None:
+            u_fallback = np.asarray(u_fallback, float)
+            if u_fallback.shape != (N, H):
+                raise ValueError(f"u_fallback must have shape ({N}, {H}), got {u_fallback.shape}")
         fallback_plan = hold if u_fallback is None else np.where(np.isfinite(u_fallback), u_fallback, hold)
         # rows whose predictor is not finite fall back alone: a neutral row (G = 0, c inside the
         # band) stands in for them in the solve, so the other rows' problem is unchanged

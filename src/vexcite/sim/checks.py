@@ -89,7 +89,11 @@ def check_u_array(control, n: int, k: int) -> np.ndarray:
     ValueError
         If the shape is wrong or a value is non-finite or outside [0, 1].
     """
-    a = np.asarray(control, dtype=float)
+    try:
+        a = np.asarray(control, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"control must be a number, an array of u in [0, 1] or a control law, got "
+                        f"{type(control).__name__}") from None
     if a.ndim == 0 or (a.ndim == 1 and a.shape[0] == k):
         a = np.broadcast_to(a, (n, k))
     if a.shape != (n, k):

@@ -35,8 +35,9 @@ from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
-from vexcite.checks import check_memory, real_number
-from vexcite.weather import STEP_S, T_OUT_RANGE, check_period, check_weather_frame, cor_g_coefficients, facade_irradiance, interval_slopes, year_positions
+from vexcite.checks import check_memory, finite_array, integer, real_number
+from vexcite.weather import (STEP_S, T_OUT_RANGE, check_period, check_timestamp, check_weather_frame, cor_g_coefficients,
+                             facade_irradiance, interval_slopes, year_positions)
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
 
@@ -323,18 +324,16 @@ class Simulator:
 
     def set_state(self, state: dict) -> None:
         """Restore a state from :meth:`get_state`."""
-        x = np.asarray(state["x"], float)
-        if x.shape != self.x.shape:
-            raise ValueError(f"state['x'] must have shape {self.x.shape}, got {x.shape}")
-        k = int(state["k"])
-        if not 0 <= k <= self.n_steps:
-            raise ValueError(f"state['k'] must lie in [0, {self.n_steps}], got {k}")
+        if not isinstance(state, dict) or "x" not in state or "k" not in state:
+            raise TypeError("state must be a dict from get_state() with 'x' and 'k'")
+        x = finite_array("state['x']", state["x"], shape=self.x.shape)
+        k = integer("state['k']", state["k"], lo=0, hi=self.n_steps)
         self.x = x.copy()
         self.k = k
 
     def step_index(self, time) -> int:
         """Index of the interval starting at ``time``."""
-        t = pd.Timestamp(time)
+        t = check_timestamp("time", time)
         k = (t - self.start) / pd.Timedelta(seconds=STEP_S)
         if k != int(k) or not 0 <= k <= self.n_steps:
             raise ValueError(f"time {t} is not a 15-min step of the simulator's period "
@@ -376,6 +375,9 @@ class Simulator:
         t0 = self._t0 + self.k * STEP_S
         for s in range(S):
             u = controller(z[:, 0, 0].copy(), t0 + s * dt)  # a copy: a law must not reach the state
+            if np.shape(u) not in ((), (self.n,)):
+                raise ValueError(f"the controller returned u of shape {np.shape(u)}, expected ({self.n},) (one per "
+                                 "building)")
             U[s] = u
             z[:, 0, ns + 1] = tau[s]
             z[:, 0, ns + 2] = U[s]
@@ -397,7 +399,7 @@ class Simulator:
         ``control``: a number, an array (N, n_steps) or (n_steps,) of u in [0, 1] held per 15-min step, or a
         controller (see :meth:`step_controller`).
         """
-        n_steps = self.n_steps - self.k if n_steps is None else int(n_steps)
+        n_steps = self.n_steps - self.k if n_steps is None else integer("n_steps", n_steps, lo=0)
         self._check_k(n_steps)
         k0 = self.k
         T = np.zeros((self.n, n_steps))
@@ -489,5 +491,5 @@ def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0:
         if callable(wc):
             sim.run(wc, k_start)
         else:
-            sim.run(np.broadcast_to(np.asarray(wc, float), (sim.n, k_start)) if np.ndim(wc) < 2 else wc, k_start)
+            sim.run(check_u_array(wc, sim.n, k_start), k_start)
     return sim.run(control)

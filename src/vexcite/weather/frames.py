@@ -33,6 +33,7 @@ __all__ = [
     "check_full_year",
     "check_weather_frame",
     "check_period",
+    "check_timestamp",
     "T_OUT_RANGE",
     "IRRADIANCE_MAX",
     "interval_nodes",
@@ -195,6 +196,30 @@ def check_weather_frame(weather, name: str = "weather") -> None:
                              f"[{lo:g}, {hi:g}] {unit}; the first is {float(v[i])!r} at row {i} ({weather.index[i]})")
 
 
+def check_timestamp(name: str, t, *, on_grid: bool = False) -> pd.Timestamp:
+    """``t`` as a naive timestamp (local standard time), checked: not a bare number (pandas would
+    read it as nanoseconds), not NaT, no time zone, and with ``on_grid`` on the 15-min grid.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name``, the value and what is allowed.
+    """
+    if isinstance(t, (bool, int, float, np.number)) or t is None:
+        raise ValueError(f"{name} must be a timestamp such as '2025-01-01' (local standard time), got {t!r}")
+    try:
+        ts = pd.Timestamp(t)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be a timestamp (local standard time), got {t!r} ({e})") from None
+    if ts is pd.NaT:
+        raise ValueError(f"{name} must be a timestamp, got NaT")
+    if ts.tzinfo is not None:
+        raise ValueError(f"{name} must be naive local standard time (no time zone, no DST), got {ts}")
+    if on_grid and ts != ts.floor(f"{STEP_S}s"):
+        raise ValueError(f"{name} must lie on the 15-min grid, got {ts}")
+    return ts
+
+
 def check_period(start, end, *, max_steps: int | None = None) -> tuple[pd.Timestamp, pd.Timestamp]:
     """``(start, end)`` as timestamps, checked: naive (local standard time), on the 15-min grid,
     ``end`` after ``start`` and, with ``max_steps``, at most that many 15-min steps apart.
@@ -216,22 +241,7 @@ def check_period(start, end, *, max_steps: int | None = None) -> tuple[pd.Timest
         If a value is not a timestamp, has a time zone, is off the 15-min grid, the period is empty,
         or longer than ``max_steps``.
     """
-    out = []
-    for label, t in (("start", start), ("end", end)):
-        if isinstance(t, (bool, int, float, np.number)) or t is None:
-            raise ValueError(f"{label} must be a timestamp such as '2025-01-01' (local standard time), got {t!r}")
-        try:
-            ts = pd.Timestamp(t)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"{label} must be a timestamp (local standard time), got {t!r} ({e})") from None
-        if ts is pd.NaT:
-            raise ValueError(f"{label} must be a timestamp, got NaT")
-        if ts.tzinfo is not None:
-            raise ValueError(f"{label} must be naive local standard time (no time zone, no DST), got {ts}")
-        if ts != ts.floor(f"{STEP_S}s"):
-            raise ValueError(f"{label} must lie on the 15-min grid, got {ts}")
-        out.append(ts)
-    start, end = out
+    start, end = (check_timestamp(label, t, on_grid=True) for label, t in (("start", start), ("end", end)))
     if end <= start:
         raise ValueError(f"end must be after start, got start={start}, end={end}")
     n = int((end - start) // pd.Timedelta(seconds=STEP_S))

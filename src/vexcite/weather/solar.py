@@ -15,8 +15,9 @@ import math
 import numpy as np
 import pandas as pd
 
+from vexcite.checks import finite_array, real_number
 from vexcite.weather.frames import (NODE_SLOPE_WEIGHTS, NODE_TAU, NODE_WEIGHTS, REFERENCE_YEAR,
-                                    SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR, check_full_year,
+                                    SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR, check_weather_frame,
                                     interval_nodes)
 
 __all__ = [
@@ -93,7 +94,10 @@ def solar_position(t_year: np.ndarray, lat: float, lon: float, utc_offset: float
     ValueError
         If ``model`` is unknown.
     """
-    t = np.asarray(t_year, dtype=float)
+    t = finite_array("t_year", t_year)
+    lat, lon = real_number("lat", lat, lo=-90.0, hi=90.0), real_number("lon", lon, lo=-180.0, hi=180.0)
+    utc_offset = real_number("utc_offset", utc_offset, lo=-12.0, hi=14.0)
+    altitude = real_number("altitude", altitude, lo=-500.0, hi=9000.0)
     if model == "pvlib":
         import pvlib
 
@@ -335,14 +339,17 @@ def facade_irradiance(weather: pd.DataFrame, model: str = "reference", rows=None
     ValueError
         If ``weather`` lacks its position in ``attrs``, is not a full year, or ``model`` is unknown.
     """
+    check_weather_frame(weather)  # columns, grid, values and the location in attrs
     attrs = weather.attrs
-    for key in ("lat", "lon", "utc_offset"):
-        if key not in attrs:
-            raise ValueError(f"weather.attrs lacks {key!r}; build weather frames with vexcite.weather's readers")
-    check_full_year(weather)
     if model not in ("pvlib", "reference"):
         raise ValueError(f"model must be 'pvlib' or 'reference', got {model!r}")
-    rows = np.arange(STEPS_PER_YEAR, dtype=np.int64) if rows is None else np.asarray(rows, np.int64)
+    if rows is None:
+        rows = np.arange(STEPS_PER_YEAR, dtype=np.int64)
+    else:
+        rows = np.asarray(rows)
+        if rows.dtype.kind not in "iu" or rows.ndim != 1 or (rows.size and (rows.min() < 0 or rows.max() >= STEPS_PER_YEAR)):
+            raise ValueError(f"rows must be 1-D integer rows of the weather year in [0, {STEPS_PER_YEAR})")
+        rows = rows.astype(np.int64)
     altitude = float(attrs.get("altitude", 0.0))
     zen, t_sol, cos_inc, c0_dir, c1_dir = _geometry_at_nodes(
         float(attrs["lat"]), float(attrs["lon"]), float(attrs["utc_offset"]), altitude, model, rows.tobytes())
