@@ -139,7 +139,7 @@ def test_controllers_without_weights_plan_with_the_loops(munich):
     from vexcite.buildings import target_population
     from vexcite.mpc import LoopSettings, OracleMPC, Weights, run_closed_loop
 
-    w = {c: munich for c in ("Munich", "Amsterdam", "Bratislava")}
+    w = {c: W.synthetic_weather(c, 0, 0) for c in ("Munich", "Amsterdam", "Bratislava")}
     kw = dict(warmup_start="2025-01-05", start="2025-01-06 06:00", end="2025-01-06 09:00")
     comfort = Weights(1000.0, 1.0, 10.0)
     a = run_closed_loop(target_population(2), w, OracleMPC(), LoopSettings(**kw, weights=comfort))
@@ -158,7 +158,8 @@ def test_neural_mpc_takes_the_predictors_horizon(munich):
     m = build_model(ModelSettings("mlp", 8, lookback=8, horizon=4), {f: (0.0, 1.0) for f in FEATURES})
     ctrl = NeuralMPC(m, settings=GradientSettings(iterations=3))
     s = LoopSettings(warmup_start="2025-01-05", start="2025-01-06", end="2025-01-06 01:00", horizon=4, lookback=8)
-    r = run_closed_loop(target_population(2), {c: munich for c in ("Munich", "Amsterdam", "Bratislava")}, ctrl, s)
+    r = run_closed_loop(target_population(2), {c: W.synthetic_weather(c, 0, 0) for c in ("Munich", "Amsterdam",
+                                                                                      "Bratislava")}, ctrl, s)
     assert r.predictions.shape == (2, 4, 4) and np.isfinite(r.T).all()
     with pytest.raises(ValueError, match="the loop's horizon 48 and lookback 96 must be the predictor's"):
         NeuralMPC(m).warmup_steps(LoopSettings())
@@ -229,3 +230,19 @@ def test_artifact_keys_refuse_values_whose_text_is_a_summary():
     with pytest.raises(TypeError, match="cannot key a set"):
         artifact_key({"alpha", "beta"})
     assert artifact_key({"a": 1, "b": [1, 2]}) == artifact_key({"b": [1, 2], "a": 1})
+
+
+def test_a_building_on_another_citys_weather_is_warned(house):
+    """A Munich building ran on Berlin's weather without a word."""
+    from vexcite.sim import simulate
+
+    with pytest.warns(UserWarning, match=r"weather of another city .*\('Munich', 'Berlin'\)"):
+        simulate([house], W.synthetic_weather("Berlin", 0, 0), 0.3, "2025-01-06", "2025-01-06 02:00")
+
+
+def test_p_law_refuses_a_set_point_per_building_of_another_length(house, munich):
+    from vexcite.control import PLaw
+    from vexcite.sim import simulate
+
+    with pytest.raises(ValueError, match=r"the set point has shape \(3,\), the buildings' temperatures \(1,\)"):
+        simulate([house], munich, PLaw([20.0, 21.0, 22.0]), "2025-01-06", "2025-01-06 02:00")

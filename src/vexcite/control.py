@@ -223,7 +223,7 @@ class PLaw(_Stateless):
         self._sp = _setpoint_fn(setpoint)
 
     def __call__(self, T, t) -> np.ndarray:
-        return np.clip(self.k * (self._sp(t) - T), 0.0, 1.0)
+        return np.clip(self.k * (_setpoint_at(self._sp, t, T) - T), 0.0, 1.0)
 
 
 class PILaw:
@@ -260,7 +260,7 @@ class PILaw:
         T = np.asarray(T, float)
         if self.integral is None or self.integral.shape != T.shape:
             self.integral = np.zeros_like(T)
-        e = self._sp(t) - T
+        e = _setpoint_at(self._sp, t, T) - T
         v = self.kp * e + self.ki * self.integral
         u = np.clip(v, 0.0, 1.0)
         clamp = ((v > 1.0) & (e > 0)) | ((v < 0.0) & (e < 0))
@@ -283,10 +283,17 @@ def _setpoint_fn(setpoint):
         return setpoint.setpoint
     if callable(setpoint):
         return setpoint
-    arr = np.asarray(setpoint, float)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("setpoint must be finite")
+    arr = finite_array("setpoint", setpoint, ndim=(0, 1), lo=T_SET_RANGE[0], hi=T_SET_RANGE[1])
     return lambda t: arr
+
+
+def _setpoint_at(sp_fn, t, T) -> np.ndarray:
+    """The set point at ``t``, checked to be one value or one per building of ``T``."""
+    sp = sp_fn(t)
+    if np.shape(sp) not in ((), np.shape(T)):
+        raise ValueError(f"the set point has shape {np.shape(sp)}, the buildings' temperatures {np.shape(T)}: give "
+                         "one set point, or one per building")
+    return sp
 
 
 class SignalLaw(_Stateless):

@@ -245,7 +245,7 @@ def normalization_stats(df: pd.DataFrame, split: str = "A") -> dict[str, tuple[f
     df : pandas.DataFrame
         A dataset table (:func:`generate_source_data`).
     split : str
-        The winter whose rows count (default ``"A"``).
+        The winter whose rows count (default ``"A"``), or several letters (``"AB"``: both).
 
     Returns
     -------
@@ -253,9 +253,12 @@ def normalization_stats(df: pd.DataFrame, split: str = "A") -> dict[str, tuple[f
         ``{feature: (mean, std)}`` for each of :data:`LOOKBACK_FEATURES`, in the feature's unit
         (degC, W/m2 or -); the population standard deviation, 1.0 where it is 0.
     """
-    d = df[df["winter"] == split]
-    if d.empty:
-        raise DatasetError(f"dataset has no rows of winter {split!r}")
+    check_dataset_table(df, "df")
+    have = sorted(map(str, pd.unique(df["winter"])))
+    if not isinstance(split, str) or not split or any(w not in have for w in split):
+        raise DatasetError(f"split must be one or several of the dataset's winters {have} (e.g. 'A' or 'AB'), "
+                           f"got {split!r}")
+    d = df[df["winter"].isin(list(split))]
     return {c: (float(d[c].mean()), float(d[c].std(ddof=0)) or 1.0) for c in LOOKBACK_FEATURES}
 
 

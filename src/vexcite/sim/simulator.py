@@ -26,18 +26,19 @@ heating signal over it, ``T_out``, ``Q_dir``, ``Q_dif`` the weather interval mea
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from vexcite.buildings import Building
+from vexcite.checks import check_memory, finite_array, integer, real_number
 from vexcite.control import epoch_seconds
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
-from vexcite.checks import check_memory, finite_array, integer, real_number
-from vexcite.weather import (STEP_S, T_OUT_RANGE, check_period, check_timestamp, check_weather_frame, cor_g_coefficients,
-                             facade_irradiance, interval_slopes, year_positions)
+from vexcite.weather import (CITIES, STEP_S, T_OUT_RANGE, check_period, check_timestamp, check_weather_frame,
+                             cor_g_coefficients, facade_irradiance, interval_slopes, year_positions)
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "exogenous_inputs", "resolve_weather"]
 
@@ -47,17 +48,21 @@ H_EQ = 25.0  # outdoor heat-transfer coefficient of the equivalent temperature [
 
 
 def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
-    """One weather frame per building from a frame, a ``{city: frame}`` dict or a list of frames."""
+    """One weather frame per building from a frame, a ``{city: frame}`` dict or a list of frames.
+
+    Every frame is checked (:func:`vexcite.weather.check_weather_frame`); a building whose frame
+    names another of the known cities in ``attrs["city"]`` gets a ``UserWarning`` (its nominal
+    power is sized for its own city's design temperature)."""
     if isinstance(weather, pd.DataFrame):
         check_weather_frame(weather)
-        return [weather] * len(buildings)
+        return _warn_other_city(buildings, [weather] * len(buildings))
     if isinstance(weather, dict):
         missing = sorted({b.city for b in buildings} - set(weather))
         if missing:
             raise ValueError(f"weather has no frame for the cities {missing}; it has {sorted(weather)}")
         for city in sorted({b.city for b in buildings}):
             check_weather_frame(weather[city], f"weather[{city!r}]")
-        return [weather[b.city] for b in buildings]
+        return _warn_other_city(buildings, [weather[b.city] for b in buildings])
     if isinstance(weather, (str, bytes)) or not hasattr(weather, "__iter__"):
         raise TypeError("weather must be a weather frame, a {city: frame} dict or a list of frames, "
                         f"got {type(weather).__name__}")
@@ -69,6 +74,15 @@ def resolve_weather(buildings: list[Building], weather) -> list[pd.DataFrame]:
         if id(fr) not in seen:
             seen.add(id(fr))
             check_weather_frame(fr, f"weather[{i}]")
+    return _warn_other_city(buildings, frames)
+
+
+def _warn_other_city(buildings, frames) -> list[pd.DataFrame]:
+    other = sorted({(b.city, fr.attrs.get("city")) for b, fr in zip(buildings, frames)
+                    if fr.attrs.get("city") in CITIES and fr.attrs.get("city") != b.city})
+    if other:
+        warnings.warn(f"buildings run on weather of another city (building's city, weather's): {other}", UserWarning,
+                      stacklevel=4)
     return frames
 
 
