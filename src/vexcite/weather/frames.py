@@ -12,6 +12,8 @@ and *Weather*.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pandas as pd
 
@@ -96,6 +98,11 @@ def year_index(year: int = REFERENCE_YEAR) -> pd.DatetimeIndex:
     ValueError
         If ``year`` is a leap year.
     """
+    return _year_index(int(year))
+
+
+@functools.lru_cache(maxsize=16)
+def _year_index(year: int) -> pd.DatetimeIndex:  # immutable, so one object per year serves every caller
     start = pd.Timestamp(year=year, month=1, day=1)
     if start.is_leap_year:
         raise ValueError(f"year must be a non-leap year, got {year}")
@@ -182,11 +189,16 @@ def check_weather_frame(weather, name: str = "weather") -> None:
         if not ok:
             raise ValueError(f"{name}.attrs[{key!r}] must be a finite number in [{lo:g}, {hi:g}] (the sun's position "
                              f"depends on it), got {v!r}")
-    for c in WEATHER_COLUMNS:
-        try:
-            v = weather[c].to_numpy(float)
-        except (TypeError, ValueError):
-            raise TypeError(f"{name}[{c!r}] must be numeric, got dtype {weather[c].dtype}") from None
+    try:
+        if list(weather.columns) == list(WEATHER_COLUMNS):  # the readers' frames: one block, no copies
+            values = weather.to_numpy(float)
+        else:
+            values = np.stack([weather[c].to_numpy(float) for c in WEATHER_COLUMNS], axis=1)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: the columns {list(WEATHER_COLUMNS)} must be numeric, got dtypes "
+                        f"{[str(weather[c].dtype) for c in WEATHER_COLUMNS]}") from None
+    for j, c in enumerate(WEATHER_COLUMNS):
+        v = values[:, j]
         lo, hi = T_OUT_RANGE if c == "T_out" else (0.0, IRRADIANCE_MAX)
         bad = ~(np.isfinite(v) & (v >= lo) & (v <= hi))
         if bad.any():
