@@ -99,6 +99,8 @@ def finite_array(name: str, value, *, ndim: int | tuple[int, ...] | None = None,
         If the dimensions or shape differ, or a value is not finite or out of bounds (the message
         names the first such element).
     """
+    if isinstance(value, (str, bytes)) or np.asarray(value).dtype.kind in "USOb" and not _numeric_objects(value):
+        raise TypeError(f"{name} must be a numeric array, got {type(value).__name__} {_short(value)}")
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -119,6 +121,18 @@ def finite_array(name: str, value, *, ndim: int | tuple[int, ...] | None = None,
         raise ValueError(f"{name} must be finite{within}; it holds {int(bad.sum())} "
                          f"value(s) that are not, the first {float(a[i])!r} at index {tuple(int(j) for j in i)}")
     return a
+
+
+def _numeric_objects(value) -> bool:
+    """True for an object array of numbers (e.g. a pandas column of Python floats)."""
+    a = np.asarray(value)
+    return a.dtype.kind == "O" and all(isinstance(x, (numbers.Real, np.number)) and not isinstance(x, bool)
+                                       for x in a.ravel()[:1000])
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def check_memory(what: str, n_bytes: float, *, limit_bytes: float | None = None) -> None:

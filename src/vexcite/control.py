@@ -90,6 +90,10 @@ def epoch_seconds(time) -> float | np.ndarray:
 
 def _seconds(t) -> np.ndarray:
     """``t`` as finite float seconds since 1970 (timestamps are refused: they would be read as ns)."""
+    if type(t) is float:  # the control laws' per-sub-step call: a plain float, checked cheaply
+        if t - t != 0.0:  # inf or NaN
+            raise ValueError(f"t must be finite seconds since 1970-01-01, got {t!r}")
+        return np.asarray(t)
     a = np.asarray(t)
     if a.dtype.kind in "mMOUS":
         raise TypeError(f"t must be seconds since 1970-01-01 (local standard time) as numbers, got dtype {a.dtype}; "
@@ -290,7 +294,8 @@ def _setpoint_fn(setpoint):
 def _setpoint_at(sp_fn, t, T) -> np.ndarray:
     """The set point at ``t``, checked to be one value or one per building of ``T``."""
     sp = sp_fn(t)
-    if np.shape(sp) not in ((), np.shape(T)):
+    shape = getattr(sp, "shape", ())  # attribute lookups only: this runs every sub-step
+    if shape != () and shape != getattr(T, "shape", None):
         raise ValueError(f"the set point has shape {np.shape(sp)}, the buildings' temperatures {np.shape(T)}: give "
                          "one set point, or one per building")
     return sp

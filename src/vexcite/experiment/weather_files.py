@@ -15,7 +15,7 @@ import pandas as pd
 
 from vexcite.weather import read_epw, read_mos
 
-__all__ = ["weather_file", "weather_fingerprint", "typical_year_weather"]
+__all__ = ["weather_file", "weather_fingerprint", "typical_year_weather", "EPW_READER_REVISION"]
 
 
 def weather_file(folder: str, city: str) -> Path:
@@ -36,12 +36,24 @@ def weather_file(folder: str, city: str) -> Path:
     raise FileNotFoundError(f"weather_dir={folder!r} has no weather file for {city} ({city}.mos or {city}.epw)")
 
 
+#: Revision of the EPW reader, part of an EPW file's fingerprint: 2 places rows by their own calendar
+#: (29 February dropped) and fills short gaps of missing values, so results read from an EPW file by
+#: the positional reader before it are not reused. (.mos files read as before: no revision.)
+EPW_READER_REVISION = 2
+
+
 def weather_fingerprint(folder: str) -> dict[str, str]:
-    """``{city: sha256 of its file}`` for every city of the source and target grids in ``folder``."""
+    """``{city: sha256 of its file}`` for every city of the source and target grids in ``folder``
+    (for an EPW file, with the reader's revision :data:`EPW_READER_REVISION`)."""
     from vexcite.buildings import SOURCE_GRID, TARGET_GRID
 
     cities = sorted(set(SOURCE_GRID["city"]) | set(TARGET_GRID["city"]))
-    return {c: hashlib.sha256(weather_file(folder, c).read_bytes()).hexdigest()[:16] for c in cities}
+    out = {}
+    for c in cities:
+        f = weather_file(folder, c)
+        digest = hashlib.sha256(f.read_bytes()).hexdigest()[:16]
+        out[c] = digest if f.suffix == ".mos" else f"{digest}-epw{EPW_READER_REVISION}"
+    return out
 
 
 def typical_year_weather(folder: str, cities) -> dict[str, pd.DataFrame]:

@@ -72,10 +72,7 @@ class ModelSettings:
         if self.output not in OUTPUTS:
             raise ValueError(f"output must be one of {OUTPUTS}, got {self.output!r}")
         for name in ("hidden", "layers", "heads", "lookback", "horizon"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-            object.__setattr__(self, name, int(v))
+            object.__setattr__(self, name, integer(name, getattr(self, name), lo=1))
         if self.ff is not None:
             object.__setattr__(self, "ff", integer("ff", self.ff, lo=1))
         object.__setattr__(self, "dropout", real_number("dropout", self.dropout, lo=0.0, hi=1.0, hi_open=True))

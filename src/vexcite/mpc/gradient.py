@@ -63,8 +63,7 @@ class GradientSettings:
     gradient: str = "auto"
 
     def __post_init__(self):
-        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 1:
-            raise ValueError(f"iterations must be an integer >= 1, got {self.iterations!r}")
+        object.__setattr__(self, "iterations", integer("iterations", self.iterations, lo=1))
         real_number("lr", self.lr, lo=0.0, lo_open=True)
         if self.gradient not in ("auto", "autograd"):
             raise ValueError(f"gradient must be 'auto' or 'autograd', got {self.gradient!r}")
@@ -262,6 +261,12 @@ class GradientMPC:
         curve = [] if record else None
         update = AdamStep(u, self.s.lr) if self.s.optimizer == "adam" else SGDStep(self.s.lr)
         vm = self._vjp_model
+        # a row with a non-finite lookback or forecast (a failed sensor) falls back; a finite stand-in
+        # takes its place in the batch so that no predictor refuses or spreads it
+        bad_in = ~(torch.isfinite(lb).flatten(1).all(1) & torch.isfinite(fw).flatten(1).all(1))
+        if bool(bad_in.any()):
+            lb = torch.where(bad_in[:, None, None], torch.nan_to_num(lb, nan=0.0, posinf=0.0, neginf=0.0), lb)
+            fw = torch.where(bad_in[:, None, None], torch.nan_to_num(fw, nan=0.0, posinf=0.0, neginf=0.0), fw)
         with torch.no_grad():
             ctx = (vm or self.model).encode(lb, fw)
         problem = _Problem(ctx, up, lo, hi, wts, tr)
@@ -282,7 +287,7 @@ class GradientMPC:
                 u = update(u, g, it + 1)
                 u = u.clamp_(0.0, 1.0)
         plan = best_u.cpu().numpy().astype(float)
-        failed = ~np.isfinite(best_c.cpu().numpy())
+        failed = ~np.isfinite(best_c.cpu().numpy()) | bad_in.cpu().numpy()
         if failed.any():
             fb = np.clip(self.initial_plan(B), 0, 1)
             if self._prev is None:

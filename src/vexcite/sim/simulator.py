@@ -252,9 +252,7 @@ class Simulator:
     def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0,
                  solar_model: str = "reference"):
         self.buildings = as_buildings(buildings)
-        if not isinstance(substeps, (int, np.integer)) or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        self.substeps = int(substeps)
+        self.substeps = integer("substeps", substeps, lo=1)
         self.model: StateSpace = state_space(self.buildings)
         self.disc: Discrete = discretize(self.model, STEP_S)
         self.disc_sub: Discrete = discretize(self.model, STEP_S / self.substeps)
@@ -389,7 +387,7 @@ class Simulator:
         t0 = self._t0 + self.k * STEP_S
         for s in range(S):
             u = controller(z[:, 0, 0].copy(), t0 + s * dt)  # a copy: a law must not reach the state
-            if np.shape(u) not in ((), (self.n,)):
+            if getattr(u, "shape", ()) not in ((), (self.n,)):
                 raise ValueError(f"the controller returned u of shape {np.shape(u)}, expected ({self.n},) (one per "
                                  "building)")
             U[s] = u
@@ -434,7 +432,10 @@ class Simulator:
 
 
 def _warmup(warmup) -> pd.Timedelta:
-    """``warmup`` as a duration >= 0 on the 15-min grid (bare numbers are refused: pandas reads them as ns)."""
+    """``warmup`` as a duration >= 0 on the 15-min grid (bare numbers other than 0 are refused: pandas
+    reads them as ns)."""
+    if not isinstance(warmup, bool) and isinstance(warmup, (int, float, np.number)) and warmup == 0:
+        return pd.Timedelta(0)
     if isinstance(warmup, (bool, int, float, np.number)):
         raise ValueError(f"warmup must be a duration such as '14D' or pd.Timedelta(days=14), got {warmup!r}")
     try:

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import torch
 
 from vexcite import progress as progress_bars
-from vexcite.checks import real_number
+from vexcite.checks import integer, real_number
 from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ModelSettings, Predictor, build_model
 
@@ -54,9 +54,7 @@ class TrainSettings:
     def __post_init__(self):
         for name, lo in (("batch_size", 1), ("epochs", 1), ("stride", 1), ("val_stride", 1), ("patience", 0),
                          ("seed", 0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+            object.__setattr__(self, name, integer(name, getattr(self, name), lo=lo))
         real_number("lr", self.lr, lo=0.0, lo_open=True)
         for name in ("input_noise", "horizon_tau", "acausal_penalty"):
             real_number(name, getattr(self, name), lo=0.0)
