@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.checks import finite_array, integer, real_number
-from vexcite.weather import STEP_S
+from vexcite.weather import STEP_S, check_timestamp, check_timestamps
 
 __all__ = [
     "SUBSTEP_S",
@@ -68,23 +68,9 @@ def epoch_seconds(time) -> float | np.ndarray:
         is NaT or has a time zone.
     """
     if isinstance(time, (pd.DatetimeIndex, np.ndarray, list)):
-        if isinstance(time, (np.ndarray, list)) and np.asarray(time).dtype.kind in "iuf":
-            raise ValueError("time must be timestamps, not numbers (which would be read as nanoseconds)")
-        try:
-            idx = pd.DatetimeIndex(time)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"time must be timestamps (local standard time) ({e})") from None
-        if idx.tz is not None or idx.hasnans:
-            raise ValueError("time must be naive local standard time without NaT")
+        idx = check_timestamps("time", time)
         return ((idx - _EPOCH) / pd.Timedelta(seconds=1)).to_numpy(float)
-    if isinstance(time, (bool, int, float, np.number)) or time is None:
-        raise ValueError(f"time must be a timestamp (e.g. '2025-01-01'), got {time!r}")
-    try:
-        ts = pd.Timestamp(time)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"time must be a timestamp (local standard time), got {time!r} ({e})") from None
-    if ts is pd.NaT or ts.tzinfo is not None:
-        raise ValueError(f"time must be a naive timestamp (local standard time, no NaT), got {time!r}")
+    ts = check_timestamp("time", time)
     return float((ts - _EPOCH) / pd.Timedelta(seconds=1))
 
 

@@ -23,8 +23,8 @@ Everything listed in ``__all__`` here can be imported from :mod:`vexcite.weather
 
 from vexcite.weather.cities import CITIES, city_info, city_table, monthly_climate
 from vexcite.weather.frames import (IRRADIANCE_MAX, REFERENCE_YEAR, SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR,
-                                    T_OUT_RANGE, WEATHER_COLUMNS, check_period, check_timestamp, check_weather_frame,
-                                    interval_slopes, slice_weather, year_index, year_positions)
+                                    T_OUT_RANGE, WEATHER_COLUMNS, check_period, check_timestamp, check_timestamps,
+                                    check_weather_frame, interval_slopes, slice_weather, year_index, year_positions)
 from vexcite.weather.generator import (clear_synthetic_cache, lag1_autocorr, synthetic_hourly,
                                        synthetic_weather)
 from vexcite.weather.epw import MAX_FILLED_GAP_H, WeatherFileWarning, read_epw, write_epw
@@ -45,6 +45,7 @@ __all__ = [
     "check_weather_frame",
     "check_period",
     "check_timestamp",
+    "check_timestamps",
     "T_OUT_RANGE",
     "IRRADIANCE_MAX",
     # cities

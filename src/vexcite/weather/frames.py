@@ -36,6 +36,7 @@ __all__ = [
     "check_weather_frame",
     "check_period",
     "check_timestamp",
+    "check_timestamps",
     "T_OUT_RANGE",
     "IRRADIANCE_MAX",
     "interval_nodes",
@@ -129,12 +130,7 @@ def year_positions(times) -> np.ndarray:
     ValueError
         If a timestamp falls on 29 February, which has no row.
     """
-    try:
-        idx = pd.DatetimeIndex(times)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"times must be timestamps (local standard time) ({e})") from None
-    if idx.tz is not None or idx.hasnans:
-        raise ValueError("times must be naive local standard time (no time zone) without NaT")
+    idx = check_timestamps("times", times)
     if np.any((idx.month == 2) & (idx.day == 29)):
         raise ValueError("the reference calendar is non-leap: 29 February has no weather row")
     doy = MONTH_START_DAY[idx.month.to_numpy() - 1] + idx.day.to_numpy() - 1
@@ -206,6 +202,20 @@ def check_weather_frame(weather, name: str = "weather") -> None:
             unit = "degC" if c == "T_out" else "W/m2"
             raise ValueError(f"{name}[{c!r}] holds {int(bad.sum())} value(s) that are not finite or outside "
                              f"[{lo:g}, {hi:g}] {unit}; the first is {float(v[i])!r} at row {i} ({weather.index[i]})")
+
+
+def check_timestamps(name: str, times) -> pd.DatetimeIndex:
+    """``times`` as a naive DatetimeIndex (local standard time), checked: timestamps, not numbers
+    (pandas would read them as nanoseconds), no NaT, no time zone (``ValueError`` naming ``name``)."""
+    if isinstance(times, (np.ndarray, list)) and np.asarray(times).dtype.kind in "iufb":
+        raise ValueError(f"{name} must be timestamps, not numbers (which would be read as nanoseconds)")
+    try:
+        idx = pd.DatetimeIndex(times)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be timestamps (local standard time) ({e})") from None
+    if idx.tz is not None or idx.hasnans:
+        raise ValueError(f"{name} must be naive local standard time (no time zone) without NaT")
+    return idx
 
 
 def check_timestamp(name: str, t, *, on_grid: bool = False) -> pd.Timestamp:
