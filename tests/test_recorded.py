@@ -72,3 +72,21 @@ def test_bundle_round_trip_beside_another_profile_and_staleness(store):
     recorded.write_bundle(older, {"table4_benchmarks": table}, stages, root=store)
     b = recorded.load_bundle("smoke", root=store)
     assert b.stale and "n_targets" in b.stale_reason and "stale" in b.label()
+
+
+def test_a_bundle_recorded_chapter_by_chapter_keeps_the_earlier_tables(store):
+    smoke = ex.get_profile("smoke")
+    first = pd.DataFrame({"method": ["PI controller"], "cost": [1.0]})
+    second = pd.DataFrame({"config": ["ensemble"], "cost": [2.0]})
+    recorded.write_bundle(smoke, {"table4_benchmarks": first}, [], root=store)
+    recorded.write_bundle(smoke, {"ch10_levers": second}, [], root=store)  # a later recording of chapter 10
+    b = recorded.load_bundle("smoke", root=store)
+    assert sorted(b.tables) == ["ch10_levers", "table4_benchmarks"]
+    pd.testing.assert_frame_equal(b.tables["table4_benchmarks"], first)
+    assert set(b.manifest["table_records"]) == {"ch10_levers", "table4_benchmarks"}
+    # a recording of other settings does not mix with the earlier one: its tables are removed
+    other = dataclasses.replace(smoke, n_targets=5)
+    recorded.write_bundle(other, {"ch10_levers": second}, [], root=store)
+    manifest = json.loads((store / recorded.RECORDED_DIR / "smoke" / "manifest.json").read_text())
+    assert manifest["tables"] == ["ch10_levers"]
+    assert not (store / recorded.RECORDED_DIR / "smoke" / "table4_benchmarks.csv").exists()

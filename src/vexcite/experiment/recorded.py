@@ -81,6 +81,10 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
                  pieces: list[dict] | None = None, root: Path | None = None) -> Path:
     """Write the bundle of ``profile``: every table as ``<name>.csv`` and ``manifest.json``.
 
+    A bundle can be recorded a few chapters at a time: the tables an earlier recording of the same
+    settings left in the folder are kept and listed (``table_records`` names the commit and date of
+    each table); those of a recording of other settings are removed.
+
     Parameters
     ----------
     profile : str or Profile
@@ -102,14 +106,36 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
     p = get_profile(profile)
     folder = Path(root or repo_root()) / RECORDED_DIR / p.name
     folder.mkdir(parents=True, exist_ok=True)
+    key = artifact_key(p.settings())
+    commit, date = git_commit(), now()
+    written = {name: {"commit": commit, "date": date} for name in tables}
+    earlier = _earlier_tables(folder, key, keep_out=set(tables))
     for name, df in tables.items():
         atomic_write(folder / f"{name}.csv", lambda tmp, df=df: df.to_csv(tmp, index=False))
-    manifest = {"profile": p.name, "profile_key": artifact_key(p.settings()),
+    manifest = {"profile": p.name, "profile_key": key,
                 "profile_settings": json.loads(json.dumps(p.settings(), default=str)),
-                "commit": git_commit(), "date": now(), "machine": machine_facts(), "stages": stages,
-                "pieces": list(pieces or []), "tables": sorted(tables)}
+                "commit": commit, "date": date, "machine": machine_facts(), "stages": stages,
+                "pieces": list(pieces or []), "tables": sorted(set(tables) | set(earlier)),
+                "table_records": dict(sorted({**earlier, **written}.items()))}
     atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
     return folder
+
+
+def _earlier_tables(folder: Path, key: str, keep_out: set[str]) -> dict[str, dict]:
+    """The tables an earlier recording of the same settings left in ``folder`` (name -> its commit
+    and date), other than ``keep_out``; a recording of other settings is removed (its tables would
+    mix two runs)."""
+    mf = folder / "manifest.json"
+    if not mf.is_file():
+        return {}
+    old = json.loads(mf.read_text())
+    names = [n for n in old.get("tables", []) if n not in keep_out and (folder / f"{n}.csv").is_file()]
+    if old.get("profile_key") != key:
+        for n in names:
+            (folder / f"{n}.csv").unlink()
+        return {}
+    records = old.get("table_records", {})
+    return {n: records.get(n, {"commit": old.get("commit", "?"), "date": old.get("date", "?")}) for n in names}
 
 
 def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
