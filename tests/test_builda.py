@@ -12,7 +12,10 @@ from vexcite.builda import builda_fmu, builda_folder, builda_weather_files
 from vexcite.buildings import Building
 from vexcite.evaluation import costs
 from vexcite.excitation import ramp
+from vexcite.control import PILaw
 from vexcite.mpc.loop import LoopSettings, OracleMPC, PIBaseline, run_closed_loop
+from vexcite.occupants import builda_households, read_builda_household
+from vexcite.occupants.profiles import GAINS_DIR, WINDOWS_DIR
 from vexcite.sim import Simulator
 from vexcite.sim.fmu import BUILDA, FMUBuilding, FMUError
 from vexcite.sim.plant import FMUPlant
@@ -65,6 +68,43 @@ def test_two_months_agree_with_the_builtin_simulator(files, weather, control):
     assert np.all(rmse <= 0.005), rmse  # the issue asked for 0.05 K; the inputs' linear parts give 1 mK
     assert np.ptp(ref.T) > (5 if control == "ramp" else 2)  # the signal really moves the temperature
     assert np.abs(x_fmu - sim.x).max() < 0.01  # the capacities too
+
+
+def household_files(name):
+    root = builda_folder()
+    return {"internalGain.fileName": str(root / GAINS_DIR / f"{name}_power_with_human_heat.txt"),
+            "hygienicalWindowOpening.fileName": str(root / WINDOWS_DIR / f"{name}_window_opening.txt")}
+
+
+@pytest.mark.parametrize("household,control", [("CHR27_Family_both_at_work_2_children", "u=0.3"),
+                                               ("CHR01_Couple_both_at_Work", "ramp")])
+def test_two_months_with_a_household_agree_with_the_builtin_simulator(files, weather, household, control):
+    """A household's internal gains and window openings (BuilDa's 5-min profiles), 1 December to
+    1 February across New Year: the built-in model with the same profiles against the FMU."""
+    assert household in builda_households()
+    occ = read_builda_household(household)
+    sim = Simulator([A, C], weather, *TWO_MONTHS, occupants=occ)
+    u = (np.full((2, sim.n_steps), 0.3) if control == "u=0.3"
+         else np.stack([ramp(sim.n_steps, np.random.default_rng(i)) for i in range(2)]))
+    ref = sim.run(u)
+    empty = Simulator([A, C], weather, *TWO_MONTHS).run(u)
+    with FMUBuilding(builda_fmu(), [A, C], files, *TWO_MONTHS, mapping=BUILDA, profiles=household_files(household)) as f:
+        got = f.run(u)
+    rmse = np.sqrt(np.mean((got.T - ref.T) ** 2, axis=1))
+    assert np.all(rmse <= 0.01), rmse  # the issue asked for 0.05 K; about 2-3 mK
+    assert np.all(np.sqrt(np.mean((got.T - empty.T) ** 2, axis=1)) > 1.0)  # the occupants matter: ~2-2.7 K
+    assert np.sum(occ.window.to_numpy() > 0) > 100  # the windows were opened
+
+
+def test_a_pi_law_with_a_household_agrees_on_both_plants(files, weather):
+    """At a control law's 90 s sub-steps the FMU samples the profiles every 90 s; so does the simulator."""
+    household = "CHR52_Student_Flatsharing"
+    period = ("2024-12-25", "2025-01-08")
+    ref = Simulator([A, C], weather, *period, occupants=read_builda_household(household)).run(PILaw(n=2))
+    with FMUBuilding(builda_fmu(), [A, C], files, *period, mapping=BUILDA, profiles=household_files(household)) as f:
+        got = f.run(PILaw(n=2))
+    assert np.all(np.sqrt(np.mean((got.T - ref.T) ** 2, axis=1)) <= 0.01)  # about 4 mK
+    np.testing.assert_allclose(got.u.mean(axis=1), ref.u.mean(axis=1), atol=1e-3)
 
 
 @pytest.mark.parametrize("controller", [PIBaseline, OracleMPC])

@@ -44,7 +44,8 @@ import pandas as pd
 from vexcite.buildings import Building
 from vexcite.control import epoch_seconds
 from vexcite.sim.fmu_mapping import (BUILDA, READABLE, VEXCITE, FMUMapping, builda_parameters, building_spec,
-                                     check_profile_file, vexcite_parameters, write_zero_profile)
+                                     check_profile_file, vexcite_parameters, write_year_closed_profile,
+                                     write_zero_profile)
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.simulator import SimulationResult
 from vexcite.weather import STEP_S, year_positions
@@ -239,11 +240,13 @@ class FMUBuilding:
         self._tmp = Path(tempfile.mkdtemp(prefix="vexcite-fmu-"))
         try:
             profile_files = {}
+            unit = mapping.profile_time_unit_s
             for param, table in mapping.profiles.items():
-                if param in profiles:
-                    profile_files[param] = check_profile_file(profiles[param], table, param)
+                if param in profiles:  # checked, then copied with the year closed (see write_year_closed_profile)
+                    source = check_profile_file(profiles[param], table, param)
+                    profile_files[param] = write_year_closed_profile(source, table, self._tmp / f"{table}.txt", unit)
                 else:
-                    profile_files[param] = write_zero_profile(self._tmp / f"zero-{table}.txt", table)
+                    profile_files[param] = write_zero_profile(self._tmp / f"zero-{table}.txt", table, unit)
             self.profiles = {k: str(v) for k, v in profile_files.items()}
             self._unzip = extract(str(self.path), unzipdir=str(self._tmp / "fmu"))
         except BaseException:

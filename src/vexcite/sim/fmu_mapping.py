@@ -16,7 +16,6 @@ two-row zero table that gives exactly that.
 from __future__ import annotations
 
 import dataclasses
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -24,9 +23,10 @@ from typing import Callable
 import numpy as np
 
 from vexcite.buildings import Building
+from vexcite.occupants.tables import read_modelica_table, write_modelica_table
 
 __all__ = ["FMUMapping", "BUILDA", "VEXCITE", "builda_parameters", "vexcite_parameters", "building_spec",
-           "write_zero_profile", "check_profile_file", "READABLE", "BUILDA_STATE_VARIABLES"]
+           "write_zero_profile", "write_year_closed_profile", "check_profile_file", "READABLE", "BUILDA_STATE_VARIABLES"]
 
 #: causalities of FMI 2.0 variables a co-simulation master can read as time-varying values
 READABLE = ("output", "local")
@@ -124,6 +124,8 @@ class FMUMapping:
     profiles : dict
         ``{file parameter: table name}`` of the profile tables the FMU reads at initialisation
         (internal gains, window opening). Each gets the zero table unless the caller gives a file.
+    profile_time_unit_s : float
+        The unit of the profile tables' time column [s] (the reference FMU reads minutes: 60).
     """
 
     name: str
@@ -140,6 +142,7 @@ class FMUMapping:
     weather_format: str | None = None
     initial_temperature: str | None = None
     profiles: dict = field(default_factory=dict)
+    profile_time_unit_s: float = 1.0
 
     def __post_init__(self):
         for u in (self.T_air_unit, self.weather_T_unit):
@@ -184,7 +187,8 @@ BUILDA = FMUMapping(
     fixed_parameters={"UseInternalController.k": 0},
     parameters=builda_parameters, weather_file="weaDat.filNam", weather_format=None,
     profiles={"internalGain.fileName": "heatGain",
-              "hygienicalWindowOpening.fileName": "hygienicalWindowOpening"})
+              "hygienicalWindowOpening.fileName": "hygienicalWindowOpening"},
+    profile_time_unit_s=60.0)
 
 _STATE_NAMES = ("wall1", "wall2", "wall3", "roof1", "roof2", "floor1", "floor2", "int1", "int2", "int3")
 #: FMUs exported by :func:`vexcite.sim.fmu.export_fmu`
@@ -200,67 +204,44 @@ VEXCITE = FMUMapping(
 # ---------------------------------------------------------------------------------------------
 # profile tables (Modelica CombiTimeTable text files)
 # ---------------------------------------------------------------------------------------------
-_TABLE_HEADER = re.compile(r"^\s*(?:double|float)\s+(\w+)\s*\(\s*(\d+)\s*,\s*(\d+)\s*\)")
 
 
-def write_zero_profile(path, table: str) -> Path:
-    """Write the two-row zero table ``table`` (0 at 0 s and at the end of the year) to ``path``.
+def write_zero_profile(path, table: str, time_unit_s: float = 1.0) -> Path:
+    """Write the two-row zero table ``table`` (0 at the start and at the end of the year, in the
+    table's time unit ``time_unit_s`` [s]) to ``path``.
 
     In a profile parameter of the reference FMU it means no internal gains, or windows closed.
     """
-    if not re.fullmatch(r"\w+", table):
-        raise ValueError(f"table must be a Modelica identifier, got {table!r}")
-    path = Path(path)
-    path.write_text(f"#1\ndouble {table}(2,2)\n0\t0\n{YEAR_S}\t0\n")
-    return path
+    return write_modelica_table(path, table, np.array([[0.0, 0.0], [YEAR_S / time_unit_s, 0.0]]))
+
+
+def write_year_closed_profile(source, table: str, path, time_unit_s: float = 1.0) -> Path:
+    """Copy the profile table ``table`` of ``source`` to ``path``, closing the year if it ends early.
+
+    The reference FMU repeats a table with the period of its own time span (periodic
+    extrapolation), so a table whose last row is one profile step before the year's end (BuilDa's
+    households end at minute 525,595 of 525,600) would repeat 5 min early and drift 5 min a year:
+    after New Year the FMU's households would act 5 min ahead of the calendar. A row at the year's end
+    with the first row's value makes the period exactly one year.
+    """
+    _, data = read_modelica_table(source, table)
+    year_end = YEAR_S / time_unit_s
+    if data[0, 0] != 0.0 or data[-1, 0] > year_end:
+        raise ValueError(f"{source}: table {table!r} must start at time 0 and end by the year's end ({year_end:g} in "
+                         f"its unit of {time_unit_s:g} s); it spans {data[0, 0]:g} to {data[-1, 0]:g}")
+    if data[-1, 0] < year_end:
+        data = np.vstack([data, np.r_[year_end, data[0, 1:]]])
+    return write_modelica_table(path, table, data)
 
 
 def check_profile_file(path, table: str, parameter: str) -> Path:
-    """Check that ``path`` is a readable Modelica table file holding the table ``table``.
+    """Check that ``path`` is a readable Modelica table file holding the table ``table``
+    (:func:`vexcite.occupants.read_modelica_table`: a ``#1`` line, a ``double <table>(rows, cols)``
+    header, ``rows`` rows of ``cols`` finite numbers, column 1 the time in the mapping's
+    ``profile_time_unit_s``, non-decreasing).
 
-    The format is the CombiTimeTable text format: a ``#1`` line, a ``double <table>(rows, cols)``
-    header, then ``rows`` rows of ``cols`` numbers, column 1 the time [s], non-decreasing.
-    Raises ``ValueError`` naming ``parameter``, the file and what is wrong; returns the resolved path.
+    Raises ``FileNotFoundError`` or ``ValueError`` naming ``parameter``, the file and what is wrong;
+    returns the resolved path.
     """
-    p = Path(path)
-    where = f"{parameter} = {str(p)!r}"
-    if not p.is_file():
-        raise FileNotFoundError(f"{where}: profile file not found")
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise ValueError(f"{where}: profile file is not readable text ({e})") from None
-    lines = text.splitlines()
-    if not lines or lines[0].strip() != "#1":
-        raise ValueError(f"{where}: not a Modelica table file (the first line must be '#1')")
-    head = [(i, m) for i, ln in enumerate(lines) if (m := _TABLE_HEADER.match(ln))]
-    found = [m.group(1) for _, m in head]
-    match = [(i, m) for i, m in head if m.group(1) == table]
-    if not match:
-        raise ValueError(f"{where}: has no table {table!r} (tables found: {found or 'none'})")
-    i, m = match[0]
-    rows, cols = int(m.group(2)), int(m.group(3))
-    if rows < 1 or cols < 2:
-        raise ValueError(f"{where}: table {table!r} must have at least 1 row and 2 columns, header says "
-                         f"({rows},{cols})")
-    body = []
-    for ln in lines[i + 1:]:
-        s = ln.split("#", 1)[0].strip()
-        if _TABLE_HEADER.match(ln):
-            break
-        if s:
-            body.append(s)
-        if len(body) == rows:
-            break
-    try:
-        data = np.array([[float(x) for x in re.split(r"[\s,;]+", s)] for s in body], float)
-    except ValueError as e:
-        raise ValueError(f"{where}: malformed row in table {table!r} ({e})") from None
-    if data.ndim != 2 or data.shape != (rows, cols):
-        raise ValueError(f"{where}: table {table!r} header says ({rows},{cols}) but the file holds "
-                         f"{len(body)} rows of {data.shape[1] if data.ndim == 2 else '?'} numbers")
-    if not np.all(np.isfinite(data)):
-        raise ValueError(f"{where}: table {table!r} contains non-finite values")
-    if np.any(np.diff(data[:, 0]) < 0):
-        raise ValueError(f"{where}: the time column of table {table!r} must be non-decreasing")
-    return p.resolve()
+    read_modelica_table(path, table, name=f"{parameter} = {str(Path(path))!r}")
+    return Path(path).resolve()

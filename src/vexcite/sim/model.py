@@ -60,6 +60,7 @@ H_RAD = 5.0
 H_OUT_WALL = 20.0 + 5.0  # outdoor convection + radiation, walls and roof
 H_OUT_WIN = 20.0
 RATIO_SOLAR_CONV = 0.09  # share of transmitted solar gain that goes straight to the air
+GAIN_CONVECTIVE_FRACTION = 0.4  # share of the occupants' internal gains that goes to the air (the reference's)
 
 # algebraic (massless) nodes, after the 11 states
 _SURF = ("s_wall", "s_win", "s_int", "s_floor", "s_roof")
@@ -85,6 +86,12 @@ class StateSpace:
     G_bound : ndarray (N, 18, 4)
         Conductances [W/K] from each network node to the boundary temperatures T_out, T_eq_wall,
         T_eq_roof, T_ground (for heat-loss accounting).
+    B_gain : ndarray (N, 11) [K/s per W]
+        Input column of the occupants' internal gain ``Q_int`` [W]: 40 % convective to the air,
+        60 % radiative, shared among the five indoor surfaces by area (windows included), as in the
+        reference (:mod:`vexcite.sim.occupancy`).
+    L_alg_gain : ndarray (N, 7) [K per W]
+        The gain's term of the massless node temperatures (``T_alg += L_alg_gain Q_int``).
     """
 
     A: np.ndarray
@@ -94,6 +101,8 @@ class StateSpace:
     K_alg: np.ndarray
     L_alg: np.ndarray
     G_bound: np.ndarray
+    B_gain: np.ndarray
+    L_alg_gain: np.ndarray
 
     @property
     def n_buildings(self) -> int:
@@ -172,18 +181,23 @@ def _network(b: Building):
         own = {"s_wall": b.A_wall_facade[j], "s_win": b.A_win_facade[j]}
         for s in _SURF:
             E[_IDX[s], col] = (1 - RATIO_SOLAR_CONV) * (A_s[s] - own.get(s, 0.0)) / denom
-    return cap, G, Gb, E
+    # occupants' internal gain: 40 % convective, 60 % radiative to every surface by area
+    e_gain = np.zeros(n)
+    e_gain[_IDX["air"]] = GAIN_CONVECTIVE_FRACTION
+    for s in _SURF:
+        e_gain[_IDX[s]] = (1 - GAIN_CONVECTIVE_FRACTION) * A_s[s] / A_tot
+    return cap, G, Gb, E, e_gain
 
 
 def state_space(buildings: list[Building]) -> StateSpace:
     """Reduced (11-state) continuous-time model of each building, stacked along axis 0."""
     buildings = as_buildings(buildings)
     nd = N_STATES
-    A, B, Cs, K_alg, L_alg, Gbs, P = [], [], [], [], [], [], []
+    A, B, Cs, K_alg, L_alg, Gbs, P, Bg, Lg = [], [], [], [], [], [], [], [], []
     for b in buildings:
         if not isinstance(b, Building):
             raise TypeError(f"buildings must be Building objects, got {type(b).__name__}")
-        cap, G, Gb, E = _network(b)
+        cap, G, Gb, E, e_gain = _network(b)
         # Laplacian: L T = sum_j g_ij (T_i - T_j) + sum_b gb_i T_i
         L = np.diag(G.sum(axis=1) + Gb.sum(axis=1)) - G
         # inputs: boundary temperatures feed through Gb, heat inputs through E
@@ -204,8 +218,12 @@ def state_space(buildings: list[Building]) -> StateSpace:
         L_alg.append(La)
         Gbs.append(Gb)
         P.append(b.P_nom)
+        lg = Laa_inv @ e_gain[a]
+        Bg.append((e_gain[d] - L[d, a] @ lg) / c)
+        Lg.append(lg)
     return StateSpace(A=np.array(A), B=np.array(B), C=np.array(Cs), P_nom=np.array(P),
-                      K_alg=np.array(K_alg), L_alg=np.array(L_alg), G_bound=np.array(Gbs))
+                      K_alg=np.array(K_alg), L_alg=np.array(L_alg), G_bound=np.array(Gbs),
+                      B_gain=np.array(Bg), L_alg_gain=np.array(Lg))
 
 
 @dataclass(frozen=True)

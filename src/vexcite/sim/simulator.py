@@ -26,6 +26,7 @@ heating signal over it, ``T_out``, ``Q_dir``, ``Q_dif`` the weather interval mea
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass, field
 
@@ -37,6 +38,8 @@ from vexcite.checks import check_memory, finite_array, integer, real_number
 from vexcite.control import epoch_seconds
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
+from vexcite.sim.occupancy import (OccupancyInputs, advance_with_windows, occupancy_inputs, sample_thirds,
+                                   window_coefficient)
 from vexcite.weather import (CITIES, STEP_S, T_OUT_RANGE, check_period, check_timestamp, check_weather_frame,
                              cor_g_coefficients, facade_irradiance, interval_slopes, year_positions)
 
@@ -224,6 +227,12 @@ class Simulator:
     solar_model : {"reference", "pvlib"}
         Solar position: the reference simulator's simplified formulas (default; BuilDa's FMU uses
         them, so its indoor temperature is matched to about 0.001 K) or pvlib's NREL SPA.
+    occupants : occupancy frame, list of them (one per building) or None
+        The households' internal gains and window openings (:mod:`vexcite.occupants`; the year
+        repeats, like the weather's); None: an empty house with closed windows, the paper's setting.
+        As the reference FMU does, a step (or a control law's sub-step) holds the profiles' values at
+        its start; gains enter exactly; where a window is open the step is integrated in pieces with
+        the window's air flow (:mod:`vexcite.sim.occupancy`).
 
     Raises
     ------
@@ -250,7 +259,7 @@ class Simulator:
     """
 
     def __init__(self, buildings, weather, start, end, *, substeps: int = 10, T0: float = 20.0,
-                 solar_model: str = "reference"):
+                 solar_model: str = "reference", occupants=None):
         self.buildings = as_buildings(buildings)
         self.substeps = integer("substeps", substeps, lo=1)
         self.model: StateSpace = state_space(self.buildings)
@@ -292,8 +301,22 @@ class Simulator:
         self._z[:, 0, ns] = 1.0
         self._zb[:, 0, ns] = 1.0
         self._U = np.zeros((self.substeps, n))
+        self.occupancy: OccupancyInputs | None = None
+        if occupants is not None:
+            self._init_occupants(occupants)
         self.k = 0
         self.x = np.full((self.n, N_STATES), float(T0))
+
+    def _init_occupants(self, occupants) -> None:
+        """The occupants' inputs and their discretisation (see :mod:`vexcite.sim.occupancy`)."""
+        occ = self.occupancy = occupancy_inputs(self.n, occupants, self.index)
+        gain_model = dataclasses.replace(self.model, B=self.model.B_gain[:, :, None])
+        self._gain_step = discretize(gain_model, STEP_S).Bd[:, :, 0]  # (N, 11), the gain held over 15 min
+        self._gain_sub = discretize(gain_model, STEP_S / self.substeps).Bd[:, :, 0]  # over a sub-step
+        self._sub_third = sample_thirds(self.substeps)  # the third whose values each sub-step holds
+        self._k_win = window_coefficient(self.buildings)
+        self._open_sub = occ.window[:, :, self._sub_third] > 0.0  # (N, K, S)
+        self._open_step = occ.window[:, :, 0] > 0.0  # (N, K): a 15-min step holds the values at its start
 
     @property
     def w_mean(self) -> np.ndarray:
@@ -363,9 +386,25 @@ class Simulator:
         self._check_k()
         u = check_u(u, self.n)
         e = np.matmul(self.w[:, self.k, None, :], self._BwT)[:, 0, :]
-        self.x = np.matmul(self.x[:, None, :], self._AdT)[:, 0, :] + e + self._bu * u[:, None]
+        x = np.matmul(self.x[:, None, :], self._AdT)[:, 0, :] + e + self._bu * u[:, None]
+        occ = self.occupancy
+        if occ is not None:  # the profiles' values at the step's start, held (as the reference FMU does)
+            x += occ.gains[:, self.k, 0, None] * self._gain_step
+            rows = np.flatnonzero(self._open_step[:, self.k])
+            if rows.size:
+                x[rows] = self._with_windows(rows, self.x[rows], u[rows], 0, 0.0, float(STEP_S))
+        self.x = x
         self.k += 1
         return self.x[:, 0].copy()
+
+    def _with_windows(self, rows: np.ndarray, x: np.ndarray, u: np.ndarray, third: int, t_from: float,
+                      t_to: float) -> np.ndarray:
+        """States of ``rows`` advanced from ``t_from`` to ``t_to`` [s into step k] with their windows,
+        holding the profiles' values of 5-min ``third`` of the step."""
+        occ, k = self.occupancy, self.k
+        return advance_with_windows(self.model, rows, x, self.w[rows, k, :N_EXO], self.w[rows, k, N_EXO:], u,
+                                    occ.gains[rows, k, third], occ.window[rows, k, third], self._k_win[rows],
+                                    t_from, t_to)
 
     def step_controller(self, controller) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance one 15-min step with a controller acting every sub-step.
@@ -385,6 +424,10 @@ class Simulator:
         U = self._U
         tau = self._tau_sub
         t0 = self._t0 + self.k * STEP_S
+        occ = self.occupancy
+        if occ is not None:  # each sub-step holds the profiles' values at its start
+            q_sub = occ.gains[:, self.k][:, self._sub_third]  # (N, S)
+            open_sub = self._open_sub[:, self.k]  # (N, S)
         for s in range(S):
             u = controller(z[:, 0, 0].copy(), t0 + s * dt)  # a copy: a law must not reach the state
             if getattr(u, "shape", ()) not in ((), (self.n,)):
@@ -394,6 +437,12 @@ class Simulator:
             z[:, 0, ns + 1] = tau[s]
             z[:, 0, ns + 2] = U[s]
             np.matmul(z, M, out=zb[:, :, :ns])
+            if occ is not None:
+                zb[:, 0, :ns] += q_sub[:, s, None] * self._gain_sub
+                rows = np.flatnonzero(open_sub[:, s])
+                if rows.size:
+                    zb[rows, 0, :ns] = self._with_windows(rows, z[rows, 0, :ns], U[s, rows], int(self._sub_third[s]),
+                                                          s * dt, (s + 1) * dt)
             z, zb = zb, z
         self._z, self._zb = z, zb
         if not (np.all(U >= 0.0) and np.all(U <= 1.0)):
@@ -448,7 +497,7 @@ def _warmup(warmup) -> pd.Timedelta:
 
 
 def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0: float = 20.0,
-             warmup=None, warmup_control=None, solar_model: str = "reference") -> SimulationResult:
+             warmup=None, warmup_control=None, solar_model: str = "reference", occupants=None) -> SimulationResult:
     """Simulate buildings from ``start`` to ``end`` (exclusive) and return the 15-min log (paper §2.1).
 
     Parameters
@@ -477,6 +526,8 @@ def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0:
         Default: ``control`` if it is a control law, else free float u = 0.
     solar_model : {"reference", "pvlib"}
         Solar position (see :class:`Simulator`).
+    occupants : occupancy frame, list of them or None
+        The households' internal gains and window openings (see :class:`Simulator`); None: none.
 
     Returns
     -------
@@ -499,7 +550,8 @@ def simulate(buildings, weather, control, start, end, *, substeps: int = 10, T0:
     """
     start, end = check_period(start, end)
     s0 = start - _warmup(warmup) if warmup is not None else start
-    sim = Simulator(buildings, weather, s0, end, substeps=substeps, T0=T0, solar_model=solar_model)
+    sim = Simulator(buildings, weather, s0, end, substeps=substeps, T0=T0, solar_model=solar_model,
+                    occupants=occupants)
     k_start = sim.step_index(start)
     if k_start:
         wc = warmup_control if warmup_control is not None else (control if callable(control) else 0.0)
