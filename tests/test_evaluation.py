@@ -32,3 +32,27 @@ def test_disagreeing_seeds_widen_the_interval():
 def test_bad_shapes_and_values_are_refused(model):
     with pytest.raises(ValueError, match="model must be finite costs"):
         bootstrap_ci_seeds(np.ones(4), model)
+
+
+def test_boptest_kpis_of_a_closed_loop(bldg_A, bldg_C, weather_AC):
+    """KPIs in physical units from a real PI loop: the energy is P_nom x u integrated over the floor
+    area, the discomfort integral in K h, peak power the largest 15-min mean."""
+    from vexcite.kpis import KPI_COLUMNS, kpi_rows, kpis
+    from vexcite.mpc.loop import LoopSettings, PIBaseline, run_closed_loop
+
+    settings = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-04")
+    res = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), settings, progress=False)
+    k = kpis(res, [bldg_A, bldg_C])
+    assert list(k.columns) == list(KPI_COLUMNS) and list(k.index) == res.ids
+    for i, b in enumerate((bldg_A, bldg_C)):
+        area = b.n_floors * b.A_floor
+        assert k.ener_kWh_m2.iloc[i] == pytest.approx(b.P_nom * res.u[i].sum() * 0.25 / 1000 / area)
+        assert k.peak_kW.iloc[i] == pytest.approx(b.P_nom * res.u[i].max() / 1000)
+        dev = np.maximum(0, np.maximum(res.T_low - res.T[i], res.T[i] - res.T_up))
+        assert k.tdis_Kh.iloc[i] == pytest.approx(dev.sum() / 4)
+    assert 20 < k.ener_kWh_m2.mean() * 365 / 3 < 400  # a plausible yearly figure for January heating
+    assert k.time_rat.iloc[0] == pytest.approx(res.seconds.mean() / 2 / 900)
+    rows = kpi_rows(res, [bldg_A, bldg_C], labels={"method": "PI"})
+    assert rows[0]["method"] == "PI" and rows[1]["target"] == res.ids[1]
+    with pytest.raises(ValueError, match="the run's 2 buildings"):
+        kpis(res, [bldg_A])
