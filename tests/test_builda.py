@@ -148,3 +148,17 @@ def test_bad_input_is_named(files, tmp_path):
                         plant=FMUPlant(fmu))
     with pytest.raises(FileNotFoundError, match="FMU file not found"):
         FMUPlant(tmp_path / "no.fmu")
+
+
+def test_generated_households_resemble_builda_s():
+    """The generator's figures come from BuilDa's three households: a generated year of each type has
+    their mean gain (within 10 %), their workday/weekend ratio and their openings per day."""
+    from vexcite.occupants import HOUSEHOLD_TYPES, generate_household, household_type, profile_statistics
+
+    for kind in HOUSEHOLD_TYPES:
+        real = profile_statistics(read_builda_household(household_type(kind).builda_household))
+        gen = profile_statistics(generate_household(kind, seed=0))
+        assert gen["mean_W"] == pytest.approx(real["mean_W"], rel=0.1)
+        assert gen["weekend_W"] / gen["workday_W"] == pytest.approx(real["weekend_W"] / real["workday_W"], rel=0.1)
+        assert gen["openings_per_day"] == pytest.approx(real["openings_per_day"], rel=0.2)
+        assert gen["evening_to_night"] == pytest.approx(real["evening_to_night"], rel=0.15)

@@ -118,3 +118,33 @@ def test_a_profile_table_gets_its_year_closed(tmp_path):
     late.write_text("#1\ndouble heatGain(2,2)\n5\t1\n600000\t1\n")
     with pytest.raises(ValueError, match="must start at time 0"):
         write_year_closed_profile(late, "heatGain", tmp_path / "x.txt", time_unit_s=60.0)
+
+
+def test_generated_households_follow_their_figures():
+    from vexcite.occupants import HOUSEHOLD_TYPES, generate_household, hourly_means, household_type, profile_statistics
+
+    for kind in HOUSEHOLD_TYPES:
+        t = household_type(kind)
+        g = generate_household(kind, seed=3)
+        check_occupancy_frame(g)
+        hm = hourly_means(g)
+        # the day's shape and level as the type's (single hours of one drawn year vary by up to ~16 %)
+        for day in ("workday", "weekend"):
+            fig = np.asarray(getattr(t, f"{day}_W"))
+            assert np.corrcoef(hm[day], fig)[0, 1] > 0.95
+            assert hm[day].mean() == pytest.approx(fig.mean(), rel=0.1)
+        st = profile_statistics(g)
+        assert st["openings_per_day"] == pytest.approx(t.openings_per_day, rel=0.2)
+        assert 12 < st["opening_minutes"] < 23 and set(np.unique(g.window)) == {0.0, 1.0}
+        assert st["weekend_W"] > st["workday_W"] and st["evening_to_night"] > 2
+        away = pd.Timestamp(g.attrs["away"])
+        assert pd.Timestamp("2025-03-01") <= away <= pd.Timestamp("2025-10-17")
+        held = g.loc[away:away + pd.Timedelta(days=13, hours=23)]
+        assert np.all(held.Q_int == t.base_W) and np.all(held.window == 0)
+    a, b = generate_household("couple_at_work", 1), generate_household("couple_at_work", 1)
+    pd.testing.assert_frame_equal(a, b)  # deterministic
+    assert not generate_household("couple_at_work", 2).Q_int.equals(a.Q_int)
+    with pytest.raises(ValueError, match="household type must be one of"):
+        generate_household("bachelor")
+    with pytest.raises(ValueError, match="seed"):
+        generate_household("couple_at_work", seed=-1)
