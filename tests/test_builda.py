@@ -120,6 +120,22 @@ def test_closed_loop_costs_agree_on_both_plants(weather, controller):
     np.testing.assert_allclose(b, a, rtol=0.01)
 
 
+@pytest.mark.parametrize("controller", [PIBaseline, OracleMPC])
+def test_closed_loops_in_an_inhabited_house_agree_on_both_plants(weather, controller):
+    """A generated household on both plants (written as the FMU's own profile tables): the same
+    closed-loop cost within 1 %, as for the empty house."""
+    from vexcite.occupants import generate_household
+
+    occ = generate_household("students_flatshare", seed=1)
+    s = LoopSettings(warmup_start="2024-12-25", start="2025-01-01", end="2025-01-04")
+    runs = [run_closed_loop([A, C], weather, controller(), s, plant=plant, occupants=occ)
+            for plant in (None, FMUPlant(builda_fmu()))]
+    a, b = (costs(r.T, r.u2, r.T_low, r.T_up, s.weights).total.to_numpy() for r in runs)
+    assert np.all(a > 5)
+    np.testing.assert_allclose(b, a, rtol=0.01)
+    assert np.sqrt(np.mean((runs[0].T - runs[1].T) ** 2)) < 0.01
+
+
 def test_bad_input_is_named(files, tmp_path):
     fmu = builda_fmu()
     lacking = dataclasses.replace(BUILDA, T_air="thermalZone.TAirr")

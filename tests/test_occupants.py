@@ -148,3 +148,20 @@ def test_generated_households_follow_their_figures():
         generate_household("bachelor")
     with pytest.raises(ValueError, match="seed"):
         generate_household("couple_at_work", seed=-1)
+
+
+def test_a_closed_loop_in_an_inhabited_house(bldg_A, bldg_C, weather_AC):
+    """The households act on the plant only: PI heats less when a family's gains help, and airing
+    costs comfort; the oracle MPC, not told of them, still runs."""
+    from vexcite.mpc.loop import LoopSettings, OracleMPC, PIBaseline, run_closed_loop
+    from vexcite.occupants import generate_household
+
+    s = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-03")
+    fam = generate_household("family_two_children", seed=0)
+    empty = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), s)
+    lived = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), s, occupants=fam)
+    assert np.all(lived.u.mean(axis=1) < empty.u.mean(axis=1))
+    oracle = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), s, occupants=[fam, fam], copies=1)
+    assert np.all(np.isfinite(oracle.T)) and oracle.fallbacks == 0
+    with pytest.raises(ValueError, match="one per target"):
+        run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), s, occupants=[fam])

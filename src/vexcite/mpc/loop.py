@@ -82,7 +82,7 @@ class LoopSettings:
 
 def run_closed_loop(targets, weather, controller: LoopController, settings: LoopSettings = LoopSettings(),
                     progress: bool = False, copies: int = 1,
-                    plant: BuiltInPlant | FMUPlant | None = None) -> LoopResult:
+                    plant: BuiltInPlant | FMUPlant | None = None, occupants=None) -> LoopResult:
     """Run ``controller`` in closed loop on all ``targets`` (paper §2.4).
 
     The targets warm up under standard operation from ``settings.warmup_start`` (every state at
@@ -115,6 +115,12 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
         FMU plant the oracle MPC predicts with the built-in model of the same buildings, from the
         FMU's state (see :class:`vexcite.sim.plant.CoupledFMU`). ``extra["plant"]`` of the result
         names it.
+    occupants : occupancy frame, list of them (one per target) or None
+        The households living in the targets (:mod:`vexcite.occupants`): their internal gains and
+        window openings act on the plant only; no controller is told of them (the oracle's model
+        and the controllers' measurements see their effect on the air temperature, not the gains).
+        None: empty houses with closed windows, the paper's setting. Each copy of the targets has
+        the same households.
 
     Returns
     -------
@@ -158,7 +164,12 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
     if not (w0 <= start < end):
         raise ValueError(f"need warmup_start <= start < end, got {w0}, {start}, {end}")
     sim_end = end + pd.Timedelta(seconds=STEP_S * s.horizon)
-    with plant.open(blds, weather, w0, sim_end, substeps=s.substeps) as sim:
+    if isinstance(occupants, (list, tuple)):
+        if len(occupants) != n_base:
+            raise ValueError(f"occupants must be one occupancy frame or a list of one per target ({n_base}), got "
+                             f"a list of {len(occupants)}")
+        occupants = list(occupants) * int(copies)
+    with plant.open(blds, weather, w0, sim_end, substeps=s.substeps, occupants=occupants) as sim:
         return _run(sim, blds, n_base, int(copies), controller, s, start, end, progress, plant.name)
 
 

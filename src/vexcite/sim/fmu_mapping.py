@@ -26,7 +26,7 @@ from vexcite.buildings import Building
 from vexcite.occupants.tables import read_modelica_table, write_modelica_table
 
 __all__ = ["FMUMapping", "BUILDA", "VEXCITE", "builda_parameters", "vexcite_parameters", "building_spec",
-           "write_zero_profile", "write_year_closed_profile", "check_profile_file", "READABLE", "BUILDA_STATE_VARIABLES"]
+           "write_zero_profile", "write_year_closed_profile", "write_occupancy_tables", "check_profile_file", "READABLE", "BUILDA_STATE_VARIABLES"]
 
 #: causalities of FMI 2.0 variables a co-simulation master can read as time-varying values
 READABLE = ("output", "local")
@@ -126,6 +126,10 @@ class FMUMapping:
         (internal gains, window opening). Each gets the zero table unless the caller gives a file.
     profile_time_unit_s : float
         The unit of the profile tables' time column [s] (the reference FMU reads minutes: 60).
+    profile_columns : dict
+        ``{file parameter: occupancy-frame column}``: which profile table holds the internal gains
+        (``"Q_int"``) and which the window signal (``"window"``), so that an occupancy frame can be
+        written as the FMU's tables (:func:`write_occupancy_tables`).
     """
 
     name: str
@@ -143,6 +147,7 @@ class FMUMapping:
     initial_temperature: str | None = None
     profiles: dict = field(default_factory=dict)
     profile_time_unit_s: float = 1.0
+    profile_columns: dict = field(default_factory=dict)
 
     def __post_init__(self):
         for u in (self.T_air_unit, self.weather_T_unit):
@@ -188,7 +193,8 @@ BUILDA = FMUMapping(
     parameters=builda_parameters, weather_file="weaDat.filNam", weather_format=None,
     profiles={"internalGain.fileName": "heatGain",
               "hygienicalWindowOpening.fileName": "hygienicalWindowOpening"},
-    profile_time_unit_s=60.0)
+    profile_time_unit_s=60.0,
+    profile_columns={"internalGain.fileName": "Q_int", "hygienicalWindowOpening.fileName": "window"})
 
 _STATE_NAMES = ("wall1", "wall2", "wall3", "roof1", "roof2", "floor1", "floor2", "int1", "int2", "int3")
 #: FMUs exported by :func:`vexcite.sim.fmu.export_fmu`
@@ -232,6 +238,28 @@ def write_year_closed_profile(source, table: str, path, time_unit_s: float = 1.0
     if data[-1, 0] < year_end:
         data = np.vstack([data, np.r_[year_end, data[0, 1:]]])
     return write_modelica_table(path, table, data)
+
+
+def write_occupancy_tables(frame, mapping: FMUMapping, folder) -> dict[str, str]:
+    """Write an occupancy frame (:mod:`vexcite.occupants`) as the profile tables of ``mapping``'s FMU.
+
+    Returns ``{file parameter: path}`` for :class:`vexcite.sim.fmu.FMUBuilding`'s ``profiles``:
+    one table per column, each row the value from that 5-min row's start (minutes or seconds as the
+    mapping's ``profile_time_unit_s`` says), the year closed by a last row at its end.
+    """
+    from vexcite.occupants.profiles import PROFILE_STEP_S, check_occupancy_frame
+
+    check_occupancy_frame(frame)
+    if not mapping.profile_columns:
+        raise ValueError(f"the {mapping.name!r} mapping names no profile tables for occupants (profile_columns)")
+    t = np.arange(len(frame) + 1) * PROFILE_STEP_S / mapping.profile_time_unit_s
+    out = {}
+    for param, column in mapping.profile_columns.items():
+        v = frame[column].to_numpy(float)
+        path = Path(folder) / f"{mapping.profiles[param]}.txt"
+        write_modelica_table(path, mapping.profiles[param], np.column_stack([t, np.r_[v, v[0]]]))
+        out[param] = str(path)
+    return out
 
 
 def check_profile_file(path, table: str, parameter: str) -> Path:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,9 +60,11 @@ class BuiltInPlant:
         return "built-in simulator"
 
     @contextlib.contextmanager
-    def open(self, buildings, weather, start, end, *, substeps: int = 10):
-        """A :class:`~vexcite.sim.Simulator` of ``buildings`` over [start, end)."""
-        yield Simulator(buildings, weather, start, end, substeps=substeps, solar_model=self.solar_model)
+    def open(self, buildings, weather, start, end, *, substeps: int = 10, occupants=None):
+        """A :class:`~vexcite.sim.Simulator` of ``buildings`` over [start, end) (with ``occupants``:
+        occupancy frames, see :class:`~vexcite.sim.Simulator`)."""
+        yield Simulator(buildings, weather, start, end, substeps=substeps, solar_model=self.solar_model,
+                        occupants=occupants)
 
 
 @dataclass(frozen=True)
@@ -129,9 +132,13 @@ class FMUPlant:
         return out
 
     @contextlib.contextmanager
-    def open(self, buildings, weather, start, end, *, substeps: int = 10):
-        """A :class:`CoupledFMU` of ``buildings`` over [start, end), closed afterwards."""
-        plant = CoupledFMU(self, buildings, weather, start, end, substeps=substeps)
+    def open(self, buildings, weather, start, end, *, substeps: int = 10, occupants=None):
+        """A :class:`CoupledFMU` of ``buildings`` over [start, end), closed afterwards.
+
+        ``occupants``: one occupancy frame for every building (the FMU's profile tables are one
+        pair of files for all instances); it is written as the mapping's tables and given to the
+        built-in model beside it too."""
+        plant = CoupledFMU(self, buildings, weather, start, end, substeps=substeps, occupants=occupants)
         try:
             yield plant
         finally:
@@ -178,14 +185,27 @@ class CoupledFMU:
     masses).
     """
 
-    def __init__(self, spec: FMUPlant, buildings, weather, start, end, *, substeps: int = 10):
+    def __init__(self, spec: FMUPlant, buildings, weather, start, end, *, substeps: int = 10, occupants=None):
         from vexcite.sim.fmu import FMUBuilding
+        from vexcite.sim.fmu_mapping import write_occupancy_tables
 
-        self.model = Simulator(buildings, weather, start, end, substeps=substeps)
+        profiles = spec.profiles
+        self._tmp = None
+        if occupants is not None:
+            if isinstance(occupants, (list, tuple)):
+                if any(o is not occupants[0] for o in occupants):
+                    raise ValueError("occupants: an FMU plant takes one occupancy frame for all buildings (its "
+                                     "profile tables are shared by the instances), got a list of different frames")
+                occupants = occupants[0]
+            if spec.profiles:
+                raise ValueError("occupants and FMUPlant(profiles=...) both give the FMU's profile tables; give one")
+            self._tmp = tempfile.TemporaryDirectory(prefix="vexcite-occupants-")
+            profiles = write_occupancy_tables(occupants, spec.mapping, self._tmp.name)
+        self.model = Simulator(buildings, weather, start, end, substeps=substeps, occupants=occupants)
         frames = resolve_weather(self.model.buildings, weather)
         self.fmu = FMUBuilding(spec.fmu, self.model.buildings, spec.files_for(self.model.buildings, frames),
                                start, end, mapping=spec.mapping, substeps=substeps, T0=20.0,
-                               profiles=spec.profiles, log=spec.log)
+                               profiles=profiles, log=spec.log)
         if not np.array_equal(self.fmu.index, self.model.index):  # pragma: no cover - same constructor arguments
             raise RuntimeError("FMU and built-in model disagree on the period")
         self.has_states = bool(spec.mapping.states)
@@ -264,6 +284,8 @@ class CoupledFMU:
 
     def close(self) -> None:
         self.fmu.close()
+        if self._tmp is not None:
+            self._tmp.cleanup()
 
     def __enter__(self):
         return self
