@@ -50,6 +50,7 @@ from vexcite.mpc.qp import QPMPC
 from vexcite.weather import STEP_S
 
 if TYPE_CHECKING:
+    from vexcite.forecasts import Forecast
     from vexcite.mpc.loop import LoopSettings
     from vexcite.sim import Simulator
 
@@ -127,22 +128,27 @@ class LoopHistory:
     ``Q_dir``, ``Q_dif`` [W/m2] of the whole period (the controllers' perfect forecast).
     """
 
-    def __init__(self, sim: Simulator):
+    def __init__(self, sim: Simulator, measured: bool = False):
         N, K = sim.n, sim.n_steps
         self.T = np.full((N, K), np.nan)
+        #: the thermometer's readings the controllers get (``T`` itself unless the loop has sensor noise)
+        self.T_measured = np.full((N, K), np.nan) if measured else self.T
         self.u = np.full((N, K), np.nan)
         self.u2 = np.full((N, K), np.nan)
         self.T_out, self.Q_dir, self.Q_dif = (sim.weather[k] for k in ("T_out", "Q_dir", "Q_dif"))
 
     def series(self, end: int) -> dict:
-        """The logged series of the intervals before ``end``: ``{"T", "u", "T_out", "Q_dir", "Q_dif"}``."""
-        return {"T": self.T[:, :end], "u": self.u[:, :end], "T_out": self.T_out[:, :end],
+        """The logged series of the intervals before ``end``: ``{"T", "u", "T_out", "Q_dir", "Q_dif"}``
+        (``T`` as the thermometer read it)."""
+        return {"T": self.T_measured[:, :end], "u": self.u[:, :end], "T_out": self.T_out[:, :end],
                 "Q_dir": self.Q_dir[:, :end], "Q_dif": self.Q_dif[:, :end]}
 
     def lookback(self, k: int, lb: int) -> np.ndarray:
-        """The ``lb`` intervals before ``k`` as a model's lookback (N, lb, 5): T, T_out, Q_dir, Q_dif, u."""
+        """The ``lb`` intervals before ``k`` as a model's lookback (N, lb, 5): T (as read), T_out,
+        Q_dir, Q_dif, u."""
         s = slice(k - lb, k)
-        return np.stack([self.T[:, s], self.T_out[:, s], self.Q_dir[:, s], self.Q_dif[:, s], self.u[:, s]], axis=2)
+        return np.stack([self.T_measured[:, s], self.T_out[:, s], self.Q_dir[:, s], self.Q_dif[:, s], self.u[:, s]],
+                        axis=2)
 
     def future_weather(self, k: int, H: int) -> np.ndarray:
         """The weather of the ``H`` intervals from ``k`` (N, H, 3): T_out, Q_dir, Q_dif."""
@@ -165,6 +171,19 @@ class StepContext:
     settings: LoopSettings
     #: last applied heating signal (N,) [-]
     u_prev: np.ndarray
+    #: the forecasts the controllers get (None: perfect, :class:`vexcite.forecasts.Forecast`)
+    forecast: Forecast | None = None
+
+    def future_weather(self, H: int) -> np.ndarray:
+        """The forecast weather of the ``H`` intervals from ``k`` (N, H, 3): T_out, Q_dir, Q_dif."""
+        fw = self.hist.future_weather(self.k, H)
+        return fw if self.forecast is None else self.forecast.weather(fw, self.k)
+
+    def future_inputs(self, H: int) -> np.ndarray:
+        """The forecast exogenous inputs of the plant's model for the ``H`` intervals from ``k``
+        (N, H, 16; see :class:`vexcite.sim.Simulator`), for a model-based MPC."""
+        w = self.sim.w[:, self.k:self.k + H]
+        return w if self.forecast is None else self.forecast.inputs(w, self.k)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,7 +289,7 @@ class OracleMPC:
             self.plant = PlantModel(c.sim, c.settings.horizon)
             self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights or c.settings.weights)
         H = c.settings.horizon
-        G, cc = self.plant.affine(c.sim.x, c.sim.w[:, c.k:c.k + H])
+        G, cc = self.plant.affine(c.sim.x, c.future_inputs(H))
         lo, hi = horizon_band(c.t, H)
         plan, info = self.qp.solve(G, cc, lo, hi, c.u_prev)
         return MPCStep(plan, np.einsum("nij,nj->ni", G, plan) + cc, info)
@@ -310,7 +329,7 @@ class LinearMPC:
             self.model = fit_arx(c.hist.series(c.k), c.k, self.fit_days * STEPS_PER_DAY)
             self.thetas[c.k] = self.model.theta.copy()
         past = {k: v[:, c.k - 8:c.k] for k, v in c.hist.series(c.k).items()}
-        fw = c.hist.future_weather(c.k, H)
+        fw = c.future_weather(H)
         fut = {"T_out": fw[:, :, 0], "Q_dir": fw[:, :, 1], "Q_dif": fw[:, :, 2]}
         G, cc = self.model.rollout_matrices(past, fut, H)
         lo, hi = horizon_band(c.t, H)
@@ -360,7 +379,7 @@ class NeuralMPC:
         if self.weights is None:
             self.mpc.w = c.settings.weights
         lb = c.hist.lookback(c.k, c.settings.lookback)
-        fw = c.hist.future_weather(c.k, H)
+        fw = c.future_weather(H)
         lo, hi = horizon_band(c.t, H)
         plan, info = self.mpc.plan(lb, fw, lo, hi, c.u_prev)
         return MPCStep(plan, info["T_hat"], info)

@@ -24,6 +24,8 @@ import pandas as pd
 
 from vexcite import progress as progress_bars
 from vexcite.control import comfort_band_seconds, epoch_seconds
+from vexcite.forecasts import Forecast, Information, NoisyThermometer
+from vexcite.io import optional_field
 from vexcite.mpc.controllers import (ControllerKind, LinearMPC, LoopController, LoopHistory, NeuralMPC, OracleMPC,
                                      PIBaseline, StandardOperationBaseline, StandardOperationWarmup, StepContext)
 from vexcite.mpc.objective import Weights
@@ -65,6 +67,9 @@ class LoopSettings:
     #: objective weights of the MPCs that are given none of their own (``OracleMPC()``, ...), and of
     #: the experiments' costs
     weights: Weights = field(default_factory=Weights)
+    #: what the controllers are told: forecast errors and sensor noise (default: perfect, the paper's;
+    #: :mod:`vexcite.forecasts`)
+    information: Information = optional_field(Information())
 
     def __post_init__(self) -> None:
         start, end = check_period(self.start, self.end)
@@ -75,6 +80,8 @@ class LoopSettings:
             object.__setattr__(self, name, integer(name, getattr(self, name), lo=lo))
         if not isinstance(self.weights, Weights):
             raise TypeError(f"weights must be a Weights, got {type(self.weights).__name__}")
+        if not isinstance(self.information, Information):
+            raise TypeError(f"information must be an Information, got {type(self.information).__name__}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -176,7 +183,14 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
 def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings, start, end, progress,
          plant_name) -> LoopResult:
     """The loop itself, on an opened plant (see :func:`run_closed_loop`)."""
-    hist = LoopHistory(sim)
+    told = s.information  # what the controllers are told
+    hist = LoopHistory(sim, measured=told.sensor_noise_K > 0)
+    forecast = None if told.forecast == "none" else Forecast(told, n_base, copies)
+
+    def read(T, k):  # the thermometer's reading at the end of step k, for the controllers' history
+        if told.sensor_noise_K > 0:
+            e = np.random.default_rng([told.seed, int(k), 13]).standard_normal(n_base) * told.sensor_noise_K
+            hist.T_measured[:, k] = T + np.tile(e, copies)
     k0 = sim.step_index(start)
     k1 = sim.step_index(end)
     need = max(s.lookback, controller.warmup_steps(s))
@@ -186,13 +200,19 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
                          f"at {start - pd.Timedelta(seconds=STEP_S * need)} or earlier")
     # December: standard operation, each target on its own schedule (the same in every copy)
     std = StandardOperationWarmup(n_base, s.schedule_seed, copies)
+    def noisy(law, stream):
+        return NoisyThermometer(law, told.sensor_noise_K, told.seed, n_base, copies, stream) \
+            if told.sensor_noise_K > 0 else law
+
+    warmup_law = noisy(std.p_law, 0)
     for k in range(k0):
-        T, um, u2 = sim.step_controller(std.p_law)
+        T, um, u2 = sim.step_controller(warmup_law)
         hist.T[:, k], hist.u[:, k], hist.u2[:, k] = T, um, u2
+        read(T, k)
     K = k1 - k0
     H = s.horizon
     is_mpc = controller.kind is ControllerKind.MPC
-    law = None if is_mpc else controller.law(std.p_law)
+    law = None if is_mpc else noisy(controller.law(std.p_law), 1)
     if is_mpc:
         check_memory(f"the logged predictions of {sim.n} rows x {K} steps x {H} horizon steps", 4.0 * sim.n * K * H)
     preds = np.full((sim.n, K, H), np.nan, dtype=np.float32) if is_mpc else None
@@ -209,7 +229,7 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
             T, um, u2 = sim.step_controller(law)
             secs[k - k0] = time.perf_counter() - t0
         else:
-            ctx = StepContext(k=k, t=t, sim=sim, hist=hist, settings=s, u_prev=hist.u[:, k - 1])
+            ctx = StepContext(k=k, t=t, sim=sim, hist=hist, settings=s, u_prev=hist.u[:, k - 1], forecast=forecast)
             t0 = time.perf_counter()
             plan, T_hat, info = controller.step(ctx)
             secs[k - k0] = time.perf_counter() - t0
@@ -228,6 +248,7 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
             T = sim.step(um)
             u2 = um * um
         hist.T[:, k], hist.u[:, k], hist.u2[:, k] = T, um, u2
+        read(T, k)
     idx = sim.index[k0:k1]
     lo, hi = comfort_band_seconds(epoch_seconds(idx) + STEP_S)
     return LoopResult(controller=controller.name,
@@ -238,4 +259,4 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
                                "Q_dif": hist.Q_dif, "index": sim.index,
                                "schedule": std.schedule},
                       k0=k0, extra={"thetas": getattr(controller, "thetas", None), "fallback_rows": fb_rows,
-                                    "plant": plant_name})
+                                    "plant": plant_name, **({} if told.perfect else {"information": asdict(told)})})

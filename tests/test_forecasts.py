@@ -1,0 +1,78 @@
+"""Imperfect information for the controllers: forecast errors that grow with lead time, a noisy
+thermometer; checked against the simulator's own input chain and in real closed loops."""
+
+import numpy as np
+import pytest
+
+from vexcite.forecasts import (FORECAST_LEVELS, LEVELS, Forecast, Information, error_sd, perturb_inputs,
+                               perturb_weather)
+from vexcite.mpc.loop import LinearMPC, LoopSettings, OracleMPC, PIBaseline, run_closed_loop
+from vexcite.sim import Simulator
+
+S = LoopSettings(warmup_start="2024-12-18", start="2025-01-01", end="2025-01-03")
+
+
+def test_errors_grow_with_lead_time_as_documented():
+    f = Forecast(Information("medium", seed=2), n_targets=50, copies=2)
+    paths = np.stack([f.errors(k, 96)[0] for k in range(200)])  # (steps, rows, lead)
+    rel = np.stack([f.errors(k, 96)[1] for k in range(200)])
+    np.testing.assert_array_equal(paths[:, :50], paths[:, 50:])  # every copy of a target: the same forecast
+    sd = paths[:, :50].std(axis=(0, 1))
+    for lead in (1, 4, 48, 96):
+        assert sd[lead - 1] == pytest.approx(error_sd(LEVELS["medium"][0], lead), rel=0.08)
+    assert rel[:, :50, 95].std() == pytest.approx(0.3, rel=0.08)
+    assert sd[0] < sd[3] < sd[47] < sd[95] and abs(paths.mean()) < 0.05
+    np.testing.assert_array_equal(f.errors(17, 48)[0], Forecast(Information("medium", seed=2), 50, 2).errors(17, 48)[0])
+    assert error_sd(1.5, 4) == pytest.approx(0.45, abs=0.02) and error_sd(1.5, 48) == pytest.approx(1.3, abs=0.05)
+
+
+def test_the_inputs_forecast_is_the_simulators_chain_on_the_forecast_weather(bldg_A, bldg_C, weather_AC):
+    """A constant error of +2 K and -30 % irradiance, mapped onto the model's inputs, matches the
+    simulator's own inputs from a weather year with that error applied: exactly for the temperatures
+    and the roof, within 5 % for the facades' daily gains (the Perez sky model is not linear)."""
+    sim = Simulator([bldg_A, bldg_C], weather_AC, "2025-01-10", "2025-01-11")
+    shifted = {}
+    for c, w in weather_AC.items():
+        w2 = w.copy()
+        w2["T_out"] += 2.0
+        w2[["Q_dir", "Q_dif", "Q_glo"]] *= 0.7
+        shifted[c] = w2
+    sim2 = Simulator([bldg_A, bldg_C], shifted, "2025-01-10", "2025-01-11")
+    H = sim.n_steps
+    got = perturb_inputs(sim.w, np.full((2, H), 2.0), np.full((2, H), -0.3))
+    exact = [0, 2, 3, 8, 10, 11]  # T_out, T_eq_roof, T_ground: means and linear parts
+    np.testing.assert_allclose(got[:, :, exact], sim2.w[:, :, exact], rtol=1e-9, atol=1e-9)
+    assert np.abs(got[:, :, [1, 9]] - sim2.w[:, :, [1, 9]]).max() < 0.05  # T_eq_wall [K]
+    gains = list(range(4, 8)) + list(range(12, 16))
+    np.testing.assert_allclose(got[:, :, 4:8].sum(axis=1), sim2.w[:, :, 4:8].sum(axis=1), rtol=0.05)
+    assert np.abs(got[:, :, gains] - sim2.w[:, :, gains]).max() < 0.08 * np.abs(sim2.w[:, :, 4:8]).max()
+    fw = np.stack([sim.weather["T_out"], sim.weather["Q_dir"], sim.weather["Q_dif"]], axis=2)
+    fw2 = perturb_weather(fw, np.full((2, H), 2.0), np.full((2, H), -0.3))
+    np.testing.assert_allclose(fw2[:, :, 0], sim2.weather["T_out"])
+    np.testing.assert_allclose(fw2[:, :, 1], sim2.weather["Q_dir"], atol=1e-9)
+
+
+def test_closed_loops_with_imperfect_information(bldg_A, bldg_C, weather_AC):
+    perfect = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), S)
+    medium = LoopSettings(**{**S.to_dict(), "weights": S.weights, "information": Information("high", seed=1)})
+    ce = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), medium)
+    cost = lambda r: (np.maximum(0, r.T_low - r.T) ** 2).sum() + (r.u2).sum()  # noqa: E731
+    assert cost(ce) > cost(perfect)  # the certainty-equivalent oracle pays for the forecast errors
+    assert ce.extra["information"]["forecast"] == "high" and "information" not in perfect.extra
+    noisy = LoopSettings(**{**S.to_dict(), "weights": S.weights, "information": Information(sensor_noise_K=0.3)})
+    pi, pi_noisy = (run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), x) for x in (S, noisy))
+    assert not np.allclose(pi.u, pi_noisy.u) and np.abs(pi.T - pi_noisy.T).max() < 1.5
+    again = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), noisy)
+    np.testing.assert_array_equal(again.u, pi_noisy.u)  # seeded: reruns are the same
+    lin = run_closed_loop([bldg_A, bldg_C], weather_AC, LinearMPC(), noisy)
+    assert np.all(np.isfinite(lin.T))
+
+
+def test_bad_information_is_named():
+    with pytest.raises(ValueError, match="forecast must be one of"):
+        Information("perfect")
+    with pytest.raises(ValueError, match="sensor_noise_K"):
+        Information(sensor_noise_K=-0.1)
+    with pytest.raises(TypeError, match="information must be an Information"):
+        LoopSettings(information="high")
+    assert FORECAST_LEVELS[0] == "none" and Information().perfect
