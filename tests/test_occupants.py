@@ -165,3 +165,23 @@ def test_a_closed_loop_in_an_inhabited_house(bldg_A, bldg_C, weather_AC):
     assert np.all(np.isfinite(oracle.T)) and oracle.fallbacks == 0
     with pytest.raises(ValueError, match="one per target"):
         run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), s, occupants=[fam])
+
+
+def test_an_oracle_told_of_the_gains_plans_with_them(bldg_A, bldg_C, weather_AC):
+    """With perfect information (the gains of its horizon) the oracle heats less and keeps comfort
+    better than the oracle not told of them."""
+    from vexcite.evaluation import costs
+    from vexcite.mpc.loop import LoopSettings, OracleMPC, run_closed_loop
+    from vexcite.occupants import generate_household
+
+    s = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-04")
+    occ = household(1500.0)  # a large steady gain, windows closed: the told oracle's model is exact
+    told = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(knows_occupants=True), s, occupants=occ)
+    blind = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), s, occupants=occ)
+    c_told, c_blind = (costs(r.T, r.u2, r.T_low, r.T_up).total.to_numpy() for r in (told, blind))
+    assert np.all(c_told < c_blind)
+    fam = run_closed_loop([bldg_A], weather_AC, OracleMPC(knows_occupants=True), s,
+                          occupants=generate_household("family_two_children", 0))
+    assert np.all(np.isfinite(fam.T))
+    with pytest.raises(ValueError, match="no occupants"):
+        run_closed_loop([bldg_A], weather_AC, OracleMPC(knows_occupants=True), s)

@@ -270,14 +270,21 @@ def _weights(weights) -> Weights | None:
 
 class OracleMPC:
     """Perfect model and forecast: the plant's affine prediction in an exact QP; ``weights``
-    (None: the loop's ``settings.weights``) are its objective weights."""
+    (None: the loop's ``settings.weights``) are its objective weights.
+
+    In an inhabited house the oracle, like every controller, is not told of the occupants, unless
+    ``knows_occupants``: then it plans with their internal gains of the horizon as the plant holds
+    them (perfect information; the windows' airing, nonlinear, stays outside its linear model)."""
 
     name = "oracle MPC"
     kind = ControllerKind.MPC
 
-    def __init__(self, weights: Weights | None = None):
+    def __init__(self, weights: Weights | None = None, knows_occupants: bool = False):
         #: objective weights; None: the loop's ``settings.weights``
         self.weights = _weights(weights)
+        if not isinstance(knows_occupants, bool):
+            raise TypeError(f"knows_occupants must be True or False, got {knows_occupants!r}")
+        self.knows_occupants = knows_occupants
         self.qp = None
         self.plant = None
 
@@ -289,7 +296,8 @@ class OracleMPC:
             self.plant = PlantModel(c.sim, c.settings.horizon)
             self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights or c.settings.weights)
         H = c.settings.horizon
-        G, cc = self.plant.affine(c.sim.x, c.future_inputs(H))
+        gains = c.sim.held_gains(c.k, H) if self.knows_occupants else None
+        G, cc = self.plant.affine(c.sim.x, c.future_inputs(H), gains)
         lo, hi = horizon_band(c.t, H)
         plan, info = self.qp.solve(G, cc, lo, hi, c.u_prev)
         return MPCStep(plan, np.einsum("nij,nj->ni", G, plan) + cc, info)

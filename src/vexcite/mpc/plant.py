@@ -42,12 +42,17 @@ class PlantModel:
         G = np.zeros((N, self.H, self.H))
         G[:, i, j] = h[:, i - j]
         self.G = G
+        #: the 15-min response to a held internal gain (N, 11), where the simulator has occupants
+        self.b_gain = getattr(simulator, "gain_step", None)
 
-    def affine(self, x0: np.ndarray, w_future: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def affine(self, x0: np.ndarray, w_future: np.ndarray,
+               gains: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(G, c) for the states ``x0`` (N, 11) and the exogenous inputs ``w_future`` (N, H, 16 or 8).
 
         ``w_future`` is a slice of the simulator's ``w``: the interval means and the linear parts
         (16 columns); with 8 columns (means only) the inputs are taken as held over each interval.
+        ``gains`` (N, H) [W]: the occupants' internal gains held over each interval (the simulator's
+        :meth:`~vexcite.sim.Simulator.held_gains`), for a simulator with occupants.
         """
         w_future = np.asarray(w_future, float)
         m = w_future.shape[-1]
@@ -56,6 +61,10 @@ class PlantModel:
                              f"(means) columns, got {m}")
         # exogenous increment of every step at once, then the state recursion
         e = np.einsum("nij,nkj->nki", self.Bw_full[:, :, :m], w_future)
+        if gains is not None:
+            if self.b_gain is None:
+                raise ValueError("gains given, but the simulator has no occupants (no gain_step)")
+            e = e + np.asarray(gains, float)[:, :, None] * self.b_gain[:, None, :]
         x = np.asarray(x0, float).copy()
         c = np.zeros((x.shape[0], self.H))
         for k in range(self.H):

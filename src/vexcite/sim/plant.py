@@ -254,6 +254,15 @@ class CoupledFMU:
         return self.model.w
 
     @property
+    def gain_step(self) -> np.ndarray | None:
+        """The built-in model's response to a held internal gain (None without occupants)."""
+        return getattr(self.model, "gain_step", None)
+
+    def held_gains(self, k: int, H: int) -> np.ndarray:
+        """The occupants' gains the steps ``k .. k + H - 1`` hold [W] (see :meth:`Simulator.held_gains`)."""
+        return self.model.held_gains(k, H)
+
+    @property
     def x(self) -> np.ndarray:
         """Plant state (N, 11) [degC] in the built-in model's order (see the class docstring)."""
         if self.has_states:

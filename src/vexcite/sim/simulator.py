@@ -311,7 +311,8 @@ class Simulator:
         """The occupants' inputs and their discretisation (see :mod:`vexcite.sim.occupancy`)."""
         occ = self.occupancy = occupancy_inputs(self.n, occupants, self.index)
         gain_model = dataclasses.replace(self.model, B=self.model.B_gain[:, :, None])
-        self._gain_step = discretize(gain_model, STEP_S).Bd[:, :, 0]  # (N, 11), the gain held over 15 min
+        #: (N, 11): a 15-min step with the internal gain Q_int [W] held adds ``Q_int * gain_step`` to the state
+        self.gain_step = discretize(gain_model, STEP_S).Bd[:, :, 0]
         self._gain_sub = discretize(gain_model, STEP_S / self.substeps).Bd[:, :, 0]  # over a sub-step
         self._sub_third = sample_thirds(self.substeps)  # the third whose values each sub-step holds
         self._k_win = window_coefficient(self.buildings)
@@ -389,13 +390,22 @@ class Simulator:
         x = np.matmul(self.x[:, None, :], self._AdT)[:, 0, :] + e + self._bu * u[:, None]
         occ = self.occupancy
         if occ is not None:  # the profiles' values at the step's start, held (as the reference FMU does)
-            x += occ.gains[:, self.k, 0, None] * self._gain_step
+            x += occ.gains[:, self.k, 0, None] * self.gain_step
             rows = np.flatnonzero(self._open_step[:, self.k])
             if rows.size:
                 x[rows] = self._with_windows(rows, self.x[rows], u[rows], 0, 0.0, float(STEP_S))
         self.x = x
         self.k += 1
         return self.x[:, 0].copy()
+
+    def held_gains(self, k: int, H: int) -> np.ndarray:
+        """The internal gains [W] that the 15-min steps ``k .. k + H - 1`` hold (each step's value at its
+        start, as :meth:`step` holds it), (N, H); zeros without occupants or past the period's end."""
+        out = np.zeros((self.n, H))
+        if self.occupancy is not None:
+            g = self.occupancy.gains[:, k:k + H, 0]
+            out[:, :g.shape[1]] = g
+        return out
 
     def _with_windows(self, rows: np.ndarray, x: np.ndarray, u: np.ndarray, third: int, t_from: float,
                       t_to: float) -> np.ndarray:
