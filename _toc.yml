@@ -16,6 +16,7 @@ parts:
     chapters:
       - file: notebooks/10_beyond_the_paper
       - file: notebooks/11_reference_simulator
+      - file: notebooks/12_inhabited_house
   - caption: About this book
     chapters:
       - file: book/methods

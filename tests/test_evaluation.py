@@ -38,7 +38,7 @@ def test_boptest_kpis_of_a_closed_loop(bldg_A, bldg_C, weather_AC):
     """KPIs in physical units from a real PI loop: the energy is P_nom x u integrated over the floor
     area, the discomfort integral in K h, peak power the largest 15-min mean."""
     from vexcite.kpis import KPI_COLUMNS, kpi_rows, kpis
-    from vexcite.mpc.loop import LoopSettings, PIBaseline, run_closed_loop
+    from vexcite.mpc.loop import LoopSettings, PIBaseline, run_closed_loop, split_copies
 
     settings = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-04")
     res = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), settings, progress=False)
@@ -54,5 +54,11 @@ def test_boptest_kpis_of_a_closed_loop(bldg_A, bldg_C, weather_AC):
     assert k.time_rat.iloc[0] == pytest.approx(res.seconds.mean() / 2 / 900)
     rows = kpi_rows(res, [bldg_A, bldg_C], labels={"method": "PI"})
     assert rows[0]["method"] == "PI" and rows[1]["target"] == res.ids[1]
+    twice = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), settings, copies=2)
+    rows2 = kpi_rows(twice, [bldg_A, bldg_C] * 2)  # ids repeat over the copies: rows by position
+    assert len(rows2) == 4 and all(isinstance(r["tdis_Kh"], float) for r in rows2)
+    assert rows2[2]["ener_kWh_m2"] == pytest.approx(rows[0]["ener_kWh_m2"])
+    part = split_copies(twice, 2)[0]
+    assert kpis(part, [bldg_A, bldg_C]).time_rat.iloc[0] == pytest.approx(twice.seconds.mean() / 4 / 900)
     with pytest.raises(ValueError, match="the run's 2 buildings"):
         kpis(res, [bldg_A])

@@ -66,6 +66,10 @@ def test_closed_loops_with_imperfect_information(bldg_A, bldg_C, weather_AC):
     np.testing.assert_array_equal(again.u, pi_noisy.u)  # seeded: reruns are the same
     lin = run_closed_loop([bldg_A, bldg_C], weather_AC, LinearMPC(), noisy)
     assert np.all(np.isfinite(lin.T))
+    # the data-driven MPCs get the forecast weather: the linear MPC plans differently under a poor forecast
+    poor = LoopSettings(**{**S.to_dict(), "weights": S.weights, "information": Information("high", seed=1)})
+    lin_perfect, lin_poor = (run_closed_loop([bldg_A, bldg_C], weather_AC, LinearMPC(), x) for x in (S, poor))
+    assert np.abs(lin_perfect.u - lin_poor.u).max() > 0.01
 
 
 def test_bad_information_is_named():
@@ -75,4 +79,6 @@ def test_bad_information_is_named():
         Information(sensor_noise_K=-0.1)
     with pytest.raises(TypeError, match="information must be an Information"):
         LoopSettings(information="high")
+    with pytest.raises(ValueError, match="seed"):
+        Information(seed=-1)
     assert FORECAST_LEVELS[0] == "none" and Information().perfect

@@ -138,13 +138,14 @@ def test_generated_households_follow_their_figures():
         assert 12 < st["opening_minutes"] < 23 and set(np.unique(g.window)) == {0.0, 1.0}
         assert st["weekend_W"] > st["workday_W"] and st["evening_to_night"] > 2
         away = pd.Timestamp(g.attrs["away"])
-        assert pd.Timestamp("2025-03-01") <= away <= pd.Timestamp("2025-10-17")
-        held = g.loc[away:away + pd.Timedelta(days=13, hours=23)]
+        assert pd.Timestamp("2025-03-01") <= away <= pd.Timestamp("2025-10-18")
+        held = g.loc[away:away + pd.Timedelta(days=14) - pd.Timedelta("5min")]
+        assert len(held) == 14 * 288
         assert np.all(held.Q_int == t.base_W) and np.all(held.window == 0)
     a, b = generate_household("couple_at_work", 1), generate_household("couple_at_work", 1)
     pd.testing.assert_frame_equal(a, b)  # deterministic
     assert not generate_household("couple_at_work", 2).Q_int.equals(a.Q_int)
-    with pytest.raises(ValueError, match="household type must be one of"):
+    with pytest.raises(ValueError, match="kind must be a household type, one of"):
         generate_household("bachelor")
     with pytest.raises(ValueError, match="seed"):
         generate_household("couple_at_work", seed=-1)
@@ -163,6 +164,9 @@ def test_a_closed_loop_in_an_inhabited_house(bldg_A, bldg_C, weather_AC):
     assert np.all(lived.u.mean(axis=1) < empty.u.mean(axis=1))
     oracle = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), s, occupants=[fam, fam], copies=1)
     assert np.all(np.isfinite(oracle.T)) and oracle.fallbacks == 0
+    twice = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), s, occupants=fam, copies=2)
+    np.testing.assert_array_equal(twice.T[:2], lived.T)  # every copy of a target: the same household
+    np.testing.assert_array_equal(twice.T[2:], lived.T)
     with pytest.raises(ValueError, match="one per target"):
         run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), s, occupants=[fam])
 
@@ -183,5 +187,13 @@ def test_an_oracle_told_of_the_gains_plans_with_them(bldg_A, bldg_C, weather_AC)
     fam = run_closed_loop([bldg_A], weather_AC, OracleMPC(knows_occupants=True), s,
                           occupants=generate_household("family_two_children", 0))
     assert np.all(np.isfinite(fam.T))
-    with pytest.raises(ValueError, match="no occupants"):
+    with pytest.raises(ValueError, match=r"knows_occupants=True.*no occupants"):
         run_closed_loop([bldg_A], weather_AC, OracleMPC(knows_occupants=True), s)
+
+
+def test_a_short_profile_table_is_left_to_repeat(tmp_path):
+    """A day's table (not a year one row short) is copied as it is: it repeats with its own span."""
+    day = tmp_path / "day.txt"
+    day.write_text("#1\ndouble heatGain(3,2)\n0\t100\n720\t300\n1435\t100\n")
+    rows = np.loadtxt(write_year_closed_profile(day, "heatGain", tmp_path / "out.txt", time_unit_s=60.0), skiprows=2)
+    np.testing.assert_array_equal(rows, [[0, 100], [720, 300], [1435, 100]])

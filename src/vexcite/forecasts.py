@@ -7,19 +7,23 @@ loop can hand them instead
 - a **forecast** whose errors grow with lead time, at one of the levels of :data:`FORECAST_LEVELS`.
   At each 15-min step the forecast of the next H intervals is the true weather plus an error path:
   an additive error on the outdoor temperature and a multiplicative one on the irradiance (direct
-  and diffuse alike: a cloud-cover error), each an AR(1) process along the lead time that starts at
-  0 for the interval about to begin, ``e_h = rho e_(h-1) + kappa z_h`` with ``rho`` =
+  and diffuse alike: a cloud-cover error), each an AR(1) process along the lead time from 0 at
+  lead 0 (now), ``e_h = rho e_(h-1) + kappa z_h`` for the intervals h = 1 .. H ahead, with ``rho`` =
   :data:`LEAD_RHO` per 15 min, scaled so that its sd 24 h ahead is the level's (:data:`LEVELS`:
   0.5, 1.5 and 3 K for temperature, 10, 30 and 50 % for irradiance, spanning good to poor
   day-ahead forecasts; a medium forecast is then 0.45 K and 9 % off one hour ahead and 1.3 K and
   26 % twelve hours ahead). Each step draws a new path (seeded by the step), the same for every
   controller and every copy of a target, so controllers are compared on the same forecasts;
 - a **thermometer** with Gaussian noise of sd ``sensor_noise_K`` on every reading the controllers
-  get (the P and PI laws at each sub-step, the data-driven MPCs' lookback and fits); the plant, the
-  costs and the oracle MPC's state (it reads the plant's state, as in the paper) are not affected.
+  get (the P and PI laws at each sub-step, the warm-up's included; the data-driven MPCs' lookback
+  and fits); the costs and the oracle MPC's state (it reads the plant's state, as in the paper)
+  use the true temperature.
 
-The occupants' internal gains, where a closed loop has occupants, are never told to a controller
-(:func:`vexcite.mpc.loop.run_closed_loop`).
+The occupants' internal gains, where a closed loop has occupants, are told to no controller
+(:func:`vexcite.mpc.loop.run_closed_loop`), except the oracle MPC built to have perfect information
+(``OracleMPC(knows_occupants=True)``). The noisy thermometer also drives December's standard
+operation (the same thermometer), so the plant's state on 1 January differs a little from a run
+with an exact thermometer: the plant is affected through what the controllers do.
 """
 
 from __future__ import annotations

@@ -89,4 +89,5 @@ def kpi_rows(result, buildings, *, labels: dict | None = None) -> list[dict]:
     """One table row per building of a closed loop: ``labels``, the target's id and its KPIs."""
     k = kpis(result, buildings)
     labels = labels or {}
-    return [{**labels, "target": i, **k.loc[i].to_dict()} for i in k.index]
+    values = k.to_dict(orient="records")  # by position: the ids repeat over the copies of a batch
+    return [{**labels, "target": i, **v} for i, v in zip(k.index, values)]

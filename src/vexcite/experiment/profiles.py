@@ -28,7 +28,7 @@ from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
 
 __all__ = ["ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "LEVER_DATA", "TrainingConfig",
-           "PAPER_TRAINING", "Lever", "default_levers", "paper_scale_levers", "BeyondPlan", "ReferencePlan", "DataScalePlan", "Profile", "PROFILES",
+           "PAPER_TRAINING", "Lever", "default_levers", "paper_scale_levers", "BeyondPlan", "ReferencePlan", "DataScalePlan", "InhabitedPlan", "Profile", "PROFILES",
            "WEATHER_DIR_ENV", "get_profile", "banner"]
 
 
@@ -337,6 +337,32 @@ class DataScalePlan:
             raise ValueError(f"seeds must be an integer >= 1, got {self.seeds!r}")
 
 
+@dataclass(frozen=True)
+class InhabitedPlan:
+    """Chapter 12: the controllers in inhabited houses, with imperfect information.
+
+    Scenarios: the empty house at every forecast level of ``levels``, and every household type of
+    ``households`` at ``occupied_level`` (each target with its own generated household of that
+    type). Every level but "none" comes with a thermometer of sd ``sensor_noise_K``.
+    """
+
+    #: generated household types (vexcite.occupants.HOUSEHOLD_TYPES)
+    households: tuple[str, ...] = ("couple_at_work", "family_two_children", "students_flatshare")
+    #: forecast levels of the empty house (vexcite.forecasts.FORECAST_LEVELS)
+    levels: tuple[str, ...] = ("none", "low", "medium", "high")
+    #: the forecast level of the inhabited scenarios
+    occupied_level: str = "medium"
+    #: sd of the thermometer's noise wherever the forecast is imperfect [K]
+    sensor_noise_K: float = 0.1
+    #: chapter 10's zero-shot configurations run (with chapter 10's MPC plan)
+    levers: tuple[str, ...] = ("MLP - Ramp (paper-faithful)",
+                               "causal, mixed schemes: ensemble, spread in the objective")
+    #: end of the evaluation period (None: the loop's)
+    end: str | None = None
+    #: seed of the households and of the forecast errors and noise
+    seed: int = 0
+
+
 # ---------------------------------------------------------------------------------------------
 # The profile
 # ---------------------------------------------------------------------------------------------
@@ -384,6 +410,8 @@ class Profile:
     reference: ReferencePlan = field(default_factory=ReferencePlan)
     #: chapter 10's study of the cost against the amount of training data (None: not run live)
     data_scale: DataScalePlan | None = optional_field(None)
+    #: chapter 12, inhabited houses and imperfect information
+    inhabited: InhabitedPlan = optional_field(InhabitedPlan())
 
     def to_dict(self) -> dict:
         """Every setting, as a plain dict."""
@@ -414,6 +442,7 @@ PROFILES: dict[str, Profile] = {
                      appendix=AppendixPlan(tenweek_end="2025-01-08"),
                      beyond=BeyondPlan(finetune_epochs=2),
                      data_scale=DataScalePlan(strides=(96, 48), seeds=1),
+                     inhabited=InhabitedPlan(households=("family_two_children",), levels=("none", "medium")),
                      reductions=("8 source buildings instead of 64",
                                  "weather check over 2 generated years instead of 20",
                                  "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed",
@@ -426,6 +455,7 @@ PROFILES: dict[str, Profile] = {
                      appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
                      beyond=BeyondPlan(levers=default_levers(screen_seeds=1, ensemble_seeds=2),
                                        gradient=GradientSettings(iterations=25), transformer_seeds=1),
+                     inhabited=InhabitedPlan(end="2025-01-08"),
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
@@ -438,7 +468,8 @@ PROFILES: dict[str, Profile] = {
                                  "chapter 10 (beyond the paper): every lever's MPC, and its paper-faithful "
                                  "control row, at 25 warm-started iterations; levers without an ensemble, "
                                  "the fine-tuning and the causal Transformer with seed 0 only, ensembles of "
-                                 "seeds 0 and 1")),
+                                 "seeds 0 and 1",
+                                 "chapter 12 (inhabited houses): the first week of January")),
     "paper": Profile("paper"),
     "paper-mlp": Profile(
         "paper-mlp", weather_check_years=10,

@@ -72,6 +72,12 @@ class RecordedBundle:
         commits = sorted({pc["commit"][:10] for pc in m.get("pieces", [])} - {m.get("commit", "?")[:10]})
         if commits:
             text += f"; earlier pieces ran at commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}"
+        records = m.get("table_records", {})
+        by_commit: dict[str, list[str]] = {}
+        for name, rec in sorted(records.items()):
+            by_commit.setdefault(f"{rec.get('commit', '?')[:10]} ({rec.get('date', '?')[:10]})", []).append(name)
+        if len(by_commit) > 1:  # recorded a few chapters at a time
+            text += "; tables recorded in parts: " + "; ".join(f"{', '.join(v)} at {k}" for k, v in by_commit.items())
         if self.stale:
             text += f" — **stale**: {self.stale_reason}"
         return text

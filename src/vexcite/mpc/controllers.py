@@ -294,6 +294,10 @@ class OracleMPC:
     def step(self, c: StepContext) -> MPCStep:
         if self.qp is None:
             self.plant = PlantModel(c.sim, c.settings.horizon)
+            if self.knows_occupants and self.plant.b_gain is None:
+                raise ValueError("OracleMPC(knows_occupants=True) plans with the occupants' gains, but the closed "
+                                 "loop has no occupants: give run_closed_loop(..., occupants=...), or "
+                                 "knows_occupants=False")
             self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights or c.settings.weights)
         H = c.settings.horizon
         gains = c.sim.held_gains(c.k, H) if self.knows_occupants else None

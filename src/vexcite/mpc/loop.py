@@ -124,8 +124,9 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
         names it.
     occupants : occupancy frame, list of them (one per target) or None
         The households living in the targets (:mod:`vexcite.occupants`): their internal gains and
-        window openings act on the plant only; no controller is told of them (the oracle's model
-        and the controllers' measurements see their effect on the air temperature, not the gains).
+        window openings act on the plant; no controller is told of them (the controllers'
+        measurements and the oracle's state see their effect), except an
+        ``OracleMPC(knows_occupants=True)``, which plans with the gains of its horizon.
         None: empty houses with closed windows, the paper's setting. Each copy of the targets has
         the same households.
 

@@ -190,5 +190,6 @@ def split_copies(result: LoopResult, copies: int, names: list[str] | None = None
             seconds=result.seconds, fallbacks=int(np.asarray(result.extra.get("fallback_rows", np.zeros(N)))[sl].sum())
             if "fallback_rows" in result.extra else result.fallbacks,
             history=h, k0=result.k0,
-            extra={"batch_rows": N, "copies": copies, "plant": result.extra.get("plant", "built-in simulator")}))
+            extra={"batch_rows": N, "copies": copies, "plant": result.extra.get("plant", "built-in simulator"),
+                   **({"information": result.extra["information"]} if "information" in result.extra else {})}))
     return out

@@ -81,11 +81,12 @@ def _types() -> dict[str, HouseholdType]:
 HOUSEHOLD_TYPES = ("couple_at_work", "family_two_children", "students_flatshare")
 
 
-def household_type(name: str) -> HouseholdType:
-    """The figures of household type ``name`` (one of :data:`HOUSEHOLD_TYPES`)."""
+def household_type(name: str, parameter: str = "name") -> HouseholdType:
+    """The figures of household type ``name`` (one of :data:`HOUSEHOLD_TYPES`); ``parameter`` is how
+    an error names the argument."""
     types = _types()
     if name not in types:
-        raise ValueError(f"household type must be one of {sorted(types)}, got {name!r}")
+        raise ValueError(f"{parameter} must be a household type, one of {sorted(types)}, got {name!r}")
     return types[name]
 
 
@@ -116,8 +117,9 @@ def generate_household(kind: str, seed: int = 0, year: int = REFERENCE_YEAR) -> 
         105,120 rows of ``Q_int`` [W] and ``window`` [-] (0 or 1); ``attrs``: ``household`` (the
         type), ``seed``, ``away`` (the holiday's first day, ``YYYY-MM-DD``).
     """
-    t = household_type(kind)
+    t = household_type(kind, "kind")
     seed = integer("seed", seed, lo=0)
+    year = integer("year", year, lo=1900, hi=2200)
     idx = profile_index(year)
     rng = np.random.default_rng([seed, HOUSEHOLD_TYPES.index(kind), 20261216])
     n_days = len(idx) // _ROWS_PER_DAY

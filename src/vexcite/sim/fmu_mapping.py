@@ -156,6 +156,12 @@ class FMUMapping:
         bad = set(self.weather) - {"T_out", "Q_dir", "Q_dif", "Q_glo"}
         if bad:
             raise ValueError(f"weather keys must be T_out, Q_dir, Q_dif, Q_glo; got {sorted(bad)}")
+        if not (isinstance(self.profile_time_unit_s, (int, float)) and self.profile_time_unit_s > 0):
+            raise ValueError(f"profile_time_unit_s must be a number of seconds > 0, got {self.profile_time_unit_s!r}")
+        bad = {k: v for k, v in self.profile_columns.items() if k not in self.profiles or v not in ("Q_int", "window")}
+        if bad:
+            raise ValueError(f"profile_columns must map profile parameters ({sorted(self.profiles)}) to 'Q_int' or "
+                             f"'window', got {bad}")
         if self.states and len(self.states) != 10:
             raise ValueError(f"states must name the ten mass temperatures of the built-in model "
                              f"(or none), got {len(self.states)}")
@@ -228,15 +234,20 @@ def write_year_closed_profile(source, table: str, path, time_unit_s: float = 1.0
     extrapolation), so a table whose last row is one profile step before the year's end (BuilDa's
     households end at minute 525,595 of 525,600) would repeat 5 min early and drift 5 min a year:
     after New Year the FMU's households would act 5 min ahead of the calendar. A row at the year's end
-    with the first row's value makes the period exactly one year.
+    with the first row's value makes the period exactly one year. Only a table that ends one row
+    spacing (or less) before the year's end is closed; a shorter table (a day's profile, say) is
+    copied as it is and repeats with its own span.
     """
     _, data = read_modelica_table(source, table)
     year_end = YEAR_S / time_unit_s
     if data[0, 0] != 0.0 or data[-1, 0] > year_end:
         raise ValueError(f"{source}: table {table!r} must start at time 0 and end by the year's end ({year_end:g} in "
                          f"its unit of {time_unit_s:g} s); it spans {data[0, 0]:g} to {data[-1, 0]:g}")
-    if data[-1, 0] < year_end:
+    gap = year_end - data[-1, 0]
+    spacing = data[-1, 0] - data[-2, 0] if len(data) > 1 else 0.0
+    if 0.0 < gap <= spacing * (1 + 1e-9):  # a year's table one row short: close it
         data = np.vstack([data, np.r_[year_end, data[0, 1:]]])
+    # a shorter table (e.g. one day) repeats with its own span, as the user wrote it
     return write_modelica_table(path, table, data)
 
 

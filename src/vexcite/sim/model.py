@@ -91,7 +91,7 @@ class StateSpace:
         60 % radiative, shared among the five indoor surfaces by area (windows included), as in the
         reference (:mod:`vexcite.sim.occupancy`).
     L_alg_gain : ndarray (N, 7) [K per W]
-        The gain's term of the massless node temperatures (``T_alg += L_alg_gain Q_int``).
+        The gain's term of the massless node temperatures (:meth:`node_temperatures` with ``gain``).
     """
 
     A: np.ndarray
@@ -108,9 +108,12 @@ class StateSpace:
     def n_buildings(self) -> int:
         return self.A.shape[0]
 
-    def node_temperatures(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """All 18 node temperatures [degC] from states ``x`` (N, 11) and inputs ``w`` (N, 9)."""
+    def node_temperatures(self, x: np.ndarray, w: np.ndarray, gain: np.ndarray | None = None) -> np.ndarray:
+        """All 18 node temperatures [degC] from states ``x`` (N, 11), inputs ``w`` (N, 9) and, in an
+        inhabited house, the internal gains ``gain`` (N,) [W]."""
         alg = np.einsum("nij,nj->ni", self.K_alg, x) + np.einsum("nij,nj->ni", self.L_alg, w)
+        if gain is not None:
+            alg = alg + self.L_alg_gain * np.asarray(gain, float)[:, None]
         return np.concatenate([x, alg], axis=1)
 
 

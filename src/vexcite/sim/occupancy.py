@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 import scipy.linalg
 
+from vexcite.checks import check_memory
 from vexcite.occupants.profiles import PROFILE_STEP_S, check_occupancy_frame
 from vexcite.sim.model import N_EXO, StateSpace
 from vexcite.weather.frames import STEP_S, year_positions
@@ -74,13 +75,10 @@ class OccupancyInputs:
         Internal gain in each 5-min third of every step.
     window : ndarray (N, K, 3) [-]
         Window-open fraction in each third.
-    open : ndarray (N, K) of bool
-        Whether a window is open at some time of the step.
     """
 
     gains: np.ndarray
     window: np.ndarray
-    open: np.ndarray
 
 
 def occupancy_inputs(n_buildings: int, occupants, index: pd.DatetimeIndex) -> OccupancyInputs:
@@ -102,6 +100,8 @@ def occupancy_inputs(n_buildings: int, occupants, index: pd.DatetimeIndex) -> Oc
                          f"got a list of {len(frames)}")
     rows = (SEGMENTS * year_positions(index))[:, None] + np.arange(SEGMENTS)[None, :]  # (K, 3) 5-min rows
     K = len(index)
+    check_memory(f"the occupants' inputs of {n_buildings} building(s) over {K} 15-min steps",
+                 8.0 * n_buildings * K * SEGMENTS * 2 + 1.0 * n_buildings * K * 16)
     gains = np.empty((n_buildings, K, SEGMENTS))
     window = np.empty((n_buildings, K, SEGMENTS))
     seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -110,7 +110,7 @@ def occupancy_inputs(n_buildings: int, occupants, index: pd.DatetimeIndex) -> Oc
             check_occupancy_frame(fr, "occupants" if len(set(map(id, frames))) == 1 else f"occupants[{i}]")
             seen[id(fr)] = (fr["Q_int"].to_numpy(float)[rows], fr["window"].to_numpy(float)[rows])
         gains[i], window[i] = seen[id(fr)]
-    return OccupancyInputs(gains, window, window.max(axis=2) > 0.0)
+    return OccupancyInputs(gains, window)
 
 
 def sample_thirds(substeps: int) -> np.ndarray:

@@ -193,7 +193,7 @@ class CoupledFMU:
         self._tmp = None
         if occupants is not None:
             if isinstance(occupants, (list, tuple)):
-                if any(o is not occupants[0] for o in occupants):
+                if not occupants or any(o is not occupants[0] for o in occupants):
                     raise ValueError("occupants: an FMU plant takes one occupancy frame for all buildings (its "
                                      "profile tables are shared by the instances), got a list of different frames")
                 occupants = occupants[0]
