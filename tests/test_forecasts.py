@@ -1,6 +1,8 @@
 """Imperfect information for the controllers: forecast errors that grow with lead time, a noisy
 thermometer; checked against the simulator's own input chain and in real closed loops."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -82,3 +84,21 @@ def test_bad_information_is_named():
     with pytest.raises(ValueError, match="seed"):
         Information(seed=-1)
     assert FORECAST_LEVELS[0] == "none" and Information().perfect
+
+
+def test_scenarios_of_several_levels_in_one_batch(bldg_A, bldg_C, weather_AC):
+    """Information per target: each row as in a loop of its own level (PI: exactly; the oracle's joint
+    QP to its tolerance)."""
+    high, noisy = Information("high", 0.2, seed=3), Information("medium", 0.1, seed=3)
+    mixed = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), S, information=[high, noisy])
+    for i, info in enumerate((high, noisy)):
+        alone = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), dataclasses.replace(S, information=info))
+        np.testing.assert_array_equal(mixed.T[i], alone.T[i])
+    assert mixed.extra["information"][0]["forecast"] == "high"
+    mo = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), S, information=[Information(seed=3), high])
+    ao = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), dataclasses.replace(S, information=high))
+    np.testing.assert_allclose(mo.T[1], ao.T[1], atol=0.02)
+    with pytest.raises(ValueError, match="one per target"):
+        run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), S, information=[high])
+    with pytest.raises(ValueError, match="share one seed"):
+        run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), S, information=[high, Information(seed=4)])

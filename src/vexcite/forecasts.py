@@ -35,7 +35,7 @@ import numpy as np
 from vexcite.checks import integer, real_number
 
 __all__ = ["FORECAST_LEVELS", "LEVELS", "LEAD_RHO", "Information", "Forecast", "NoisyThermometer",
-           "error_sd", "perturb_weather", "perturb_inputs"]
+           "error_sd", "perturb_weather", "perturb_inputs", "information_rows"]
 
 #: the forecast levels, from perfect to poor
 FORECAST_LEVELS = ("none", "low", "medium", "high")
@@ -89,22 +89,28 @@ class Forecast:
 
     Parameters
     ----------
-    information : Information
+    information : Information or sequence of Information
+        What the controllers are told: one for every target, or one per target (the levels may
+        differ; the seed must be the same).
     n_targets : int
         Targets of the loop (the rows of one copy).
     copies : int
         Copies of the targets in the batch (row ``c * n_targets + i`` gets target i's errors).
     """
 
-    def __init__(self, information: Information, n_targets: int, copies: int = 1):
-        self.info = information
+    def __init__(self, information, n_targets: int, copies: int = 1):
+        infos = information_rows(information, n_targets)
+        self.info = infos[0]
         self.n, self.copies = int(n_targets), int(copies)
-        self.sd_T, self.sd_rel = LEVELS[information.forecast]
+        self.sd_T = np.array([LEVELS[i.forecast][0] for i in infos])  # (n_targets,)
+        self.sd_rel = np.array([LEVELS[i.forecast][1] for i in infos])
+        self._perfect = all(i.forecast == "none" for i in infos)
         self._cache: tuple[int, int, np.ndarray, np.ndarray] | None = None
 
     @property
     def perfect(self) -> bool:
-        return self.info.forecast == "none"
+        """Whether every target's forecast is perfect."""
+        return self._perfect
 
     def errors(self, k: int, H: int) -> tuple[np.ndarray, np.ndarray]:
         """The error paths of the forecast issued at step ``k`` for ``H`` intervals: temperature [K]
@@ -117,8 +123,8 @@ class Forecast:
         kappa = np.sqrt((1.0 - LEAD_RHO ** 2) / (1.0 - LEAD_RHO ** (2 * _DAY)))  # sd 1 at 24 h
         z = rng.standard_normal((2, self.n, H)) * kappa
         paths = lfilter([1.0], [1.0, -LEAD_RHO], z, axis=2)
-        dT = np.tile(paths[0] * self.sd_T, (self.copies, 1))
-        rel = np.tile(paths[1] * self.sd_rel, (self.copies, 1))
+        dT = np.tile(paths[0] * self.sd_T[:, None], (self.copies, 1))
+        rel = np.tile(paths[1] * self.sd_rel[:, None], (self.copies, 1))
         self._cache = (k, H, dT, rel)
         return dT, rel
 
@@ -165,16 +171,31 @@ def perturb_inputs(w: np.ndarray, dT: np.ndarray, rel: np.ndarray) -> np.ndarray
     return out
 
 
+def information_rows(information, n_targets: int) -> list[Information]:
+    """``information`` (one :class:`Information`, or one per target) as a list of one per target,
+    checked: every entry an Information, as many as the targets, one seed for all."""
+    if isinstance(information, Information):
+        return [information] * int(n_targets)
+    infos = list(information)
+    if len(infos) != n_targets or not all(isinstance(i, Information) for i in infos):
+        raise ValueError(f"information must be an Information or a list of one per target ({n_targets}), got "
+                         f"{len(infos)} entries of types {sorted({type(i).__name__ for i in infos})}")
+    if len({i.seed for i in infos}) > 1:
+        raise ValueError(f"information: the targets' entries must share one seed, got seeds {sorted({i.seed for i in infos})}")
+    return infos
+
+
 class NoisyThermometer:
     """A sub-step control law that reads the air temperature through a noisy thermometer.
 
-    ``law(T + e, t)`` with ``e`` Gaussian of sd ``sd`` [K], drawn per call for each target and the same
+    ``law(T + e, t)`` with ``e`` Gaussian of sd ``sd`` [K] (a number, or one per target), drawn per
+    call for each target and the same
     in every copy of it; the draws follow the calls, so two loops that call as often see the same noise
     (``stream`` tells apart the laws of one loop, e.g. its warm-up and its controller).
     """
 
-    def __init__(self, law, sd: float, seed: int, n_targets: int, copies: int = 1, stream: int = 0):
-        self.law, self.sd = law, float(sd)
+    def __init__(self, law, sd, seed: int, n_targets: int, copies: int = 1, stream: int = 0):
+        self.law, self.sd = law, np.broadcast_to(np.asarray(sd, float), (int(n_targets),))
         self.n, self.copies = int(n_targets), int(copies)
         self.rng = np.random.default_rng([int(seed), 11, int(stream)])
 

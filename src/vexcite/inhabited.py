@@ -10,9 +10,9 @@ the plant only.
 Controllers: PI, the oracle MPC twice (with the others' information, certainty-equivalent; and
 with perfect information: a perfect forecast, an exact thermometer and the occupants' gains), the
 linear MPC and chapter 10's zero-shot configurations named in the plan (chapter 10's MPC plan).
-All the households of a forecast level run as one batch per controller (every (household, target)
-pair a row, each with its own December schedule); results are cached like every closed loop, keyed
-by the scenario.
+Every scenario runs in one closed loop per controller (every (scenario, target) pair a row, with
+its own household, forecast level and December schedule); results are cached like every closed
+loop, keyed by the scenarios.
 """
 
 from __future__ import annotations
@@ -83,59 +83,60 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     configs = lever_configurations(p, plan.levers, progress=progress)
     mpc_plan = beyond_plan(p)
     out: dict = {}
-    by_level: dict[str, list[Scenario]] = {}
-    for sc in scenarios(p):
-        by_level.setdefault(sc.level, []).append(sc)
     if any(c.lever.trust for c in configs):
         raise ValueError(f"chapter 12 runs households as rows of one batch; levers with a trust region "
                          f"({[c.lever.name for c in configs if c.lever.trust]}) are not supported there")
-    runs = [(level, scs, _information(p, level), False) for level, scs in by_level.items()]
-    # the oracle with perfect information: once per occupancy, whatever the others' forecast
-    occupancies = list(dict.fromkeys(sc.occupancy for sc in scenarios(p)))
-    runs.append(("none", [Scenario(o, "none") for o in occupancies], Information(), True))
-    for level, scs, info, perfect in runs:
-        occ_labels = [sc.occupancy for sc in scs]
-        rows = pd.concat([tgt] * len(scs), ignore_index=True)
-        frames = [f for sc in scs for f in households(p, sc.occupancy)]
-        lp = dataclasses.replace(loop, information=info)
-        key = ["inhabited", occ_labels, dataclasses.asdict(info), plan.seed, plan.end]
+    scs = scenarios(p)
+    occupancies = list(dict.fromkeys(sc.occupancy for sc in scs))
+    frames_of = {o: households(p, o) for o in occupancies}
 
-        def split(res, scs=scs):
-            return dict(zip(scs, split_copies(res, len(scs))))
+    def batch(group: list[Scenario]):
+        """Every (scenario, target) of ``group`` a row: the rows, their households and information."""
+        rows = pd.concat([tgt] * len(group), ignore_index=True)
+        frames = [f for sc in group for f in frames_of[sc.occupancy]]
+        infos = [_information(p, sc.level) for sc in group for _ in range(n)]
+        return rows, frames, infos
 
-        if perfect:
-            def run_perfect(rows=rows, lp=lp, frames=frames):
-                with stage("chapter 12: oracle MPC with perfect information"):
-                    return run_closed_loop(rows, target_weather(p), OracleMPC(p.loop.weights, knows_occupants=True),
-                                           lp, progress=progress, occupants=frames)
+    def split(res, group):
+        return dict(zip(group, split_copies(res, len(group))))
 
-            res = cached_loop(loop_path(p, "inhabited-oracle-perfect", *key), run_perfect)
-            by_occ = {sc.occupancy: r for sc, r in split(res).items()}
-            for sc in scenarios(p):
-                out[(ORACLE_PERFECT, sc)] = by_occ[sc.occupancy]
-            continue
-        for kind in ("pi", "oracle", "linear"):
-            spec = BaselineSpec(kind)
+    key = ["inhabited", [tuple(sc) for sc in scs], dataclasses.asdict(plan)]
+    rows, frames, infos = batch(scs)
+    for kind in ("pi", "oracle", "linear"):  # every scenario in one closed loop per controller
+        spec = BaselineSpec(kind)
 
-            def run(spec=spec, rows=rows, lp=lp, frames=frames, level=level):
-                with stage(f"chapter 12: {spec.label}, forecast {level}"):
-                    return run_closed_loop(rows, target_weather(p), spec.build(p.loop.weights), lp, progress=progress,
-                                           occupants=frames)
+        def run(spec=spec):
+            with stage(f"chapter 12: {spec.label}, {len(scs)} scenarios"):
+                return run_closed_loop(rows, target_weather(p), spec.build(p.loop.weights), loop, progress=progress,
+                                       occupants=frames, information=infos)
 
-            res = cached_loop(loop_path(p, f"inhabited-{kind}", *key), run)
-            label = ORACLE_SAME if kind == "oracle" else spec.label
-            for sc, r in split(res).items():
-                out[(label, sc)] = r
-        names = [c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})" for c in configs]
-        jobs = [CopyJob(loop_path(p, f"inhabited-{config_label(c.seed)}", *key, c.lever.settings(),
-                                  [m.path.name for m in c.members], mpc_plan), name, c)
-                for name, c in zip(names, configs)]
-        results = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"zero-shot MPC ({len(cs)} configurations)"),
-                                rows, lambda: target_weather(p), lp, progress=progress, occupants=frames,
-                                what=f"chapter 12: zero-shot MPCs, forecast {level}")
-        for name, res in zip(names, results):
-            for sc, r in split(res).items():
-                out[(name, sc)] = r
+        res = cached_loop(loop_path(p, f"inhabited-{kind}", *key), run)
+        label = ORACLE_SAME if kind == "oracle" else spec.label
+        for sc, r in split(res, scs).items():
+            out[(label, sc)] = r
+    names = [c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})" for c in configs]
+    jobs = [CopyJob(loop_path(p, f"inhabited-{config_label(c.seed)}", *key, c.lever.settings(),
+                              [m.path.name for m in c.members], mpc_plan), name, c)
+            for name, c in zip(names, configs)]
+    results = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"zero-shot MPC ({len(cs)} configurations)"),
+                            rows, lambda: target_weather(p), loop, progress=progress, occupants=frames,
+                            information=infos, what=f"chapter 12: zero-shot MPCs, {len(scs)} scenarios")
+    for name, res in zip(names, results):
+        for sc, r in split(res, scs).items():
+            out[(name, sc)] = r
+    # the oracle with perfect information: once per household, whatever the others' forecast
+    perfect = [Scenario(o, "none") for o in occupancies]
+    prow, pframes, _ = batch(perfect)
+
+    def run_perfect():
+        with stage("chapter 12: oracle MPC with perfect information"):
+            return run_closed_loop(prow, target_weather(p), OracleMPC(p.loop.weights, knows_occupants=True),
+                                   loop, progress=progress, occupants=pframes)
+
+    res = cached_loop(loop_path(p, "inhabited-oracle-perfect", *key), run_perfect)
+    by_occ = {sc.occupancy: r for sc, r in split(res, perfect).items()}
+    for sc in scs:
+        out[(ORACLE_PERFECT, sc)] = by_occ[sc.occupancy]
     return out
 
 

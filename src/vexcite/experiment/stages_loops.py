@@ -67,7 +67,7 @@ class CopyJob(NamedTuple):
 
 def batched_loops(jobs: Sequence[CopyJob], controller: Callable[[list], object], targets, weather: Callable[[], dict],
                   loop: LoopSettings, *, progress: bool = True, plant=None, what: str = "closed loop",
-                  occupants=None) -> list:
+                  occupants=None, information=None) -> list:
     """The closed-loop results of ``jobs``, one copy of the targets each.
 
     Results are loaded where their files exist; the other jobs run together in one closed loop
@@ -75,8 +75,8 @@ def batched_loops(jobs: Sequence[CopyJob], controller: Callable[[list], object],
     ``controller([job.spec for each missing job])`` (e.g. one neural MPC through the stacked models),
     whose result is split into one result per copy, saved and reloaded. ``weather()`` gives the
     targets' weather (called only if something runs); ``plant``: the plant (None: built-in);
-    ``occupants``: the targets' households (see :func:`vexcite.mpc.loop.run_closed_loop`; the jobs'
-    keys must name them).
+    ``occupants``, ``information``: the targets' households and what the controllers are told of
+    each target (see :func:`vexcite.mpc.loop.run_closed_loop`; the jobs' keys must name them).
     """
     from vexcite.mpc.loop import run_closed_loop, save_loop, split_copies
 
@@ -88,7 +88,7 @@ def batched_loops(jobs: Sequence[CopyJob], controller: Callable[[list], object],
         todo = [jobs[i] for i in missing]
         with stage(f"{what}: {len(todo)} run{'s' if len(todo) > 1 else ''} in one batch"):
             res = run_closed_loop(targets, weather(), controller([j.spec for j in todo]), loop, progress=progress,
-                                  copies=len(todo), plant=plant, occupants=occupants)
+                                  copies=len(todo), plant=plant, occupants=occupants, information=information)
         return dict(zip(missing, split_copies(res, len(todo), names=[j.name for j in todo])))
 
     out = cached_together({i: j.path for i, j in enumerate(jobs)}, run, save_loop, lambda i, path: stored_loop(path))

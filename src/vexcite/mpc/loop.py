@@ -24,7 +24,7 @@ import pandas as pd
 
 from vexcite import progress as progress_bars
 from vexcite.control import comfort_band_seconds, epoch_seconds
-from vexcite.forecasts import Forecast, Information, NoisyThermometer
+from vexcite.forecasts import Forecast, Information, NoisyThermometer, information_rows
 from vexcite.io import optional_field
 from vexcite.mpc.controllers import (ControllerKind, LinearMPC, LoopController, LoopHistory, NeuralMPC, OracleMPC,
                                      PIBaseline, StandardOperationBaseline, StandardOperationWarmup, StepContext)
@@ -89,7 +89,8 @@ class LoopSettings:
 
 def run_closed_loop(targets, weather, controller: LoopController, settings: LoopSettings = LoopSettings(),
                     progress: bool = False, copies: int = 1,
-                    plant: BuiltInPlant | FMUPlant | None = None, occupants=None) -> LoopResult:
+                    plant: BuiltInPlant | FMUPlant | None = None, occupants=None,
+                    information=None) -> LoopResult:
     """Run ``controller`` in closed loop on all ``targets`` (paper §2.4).
 
     The targets warm up under standard operation from ``settings.warmup_start`` (every state at
@@ -127,6 +128,9 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
         window openings act on the plant; no controller is told of them (the controllers'
         measurements and the oracle's state see their effect), except an
         ``OracleMPC(knows_occupants=True)``, which plans with the gains of its horizon.
+    information : list of Information, optional
+        What the controllers are told about each target (one per target, every copy the same), in
+        place of ``settings.information``: scenarios of several forecast levels in one batch.
         None: empty houses with closed windows, the paper's setting. Each copy of the targets has
         the same households.
 
@@ -177,20 +181,34 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
             raise ValueError(f"occupants must be one occupancy frame or a list of one per target ({n_base}), got "
                              f"a list of {len(occupants)}")
         occupants = list(occupants) * int(copies)
+    if information is not None:
+        information = information_rows(information, n_base)
     with plant.open(blds, weather, w0, sim_end, substeps=s.substeps, occupants=occupants) as sim:
-        return _run(sim, blds, n_base, int(copies), controller, s, start, end, progress, plant.name)
+        return _run(sim, blds, n_base, int(copies), controller, s, start, end, progress, plant.name,
+                    information or information_rows(s.information, n_base))
+
+
+def _told_extra(told: list[Information]) -> dict:
+    """What the result records of the controllers' information (nothing where it was perfect)."""
+    if all(i.perfect for i in told):
+        return {}
+    if all(i == told[0] for i in told):
+        return {"information": asdict(told[0])}
+    return {"information": [asdict(i) for i in told]}
 
 
 def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings, start, end, progress,
-         plant_name) -> LoopResult:
+         plant_name, told: list[Information]) -> LoopResult:
     """The loop itself, on an opened plant (see :func:`run_closed_loop`)."""
-    told = s.information  # what the controllers are told
-    hist = LoopHistory(sim, measured=told.sensor_noise_K > 0)
-    forecast = None if told.forecast == "none" else Forecast(told, n_base, copies)
+    # what the controllers are told about each target
+    noise_sd = np.array([i.sensor_noise_K for i in told])
+    noisy_sensor, seed = bool(noise_sd.max() > 0), told[0].seed
+    hist = LoopHistory(sim, measured=noisy_sensor)
+    forecast = None if all(i.forecast == "none" for i in told) else Forecast(told, n_base, copies)
 
     def read(T, k):  # the thermometer's reading at the end of step k, for the controllers' history
-        if told.sensor_noise_K > 0:
-            e = np.random.default_rng([told.seed, int(k), 13]).standard_normal(n_base) * told.sensor_noise_K
+        if noisy_sensor:
+            e = np.random.default_rng([seed, int(k), 13]).standard_normal(n_base) * noise_sd
             hist.T_measured[:, k] = T + np.tile(e, copies)
     k0 = sim.step_index(start)
     k1 = sim.step_index(end)
@@ -202,8 +220,7 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
     # December: standard operation, each target on its own schedule (the same in every copy)
     std = StandardOperationWarmup(n_base, s.schedule_seed, copies)
     def noisy(law, stream):
-        return NoisyThermometer(law, told.sensor_noise_K, told.seed, n_base, copies, stream) \
-            if told.sensor_noise_K > 0 else law
+        return NoisyThermometer(law, noise_sd, seed, n_base, copies, stream) if noisy_sensor else law
 
     warmup_law = noisy(std.p_law, 0)
     for k in range(k0):
@@ -260,4 +277,4 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
                                "Q_dif": hist.Q_dif, "index": sim.index,
                                "schedule": std.schedule},
                       k0=k0, extra={"thetas": getattr(controller, "thetas", None), "fallback_rows": fb_rows,
-                                    "plant": plant_name, **({} if told.perfect else {"information": asdict(told)})})
+                                    "plant": plant_name, **_told_extra(told)})
