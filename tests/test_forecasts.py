@@ -102,3 +102,21 @@ def test_scenarios_of_several_levels_in_one_batch(bldg_A, bldg_C, weather_AC):
         run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), S, information=[high])
     with pytest.raises(ValueError, match="share one seed"):
         run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), S, information=[high, Information(seed=4)])
+
+
+def test_scenarios_as_copies_start_from_the_same_december(bldg_A, bldg_C, weather_AC):
+    """Copies of the targets with their own information per row: each copy as a loop of its own,
+    the random parts drawn per target; nested splits keep the whole batch's row count."""
+    from vexcite.mpc.results import split_copies
+
+    high = Information("high", 0.2, seed=3)
+    infos = [Information(seed=3)] * 2 + [high] * 2
+    both = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), S, copies=2, information=infos)
+    perfect = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), S)
+    alone = run_closed_loop([bldg_A, bldg_C], weather_AC, PIBaseline(), dataclasses.replace(S, information=high))
+    np.testing.assert_array_equal(both.T[:2], perfect.T)
+    np.testing.assert_array_equal(both.T[2:], alone.T)
+    first, second = split_copies(both, 2)
+    assert "information" not in first.extra and second.extra["information"]["forecast"] == "high"
+    inner = split_copies(second, 2)[1]
+    assert inner.extra["batch_rows"] == 4 and len(inner.ids) == 1

@@ -90,19 +90,20 @@ class Forecast:
     Parameters
     ----------
     information : Information or sequence of Information
-        What the controllers are told: one for every target, or one per target (the levels may
-        differ; the seed must be the same).
+        What the controllers are told: one for every row, or one per row of the batch
+        (``copies x n_targets``, copy-major; the levels may differ, the seed must be the same).
     n_targets : int
         Targets of the loop (the rows of one copy).
     copies : int
-        Copies of the targets in the batch (row ``c * n_targets + i`` gets target i's errors).
+        Copies of the targets in the batch: row ``c * n_targets + i`` gets target i's error paths,
+        scaled by its own level.
     """
 
     def __init__(self, information, n_targets: int, copies: int = 1):
-        infos = information_rows(information, n_targets)
-        self.info = infos[0]
         self.n, self.copies = int(n_targets), int(copies)
-        self.sd_T = np.array([LEVELS[i.forecast][0] for i in infos])  # (n_targets,)
+        infos = information_rows(information, self.n * self.copies)
+        self.info = infos[0]
+        self.sd_T = np.array([LEVELS[i.forecast][0] for i in infos])  # (rows,)
         self.sd_rel = np.array([LEVELS[i.forecast][1] for i in infos])
         self._perfect = all(i.forecast == "none" for i in infos)
         self._cache: tuple[int, int, np.ndarray, np.ndarray] | None = None
@@ -123,8 +124,8 @@ class Forecast:
         kappa = np.sqrt((1.0 - LEAD_RHO ** 2) / (1.0 - LEAD_RHO ** (2 * _DAY)))  # sd 1 at 24 h
         z = rng.standard_normal((2, self.n, H)) * kappa
         paths = lfilter([1.0], [1.0, -LEAD_RHO], z, axis=2)
-        dT = np.tile(paths[0] * self.sd_T[:, None], (self.copies, 1))
-        rel = np.tile(paths[1] * self.sd_rel[:, None], (self.copies, 1))
+        dT = np.tile(paths[0], (self.copies, 1)) * self.sd_T[:, None]
+        rel = np.tile(paths[1], (self.copies, 1)) * self.sd_rel[:, None]
         self._cache = (k, H, dT, rel)
         return dT, rel
 
@@ -188,17 +189,17 @@ def information_rows(information, n_targets: int) -> list[Information]:
 class NoisyThermometer:
     """A sub-step control law that reads the air temperature through a noisy thermometer.
 
-    ``law(T + e, t)`` with ``e`` Gaussian of sd ``sd`` [K] (a number, or one per target), drawn per
+    ``law(T + e, t)`` with ``e`` Gaussian of sd ``sd`` [K] (a number, or one per row), drawn per
     call for each target and the same
     in every copy of it; the draws follow the calls, so two loops that call as often see the same noise
     (``stream`` tells apart the laws of one loop, e.g. its warm-up and its controller).
     """
 
     def __init__(self, law, sd, seed: int, n_targets: int, copies: int = 1, stream: int = 0):
-        self.law, self.sd = law, np.broadcast_to(np.asarray(sd, float), (int(n_targets),))
+        self.law, self.sd = law, np.broadcast_to(np.asarray(sd, float), (int(n_targets) * int(copies),))
         self.n, self.copies = int(n_targets), int(copies)
         self.rng = np.random.default_rng([int(seed), 11, int(stream)])
 
     def __call__(self, T, t):
-        e = np.tile(self.rng.standard_normal(self.n) * self.sd, self.copies)
+        e = np.tile(self.rng.standard_normal(self.n), self.copies) * self.sd
         return self.law(T + e, t)

@@ -18,7 +18,10 @@ loop, keyed by the scenarios.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from typing import NamedTuple
+
+import numpy as np
 
 import pandas as pd
 
@@ -26,7 +29,7 @@ from vexcite.evaluation import bootstrap_ci_seeds, cost_rows
 from vexcite.experiment import (BaselineSpec, CopyJob, Profile, batched_loops, beyond_plan, cached_loop, config_label,
                                 get_profile, lever_configurations, lever_controller, loop_path, populations,
                                 target_weather)
-from vexcite.forecasts import Information
+from vexcite.forecasts import LEAD_RHO, LEVELS, Information
 from vexcite.kpis import kpi_rows
 from vexcite.mpc.loop import OracleMPC, run_closed_loop
 from vexcite.mpc.results import split_copies
@@ -73,65 +76,78 @@ def _information(p: Profile, level: str) -> Information:
     return Information(level, noise, p.inhabited.seed)
 
 
+def _fingerprint(frames: list[pd.DataFrame]) -> str:
+    """A content hash of occupancy frames (a cached result must not outlive a change of the generator)."""
+    h = hashlib.sha256()
+    for f in frames:
+        h.update(np.ascontiguousarray(f[["Q_int", "window"]].to_numpy(float)).tobytes())
+    return h.hexdigest()[:16]
+
+
 def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple[str, Scenario], object]:
-    """``{(controller label, scenario): LoopResult}`` of every controller in every scenario."""
+    """``{(controller label, scenario): LoopResult}`` of every controller in every scenario.
+
+    The scenarios are copies of the targets in one batch per controller (copy s is scenario s), so
+    every scenario of a target starts from the same December (schedule, forecast errors and
+    thermometer noise are drawn per target, scaled by each scenario's level).
+    """
     p = get_profile(profile)
     plan = p.inhabited
+    by_name = {lv.name: lv for lv in p.beyond.levers}
+    unknown = [n for n in plan.levers if n not in by_name]
+    if unknown:
+        raise ValueError(f"inhabited.levers names {unknown}, which are not chapter 10 levers of profile {p.name!r}")
+    if any(by_name[n].trust for n in plan.levers):
+        raise ValueError("chapter 12 runs its scenarios as copies of the targets in one batch; levers with a trust "
+                         f"region ({[n for n in plan.levers if by_name[n].trust]}) are not supported there")
     _, tgt = populations(p)
     n = len(tgt)
     loop = p.loop if plan.end is None else dataclasses.replace(p.loop, end=plan.end)
-    configs = lever_configurations(p, plan.levers, progress=progress)
-    mpc_plan = beyond_plan(p)
-    out: dict = {}
-    if any(c.lever.trust for c in configs):
-        raise ValueError(f"chapter 12 runs households as rows of one batch; levers with a trust region "
-                         f"({[c.lever.name for c in configs if c.lever.trust]}) are not supported there")
     scs = scenarios(p)
     occupancies = list(dict.fromkeys(sc.occupancy for sc in scs))
     frames_of = {o: households(p, o) for o in occupancies}
-
-    def batch(group: list[Scenario]):
-        """Every (scenario, target) of ``group`` a row: the rows, their households and information."""
-        rows = pd.concat([tgt] * len(group), ignore_index=True)
-        frames = [f for sc in group for f in frames_of[sc.occupancy]]
-        infos = [_information(p, sc.level) for sc in group for _ in range(n)]
-        return rows, frames, infos
+    frames = [f for sc in scs for f in frames_of[sc.occupancy]]  # one per row: scenario-major
+    infos = [_information(p, sc.level) for sc in scs for _ in range(n)]
+    told = {"levels": LEVELS, "lead_rho": LEAD_RHO, "noise": plan.sensor_noise_K, "seed": plan.seed}
+    key = ["inhabited", [tuple(sc) for sc in scs], plan.end, told, _fingerprint(frames)]
+    out: dict = {}
 
     def split(res, group):
         return dict(zip(group, split_copies(res, len(group))))
 
-    key = ["inhabited", [tuple(sc) for sc in scs], dataclasses.asdict(plan)]
-    rows, frames, infos = batch(scs)
-    for kind in ("pi", "oracle", "linear"):  # every scenario in one closed loop per controller
+    for kind in ("pi", "oracle", "linear"):
         spec = BaselineSpec(kind)
 
         def run(spec=spec):
             with stage(f"chapter 12: {spec.label}, {len(scs)} scenarios"):
-                return run_closed_loop(rows, target_weather(p), spec.build(p.loop.weights), loop, progress=progress,
-                                       occupants=frames, information=infos)
+                return run_closed_loop(tgt, target_weather(p), spec.build(p.loop.weights), loop, progress=progress,
+                                       copies=len(scs), occupants=frames, information=infos)
 
         res = cached_loop(loop_path(p, f"inhabited-{kind}", *key), run)
         label = ORACLE_SAME if kind == "oracle" else spec.label
         for sc, r in split(res, scs).items():
             out[(label, sc)] = r
+    configs = lever_configurations(p, plan.levers, progress=progress)
+    mpc_plan = beyond_plan(p)
     names = [c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})" for c in configs]
     jobs = [CopyJob(loop_path(p, f"inhabited-{config_label(c.seed)}", *key, c.lever.settings(),
                               [m.path.name for m in c.members], mpc_plan), name, c)
             for name, c in zip(names, configs)]
     results = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"zero-shot MPC ({len(cs)} configurations)"),
-                            rows, lambda: target_weather(p), loop, progress=progress, occupants=frames,
-                            information=infos, what=f"chapter 12: zero-shot MPCs, {len(scs)} scenarios")
+                            tgt, lambda: target_weather(p), loop, progress=progress, occupants=frames,
+                            information=infos, blocks=len(scs),
+                            what=f"chapter 12: zero-shot MPCs, {len(scs)} scenarios")
     for name, res in zip(names, results):
         for sc, r in split(res, scs).items():
             out[(name, sc)] = r
     # the oracle with perfect information: once per household, whatever the others' forecast
     perfect = [Scenario(o, "none") for o in occupancies]
-    prow, pframes, _ = batch(perfect)
+    pframes = [f for o in occupancies for f in frames_of[o]]
 
     def run_perfect():
         with stage("chapter 12: oracle MPC with perfect information"):
-            return run_closed_loop(prow, target_weather(p), OracleMPC(p.loop.weights, knows_occupants=True),
-                                   loop, progress=progress, occupants=pframes)
+            return run_closed_loop(tgt, target_weather(p), OracleMPC(p.loop.weights, knows_occupants=True), loop,
+                                   progress=progress, copies=len(perfect), occupants=pframes)
 
     res = cached_loop(loop_path(p, "inhabited-oracle-perfect", *key), run_perfect)
     by_occ = {sc.occupancy: r for sc, r in split(res, perfect).items()}
@@ -141,28 +157,39 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
 
 
 def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
-    """One row per (controller, scenario, target): the paper's cost and BOPTEST's KPIs."""
+    """One row per (controller, seed, scenario, target): the paper's cost and BOPTEST's KPIs. A lever
+    run with several seeds has one row per seed (``seed``; -1 for the others)."""
     p = get_profile(profile)
     _, tgt = populations(p)
     rows = []
     for (label, sc), r in inhabited_loops(p, progress).items():
-        labels = {"controller": label, "occupancy": sc.occupancy, "forecast": sc.level}
+        name, seed = _seed_of(label)
+        labels = {"controller": name, "seed": seed, "occupancy": sc.occupancy, "forecast": sc.level}
         cost = cost_rows(r, p.loop.weights, labels=labels)
         kp = kpi_rows(r, tgt)
         rows += [{**c, **{k: v for k, v in k_.items() if k != "target"}} for c, k_ in zip(cost, kp)]
     return pd.DataFrame(rows)
 
 
+def _seed_of(label: str) -> tuple[str, int]:
+    """``"<lever> (seed 3)"`` -> (lever, 3); any other label -> (label, -1)."""
+    if label.endswith(")") and " (seed " in label:
+        name, seed = label[:-1].rsplit(" (seed ", 1)
+        return name, int(seed)
+    return label, -1
+
+
 def gaps_to_oracle(costs: pd.DataFrame) -> pd.DataFrame:
     """Each controller's cost above the certainty-equivalent oracle's in each scenario [%], with a 95 %
-    bootstrap interval over the targets (and the seeds of a controller run with several)."""
+    bootstrap interval over the targets and, for a controller run with several seeds, over its seeds
+    together (:func:`vexcite.evaluation.bootstrap_ci_seeds`)."""
     out = []
     for (occ, level), g in costs.groupby(["occupancy", "forecast"], sort=False):
-        piv = g.pivot_table(index="target", columns="controller", values="total", sort=False)
-        ref = piv[ORACLE_SAME].to_numpy()
-        for ctrl in piv.columns:
-            est, lo, hi = bootstrap_ci_seeds(ref, piv[ctrl].to_numpy())
-            out.append({"occupancy": occ, "forecast": level, "controller": ctrl, "total": float(piv[ctrl].mean()),
-                        "above CE oracle [%]": -100 * est, "95 % CI low": -100 * hi, "95 % CI high": -100 * lo,
-                        "targets": len(piv)})
+        ref = g[g.controller == ORACLE_SAME].set_index("target").total
+        for ctrl, gc in g.groupby("controller", sort=False):
+            model = gc.pivot_table(index="target", columns="seed", values="total").loc[ref.index]
+            est, lo, hi = bootstrap_ci_seeds(ref.to_numpy(), model.to_numpy())
+            out.append({"occupancy": occ, "forecast": level, "controller": ctrl, "seeds": model.shape[1],
+                        "total": float(model.to_numpy().mean()), "above CE oracle [%]": -100 * est,
+                        "95 % CI low": -100 * hi, "95 % CI high": -100 * lo, "targets": len(ref)})
     return pd.DataFrame(out)

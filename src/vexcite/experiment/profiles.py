@@ -362,6 +362,23 @@ class InhabitedPlan:
     #: seed of the households and of the forecast errors and noise
     seed: int = 0
 
+    def __post_init__(self):
+        from vexcite.forecasts import FORECAST_LEVELS
+        from vexcite.occupants import HOUSEHOLD_TYPES
+
+        if not self.levels and not self.households:
+            raise ValueError("inhabited: levels and households are both empty; give at least one scenario")
+        bad = [h for h in self.households if h not in HOUSEHOLD_TYPES]
+        if bad:
+            raise ValueError(f"inhabited.households must be household types {list(HOUSEHOLD_TYPES)}, got {bad}")
+        bad = [lv for lv in (*self.levels, self.occupied_level) if lv not in FORECAST_LEVELS]
+        if bad:
+            raise ValueError(f"inhabited levels must be among {list(FORECAST_LEVELS)}, got {bad}")
+        if not (isinstance(self.sensor_noise_K, (int, float)) and 0 <= self.sensor_noise_K <= 2):
+            raise ValueError(f"inhabited.sensor_noise_K must be in [0, 2] K, got {self.sensor_noise_K!r}")
+        if not self.levers:
+            raise ValueError("inhabited.levers must name at least one chapter 10 lever")
+
 
 # ---------------------------------------------------------------------------------------------
 # The profile

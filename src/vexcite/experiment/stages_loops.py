@@ -67,7 +67,7 @@ class CopyJob(NamedTuple):
 
 def batched_loops(jobs: Sequence[CopyJob], controller: Callable[[list], object], targets, weather: Callable[[], dict],
                   loop: LoopSettings, *, progress: bool = True, plant=None, what: str = "closed loop",
-                  occupants=None, information=None) -> list:
+                  occupants=None, information=None, blocks: int = 1) -> list:
     """The closed-loop results of ``jobs``, one copy of the targets each.
 
     Results are loaded where their files exist; the other jobs run together in one closed loop
@@ -77,6 +77,9 @@ def batched_loops(jobs: Sequence[CopyJob], controller: Callable[[list], object],
     targets' weather (called only if something runs); ``plant``: the plant (None: built-in);
     ``occupants``, ``information``: the targets' households and what the controllers are told of
     each target (see :func:`vexcite.mpc.loop.run_closed_loop`; the jobs' keys must name them).
+    ``blocks``: each job's result holds ``blocks`` copies of the targets (scenarios), and
+    ``occupants``/``information`` then give one entry per row of a job (``blocks`` x targets); every
+    job gets the same.
     """
     from vexcite.mpc.loop import run_closed_loop, save_loop, split_copies
 
@@ -87,8 +90,12 @@ def batched_loops(jobs: Sequence[CopyJob], controller: Callable[[list], object],
     def run(missing: list[int]) -> dict:
         todo = [jobs[i] for i in missing]
         with stage(f"{what}: {len(todo)} run{'s' if len(todo) > 1 else ''} in one batch"):
+            per_job = len(todo) if blocks > 1 else 1  # per-row entries of one job, repeated for every job
             res = run_closed_loop(targets, weather(), controller([j.spec for j in todo]), loop, progress=progress,
-                                  copies=len(todo), plant=plant, occupants=occupants, information=information)
+                                  copies=len(todo) * blocks, plant=plant,
+                                  occupants=occupants if occupants is None or blocks == 1 else list(occupants) * per_job,
+                                  information=information if information is None or blocks == 1
+                                  else list(information) * per_job)
         return dict(zip(missing, split_copies(res, len(todo), names=[j.name for j in todo])))
 
     out = cached_together({i: j.path for i, j in enumerate(jobs)}, run, save_loop, lambda i, path: stored_loop(path))

@@ -123,16 +123,19 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
         FMU plant the oracle MPC predicts with the built-in model of the same buildings, from the
         FMU's state (see :class:`vexcite.sim.plant.CoupledFMU`). ``extra["plant"]`` of the result
         names it.
-    occupants : occupancy frame, list of them (one per target) or None
+    occupants : occupancy frame, list of them (one per target, or one per row of the batch) or None
         The households living in the targets (:mod:`vexcite.occupants`): their internal gains and
         window openings act on the plant; no controller is told of them (the controllers'
         measurements and the oracle's state see their effect), except an
         ``OracleMPC(knows_occupants=True)``, which plans with the gains of its horizon.
     information : list of Information, optional
-        What the controllers are told about each target (one per target, every copy the same), in
-        place of ``settings.information``: scenarios of several forecast levels in one batch.
-        None: empty houses with closed windows, the paper's setting. Each copy of the targets has
-        the same households.
+        What the controllers are told, in place of ``settings.information``: one per target (every
+        copy the same) or one per row (each copy its own: scenarios of several forecast levels in one
+        batch). The random parts (forecast errors, thermometer noise, like the December schedules)
+        are drawn per target, so every copy of a target sees the same draws, scaled by its row's level.
+        None: empty houses with closed windows, the paper's setting. A list of one per target gives
+        every copy the same households; a list of one per row (``copies`` x targets, copy-major)
+        gives each copy its own (scenarios of one target population in one batch).
 
     Returns
     -------
@@ -177,15 +180,18 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
         raise ValueError(f"need warmup_start <= start < end, got {w0}, {start}, {end}")
     sim_end = end + pd.Timedelta(seconds=STEP_S * s.horizon)
     if isinstance(occupants, (list, tuple)):
-        if len(occupants) != n_base:
-            raise ValueError(f"occupants must be one occupancy frame or a list of one per target ({n_base}), got "
-                             f"a list of {len(occupants)}")
-        occupants = list(occupants) * int(copies)
+        if len(occupants) not in (n_base, n_base * copies):
+            raise ValueError(f"occupants must be one occupancy frame or a list of one per target ({n_base}) or per "
+                             f"row ({n_base * copies}), got a list of {len(occupants)}")
+        occupants = list(occupants) * (int(copies) if len(occupants) == n_base else 1)
     if information is not None:
-        information = information_rows(information, n_base)
+        information = list(information) if isinstance(information, (list, tuple)) else information
+        if isinstance(information, list) and len(information) == n_base and copies > 1:
+            information = information * int(copies)
+        information = information_rows(information, n_base * int(copies))
     with plant.open(blds, weather, w0, sim_end, substeps=s.substeps, occupants=occupants) as sim:
         return _run(sim, blds, n_base, int(copies), controller, s, start, end, progress, plant.name,
-                    information or information_rows(s.information, n_base))
+                    information or information_rows(s.information, n_base * int(copies)))
 
 
 def _told_extra(told: list[Information]) -> dict:
@@ -200,7 +206,7 @@ def _told_extra(told: list[Information]) -> dict:
 def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings, start, end, progress,
          plant_name, told: list[Information]) -> LoopResult:
     """The loop itself, on an opened plant (see :func:`run_closed_loop`)."""
-    # what the controllers are told about each target
+    # what the controllers are told about each row (drawn per target, scaled per row)
     noise_sd = np.array([i.sensor_noise_K for i in told])
     noisy_sensor, seed = bool(noise_sd.max() > 0), told[0].seed
     hist = LoopHistory(sim, measured=noisy_sensor)
@@ -208,8 +214,8 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
 
     def read(T, k):  # the thermometer's reading at the end of step k, for the controllers' history
         if noisy_sensor:
-            e = np.random.default_rng([seed, int(k), 13]).standard_normal(n_base) * noise_sd
-            hist.T_measured[:, k] = T + np.tile(e, copies)
+            e = np.random.default_rng([seed, int(k), 13]).standard_normal(n_base)
+            hist.T_measured[:, k] = T + np.tile(e, copies) * noise_sd
     k0 = sim.step_index(start)
     k1 = sim.step_index(end)
     need = max(s.lookback, controller.warmup_steps(s))

@@ -187,9 +187,25 @@ def split_copies(result: LoopResult, copies: int, names: list[str] | None = None
             controller=names[c] if names else result.controller, ids=result.ids[sl], index=result.index,
             T=result.T[sl], u=result.u[sl], u2=result.u2[sl], T_low=result.T_low, T_up=result.T_up,
             predictions=None if result.predictions is None else result.predictions[sl],
-            seconds=result.seconds, fallbacks=int(np.asarray(result.extra.get("fallback_rows", np.zeros(N)))[sl].sum())
+            seconds=result.seconds, fallbacks=int(np.asarray(result.extra["fallback_rows"])[sl].sum())
             if "fallback_rows" in result.extra else result.fallbacks,
             history=h, k0=result.k0,
-            extra={"batch_rows": N, "copies": copies, "plant": result.extra.get("plant", "built-in simulator"),
-                   **({"information": result.extra["information"]} if "information" in result.extra else {})}))
+            extra={"batch_rows": int(result.extra.get("batch_rows", N)), "copies": copies,
+                   "plant": result.extra.get("plant", "built-in simulator"),
+                   **({"fallback_rows": np.asarray(result.extra["fallback_rows"])[sl]}
+                      if "fallback_rows" in result.extra else {}),
+                   **_part_information(result.extra.get("information"), sl, N)}))
     return out
+
+
+def _part_information(info, sl: slice, N: int) -> dict:
+    """The ``information`` entry of a split part: its rows' entries where the batch recorded one per
+    row (none where they were all perfect), else the batch's own."""
+    if info is None:
+        return {}
+    if isinstance(info, list) and len(info) == N:
+        part = info[sl]
+        if all(i.get("forecast") == "none" and not i.get("sensor_noise_K") for i in part):
+            return {}
+        return {"information": part[0] if all(i == part[0] for i in part) else part}
+    return {"information": info}
