@@ -94,3 +94,12 @@ def test_a_bundle_recorded_chapter_by_chapter_keeps_the_earlier_tables(store):
     manifest = json.loads((store / recorded.RECORDED_DIR / "smoke" / "manifest.json").read_text())
     assert manifest["tables"] == ["ch10_levers"]
     assert not (store / recorded.RECORDED_DIR / "smoke" / "table4_benchmarks.csv").exists()
+
+
+def test_the_committed_bundles_still_match_their_profiles():
+    """A change that alters a recorded profile's settings (or the key rule) marks its bundle stale in the
+    book; that must be a decision (re-record, or accept it here), never an accident of a new option."""
+    for name in ex.PROFILES:
+        b = recorded.load_bundle(name)
+        if b is not None:
+            assert not b.stale, f"data/recorded/{name} is stale: {b.stale_reason}"

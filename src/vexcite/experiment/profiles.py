@@ -435,7 +435,8 @@ class Profile:
         return dataclasses.asdict(self)
 
     def settings(self, *fields: str) -> dict:
-        """The named settings (all but ``name`` if none) as a plain dict: what a stage depends on.
+        """The named settings (all but ``name`` if none, the optional ones only where set) as a plain
+        dict: what a stage depends on.
 
         With ``weather_dir`` set, the dict also holds the content hashes of its weather files
         (``weather_files``), so results on real weather never mix with those on generated
@@ -444,7 +445,10 @@ class Profile:
         unknown = [f for f in fields if f not in {g.name for g in dataclasses.fields(self)}]
         if unknown:
             raise ValueError(f"Profile has no settings {unknown}")
-        names = fields or sorted(f.name for f in dataclasses.fields(self))
+        # all settings: the optional ones (options added after results existed) only where they are set,
+        # so adding an option does not change the key of a profile that does not use it
+        names = fields or sorted(f.name for f in dataclasses.fields(self)
+                                 if not (f.metadata.get("omit_default") and getattr(self, f.name) == f.default))
         d = {k: settings_dict(getattr(self, k)) for k in names if k not in ("name", "weather_dir")}
         if self.weather_dir is not None:
             d["weather_files"] = weather_fingerprint(self.weather_dir)
