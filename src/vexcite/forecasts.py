@@ -28,6 +28,7 @@ with an exact thermometer: the plant is affected through what the controllers do
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +36,7 @@ import numpy as np
 from vexcite.checks import integer, real_number
 
 __all__ = ["FORECAST_LEVELS", "LEVELS", "LEAD_RHO", "Information", "Forecast", "NoisyThermometer",
-           "error_sd", "perturb_weather", "perturb_inputs", "information_rows"]
+           "error_sd", "perturb_weather", "perturb_inputs", "information_rows", "information_record"]
 
 #: the forecast levels, from perfect to poor
 FORECAST_LEVELS = ("none", "low", "medium", "high")
@@ -184,6 +185,16 @@ def information_rows(information, n_targets: int) -> list[Information]:
     if len({i.seed for i in infos}) > 1:
         raise ValueError(f"information: the targets' entries must share one seed, got seeds {sorted({i.seed for i in infos})}")
     return infos
+
+
+def information_record(rows: list) -> dict:
+    """What a closed-loop result records of its controllers' information: ``{}`` where every row's
+    was perfect, ``{"information": one dict}`` where all rows had the same, else one dict per row.
+    ``rows``: :class:`Information` objects or their dicts."""
+    dicts = [dataclasses.asdict(i) if isinstance(i, Information) else dict(i) for i in rows]
+    if all(d.get("forecast") == "none" and not d.get("sensor_noise_K") for d in dicts):
+        return {}
+    return {"information": dicts[0] if all(d == dicts[0] for d in dicts) else dicts}
 
 
 class NoisyThermometer:

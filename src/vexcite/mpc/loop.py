@@ -24,7 +24,7 @@ import pandas as pd
 
 from vexcite import progress as progress_bars
 from vexcite.control import comfort_band_seconds, epoch_seconds
-from vexcite.forecasts import Forecast, Information, NoisyThermometer, information_rows
+from vexcite.forecasts import Forecast, Information, NoisyThermometer, information_record, information_rows
 from vexcite.io import optional_field
 from vexcite.mpc.controllers import (ControllerKind, LinearMPC, LoopController, LoopHistory, NeuralMPC, OracleMPC,
                                      PIBaseline, StandardOperationBaseline, StandardOperationWarmup, StepContext)
@@ -194,15 +194,6 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
                     information or information_rows(s.information, n_base * int(copies)))
 
 
-def _told_extra(told: list[Information]) -> dict:
-    """What the result records of the controllers' information (nothing where it was perfect)."""
-    if all(i.perfect for i in told):
-        return {}
-    if all(i == told[0] for i in told):
-        return {"information": asdict(told[0])}
-    return {"information": [asdict(i) for i in told]}
-
-
 def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings, start, end, progress,
          plant_name, told: list[Information]) -> LoopResult:
     """The loop itself, on an opened plant (see :func:`run_closed_loop`)."""
@@ -283,4 +274,4 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
                                "Q_dif": hist.Q_dif, "index": sim.index,
                                "schedule": std.schedule},
                       k0=k0, extra={"thetas": getattr(controller, "thetas", None), "fallback_rows": fb_rows,
-                                    "plant": plant_name, **_told_extra(told)})
+                                    "plant": plant_name, **information_record(told)})

@@ -199,13 +199,12 @@ def split_copies(result: LoopResult, copies: int, names: list[str] | None = None
 
 
 def _part_information(info, sl: slice, N: int) -> dict:
-    """The ``information`` entry of a split part: its rows' entries where the batch recorded one per
-    row (none where they were all perfect), else the batch's own."""
+    """The ``information`` entry of a split part: its own rows' where the batch recorded one per row,
+    else the batch's own (see :func:`vexcite.forecasts.information_record`)."""
+    from vexcite.forecasts import information_record
+
     if info is None:
         return {}
     if isinstance(info, list) and len(info) == N:
-        part = info[sl]
-        if all(i.get("forecast") == "none" and not i.get("sensor_noise_K") for i in part):
-            return {}
-        return {"information": part[0] if all(i == part[0] for i in part) else part}
+        return information_record(info[sl])
     return {"information": info}
