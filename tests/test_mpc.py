@@ -53,13 +53,30 @@ class AffinePredictor(torch.nn.Module):
         return torch.einsum("nij,nj->ni", self.G.to(u.dtype), u) + self.c.to(u.dtype)
 
 
+def test_qp_in_blocks_equals_one_problem_to_its_tolerance(problem):
+    """Independent OSQP problems of a few buildings each: the same optimum, each block's own status."""
+    G, c, lo, hi, up = problem
+    one, _ = QPMPC(4).solve(G, c, lo, hi, up)
+    qp = QPMPC(4, rows_per_solve=3)
+    blocks, info = qp.solve(G, c, lo, hi, up)
+    assert len(qp.blocks) == 2 and info["status"] == "solved" and info["fallback"].shape == (4,)
+    np.testing.assert_allclose(blocks, one, atol=2e-3)
+    assert qp.last_solution.shape == (4, 2, 48) and qp.n_solves == 1
+    Gb = G.copy()
+    Gb[3, 5, 2] = np.nan  # a bad row falls back alone, in its own block
+    plan, info = qp.solve(Gb, c, lo, hi, up)
+    assert info["fallback"].tolist() == [False, False, False, True] and qp.n_fallback == 1
+    with pytest.raises(ValueError, match="rows_per_solve"):
+        QPMPC(4, rows_per_solve=0)
+
+
 def test_qp_optimum_respects_constraints(problem):
     G, c, lo, hi, up = problem
     qp = QPMPC(4)
     plan, info = qp.solve(G, c, lo, hi, up)
     assert info["status"] == "solved" and not info["fallback"].any()
     assert plan.min() >= 0 and plan.max() <= 1
-    z = qp._last_z.reshape(4, 2, 48)
+    z = qp.last_solution
     assert z[:, 1].min() >= -1e-6  # eps >= 0
     T = np.einsum("nij,nj->ni", G, plan) + c
     eps = np.maximum(0, np.maximum(lo - T, T - hi))

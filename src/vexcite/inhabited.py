@@ -36,11 +36,15 @@ from vexcite.mpc.results import split_copies
 from vexcite.occupants import empty_household, generate_household
 from vexcite.progress import stage
 
-__all__ = ["Scenario", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households", "inhabited_loops", "inhabited_costs",
+__all__ = ["QP_ROWS", "Scenario", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households", "inhabited_loops",
+           "inhabited_costs",
            "gaps_to_oracle"]
 
 #: the occupancy label of the empty house
 EMPTY = "empty"
+#: buildings per OSQP problem of the QP-based controllers (one problem of 224 rows iterates until its
+#: slowest building converges; problems of 8 were ~2.5x faster, costs within 1e-5 relative: benchmarks/qp.py)
+QP_ROWS = 8
 #: the label of the oracle MPC with perfect information
 ORACLE_PERFECT = "Oracle MPC, perfect information"
 #: the label of the certainty-equivalent oracle MPC (the others' information)
@@ -109,7 +113,7 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     frames = [f for sc in scs for f in frames_of[sc.occupancy]]  # one per row: scenario-major
     infos = [_information(p, sc.level) for sc in scs for _ in range(n)]
     told = {"levels": LEVELS, "lead_rho": LEAD_RHO, "noise": plan.sensor_noise_K, "seed": plan.seed}
-    key = ["inhabited", [tuple(sc) for sc in scs], plan.end, told, _fingerprint(frames)]
+    key = ["inhabited", [tuple(sc) for sc in scs], plan.end, told, _fingerprint(frames), {"rows_per_solve": QP_ROWS}]
     out: dict = {}
 
     def split(res, group):
@@ -120,8 +124,8 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
 
         def run(spec=spec):
             with stage(f"chapter 12: {spec.label}, {len(scs)} scenarios"):
-                return run_closed_loop(tgt, target_weather(p), spec.build(p.loop.weights), loop, progress=progress,
-                                       copies=len(scs), occupants=frames, information=infos)
+                return run_closed_loop(tgt, target_weather(p), spec.build(p.loop.weights, QP_ROWS), loop,
+                                       progress=progress, copies=len(scs), occupants=frames, information=infos)
 
         res = cached_loop(loop_path(p, f"inhabited-{kind}", *key), run)
         label = ORACLE_SAME if kind == "oracle" else spec.label
@@ -146,8 +150,9 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
 
     def run_perfect():
         with stage("chapter 12: oracle MPC with perfect information"):
-            return run_closed_loop(tgt, target_weather(p), OracleMPC(p.loop.weights, knows_occupants=True), loop,
-                                   progress=progress, copies=len(perfect), occupants=pframes)
+            return run_closed_loop(tgt, target_weather(p), OracleMPC(p.loop.weights, knows_occupants=True,
+                                                                     rows_per_solve=QP_ROWS),
+                                   loop, progress=progress, copies=len(perfect), occupants=pframes)
 
     res = cached_loop(loop_path(p, "inhabited-oracle-perfect", *key), run_perfect)
     by_occ = {sc.occupancy: r for sc, r in split(res, perfect).items()}

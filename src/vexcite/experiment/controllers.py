@@ -48,16 +48,17 @@ class BaselineSpec:
         """The start of its result file's name."""
         return self.kind
 
-    def build(self, weights: Weights):
-        """A fresh controller (the MPCs with the objective ``weights``)."""
+    def build(self, weights: Weights, rows_per_solve: int | None = None):
+        """A fresh controller (the MPCs with the objective ``weights``, their QPs in problems of
+        ``rows_per_solve`` buildings; None: one)."""
         from vexcite.mpc.loop import LinearMPC, OracleMPC, PIBaseline, StandardOperationBaseline
 
         if self.kind == "pi":
             return PIBaseline()
         if self.kind == "oracle":
-            return OracleMPC(weights)
+            return OracleMPC(weights, rows_per_solve=rows_per_solve)
         if self.kind == "linear":
-            return LinearMPC(weights)
+            return LinearMPC(weights, rows_per_solve=rows_per_solve)
         return StandardOperationBaseline()
 
 

@@ -279,9 +279,11 @@ class OracleMPC:
     name = "oracle MPC"
     kind = ControllerKind.MPC
 
-    def __init__(self, weights: Weights | None = None, knows_occupants: bool = False):
+    def __init__(self, weights: Weights | None = None, knows_occupants: bool = False, rows_per_solve: int | None = None):
         #: objective weights; None: the loop's ``settings.weights``
         self.weights = _weights(weights)
+        #: buildings per OSQP problem (None: all in one; see :class:`vexcite.mpc.qp.QPMPC`)
+        self.rows_per_solve = None if rows_per_solve is None else integer("rows_per_solve", rows_per_solve, lo=1)
         if not isinstance(knows_occupants, bool):
             raise TypeError(f"knows_occupants must be True or False, got {knows_occupants!r}")
         self.knows_occupants = knows_occupants
@@ -298,7 +300,8 @@ class OracleMPC:
                 raise ValueError("OracleMPC(knows_occupants=True) plans with the occupants' gains, but the closed "
                                  "loop has no occupants: give run_closed_loop(..., occupants=...), or "
                                  "knows_occupants=False")
-            self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights or c.settings.weights)
+            self.qp = QPMPC(c.sim.n, c.settings.horizon, self.weights or c.settings.weights,
+                            rows_per_solve=self.rows_per_solve)
         H = c.settings.horizon
         gains = c.sim.held_gains(c.k, H) if self.knows_occupants else None
         G, cc = self.plant.affine(c.sim.x, c.future_inputs(H), gains)
@@ -321,10 +324,12 @@ class LinearMPC:
     name = "linear MPC"
     kind = ControllerKind.MPC
 
-    def __init__(self, weights: Weights | None = None, fit_days: int = 12):
+    def __init__(self, weights: Weights | None = None, fit_days: int = 12, rows_per_solve: int | None = None):
         #: objective weights; None: the loop's ``settings.weights``
         self.weights = _weights(weights)
         self.fit_days = integer("fit_days", fit_days, lo=1)
+        #: buildings per OSQP problem (None: all in one; see :class:`vexcite.mpc.qp.QPMPC`)
+        self.rows_per_solve = None if rows_per_solve is None else integer("rows_per_solve", rows_per_solve, lo=1)
         self.qp = None
         self.model: ARXModel | None = None
         self.thetas: dict[int, np.ndarray] = {}  # step index of each fit -> coefficients
@@ -336,7 +341,7 @@ class LinearMPC:
     def step(self, c: StepContext) -> MPCStep:
         H = c.settings.horizon
         if self.qp is None:
-            self.qp = QPMPC(c.sim.n, H, self.weights or c.settings.weights)
+            self.qp = QPMPC(c.sim.n, H, self.weights or c.settings.weights, rows_per_solve=self.rows_per_solve)
         if self.model is None or (c.t % 86400.0) == 0.0:
             self.model = fit_arx(c.hist.series(c.k), c.k, self.fit_days * STEPS_PER_DAY)
             self.thetas[c.k] = self.model.theta.copy()

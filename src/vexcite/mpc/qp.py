@@ -26,11 +26,76 @@ import scipy.sparse as sp
 from vexcite.checks import finite_array, integer, real_number
 from vexcite.mpc.objective import Weights, band_rows
 
-__all__ = ["QPMPC"]
+__all__ = ["QPMPC", "OSQPBlock"]
 
 
 class QPMPC:
-    """Batched QP-based MPC for ``n`` buildings over ``horizon`` steps."""
+    """Batched QP-based MPC for ``n`` buildings over ``horizon`` steps.
+
+    ``rows_per_solve`` (None: all ``n``): the buildings are solved as independent OSQP problems of
+    at most this many buildings each. OSQP's termination test is global over one problem, so one
+    problem of many buildings iterates until its slowest building has converged; problems of a few
+    buildings each stop at their own pace (measured on chapter 12's 224 rows: 8 per problem ~2.5x
+    faster than one problem, every cost within 1e-5 relative; ``benchmarks/qp.py``). The default
+    stays one problem, as every stored result of chapters 4-11 was computed. A problem that does
+    not solve makes only its own buildings fall back. The other parameters are :class:`OSQPBlock`'s.
+    """
+
+    def __init__(self, n: int, horizon: int = 48, weights: Weights = Weights(), *, rows_per_solve: int | None = None,
+                 **osqp_settings):
+        n = integer("n", n, lo=1)
+        size = n if rows_per_solve is None else integer("rows_per_solve", rows_per_solve, lo=1)
+        self.n, self.H, self.w = n, integer("horizon", horizon, lo=1), weights
+        self.blocks = [(slice(a, min(n, a + size)), OSQPBlock(min(n, a + size) - a, horizon, weights, **osqp_settings))
+                       for a in range(0, n, size)]
+
+    @property
+    def n_fallback(self) -> int:
+        """Rows (building-steps) that fell back."""
+        return sum(b.n_fallback for _, b in self.blocks)
+
+    @property
+    def n_solves(self) -> int:
+        """Solves (of the whole batch)."""
+        return self.blocks[0][1].n_solves
+
+    @property
+    def last_solution(self) -> np.ndarray | None:
+        """The last solve's ``[u, eps]`` of every building (N, 2, H), or None where a block fell back."""
+        parts = [b.last_solution for _, b in self.blocks]
+        return None if any(z is None for z in parts) else np.concatenate(parts)
+
+    def solve(self, G, c, T_low, T_up, u_prev, u_fallback=None) -> tuple[np.ndarray, dict]:
+        """Optimal plans (N, H) and info for the predictor ``T_hat = G u + c`` (see
+        :meth:`OSQPBlock.solve`; ``info["status"]`` is the blocks' statuses joined where they differ,
+        ``iterations`` the most any block took)."""
+        if len(self.blocks) == 1:
+            return self.blocks[0][1].solve(G, c, T_low, T_up, u_prev, u_fallback)
+        N, H = self.n, self.H
+        G, c = np.asarray(G, float), np.asarray(c, float)
+        if G.shape != (N, H, H) or c.shape != (N, H):
+            raise ValueError(f"G must be ({N}, {H}, {H}) and c ({N}, {H}); got {G.shape}, {c.shape}")
+        T_low, T_up = band_rows("T_low", T_low, N, H), band_rows("T_up", T_up, N, H)
+        u_prev = finite_array("u_prev", np.asarray(u_prev, float).reshape(-1), shape=(N,), lo=0.0, hi=1.0)
+        if u_fallback is not None and np.shape(u_fallback) != (N, H):
+            raise ValueError(f"u_fallback must have shape ({N}, {H}), got {np.shape(u_fallback)}")
+        plans, fb, statuses, secs, its = [], [], [], 0.0, 0
+        for sl, block in self.blocks:
+            plan, info = block.solve(G[sl], c[sl], T_low[sl], T_up[sl], u_prev[sl],
+                                     None if u_fallback is None else np.asarray(u_fallback, float)[sl])
+            plans.append(plan)
+            fb.append(np.broadcast_to(np.asarray(info["fallback"], bool), (sl.stop - sl.start,)))
+            statuses.append(info["status"])
+            secs += info["seconds"]
+            its = max(its, info.get("iterations", 0))
+        status = statuses[0] if len(set(statuses)) == 1 else "; ".join(dict.fromkeys(statuses))
+        return np.concatenate(plans), {"status": status, "fallback": np.concatenate(fb), "seconds": secs,
+                                       "iterations": its}
+
+
+class OSQPBlock:
+    """One OSQP problem for ``n`` buildings over ``horizon`` steps (the block-diagonal QP of the
+    module docstring); :class:`QPMPC` holds one or several."""
 
     def __init__(self, n: int, horizon: int = 48, weights: Weights = Weights(), *,
                  eps_abs: float = 1e-5, eps_rel: float = 1e-5, max_iter: int = 10000,
@@ -86,6 +151,11 @@ class QPMPC:
         self.n_fallback = 0
         self.n_solves = 0
         self._iterations = 0
+
+    @property
+    def last_solution(self) -> np.ndarray | None:
+        """The last solve's ``[u, eps]`` of every building (n, 2, H), or None where it fell back."""
+        return None if self._last_z is None else self._last_z.reshape(self.n, 2, self.H)
 
     def _coo_values(self, G: np.ndarray) -> np.ndarray:
         H, N = self.H, self.n
