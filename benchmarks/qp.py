@@ -20,7 +20,6 @@ import numpy as np
 from vexcite import experiment as ex
 from vexcite import inhabited as ih
 from vexcite.evaluation import costs
-from vexcite.forecasts import Information
 from vexcite.mpc.loop import LinearMPC, run_closed_loop
 
 
@@ -33,11 +32,9 @@ def main() -> None:
     _, tgt = ex.populations(p)
     W = ex.target_weather(p)
     loop = dataclasses.replace(p.loop, end=a.end)
-    plan = p.inhabited
     scs = ih.scenarios(p)
     occupants = [f for sc in scs for f in ih.households(p, sc.occupancy)]
-    told = [Information(sc.level, 0.0 if sc.level == "none" else plan.sensor_noise_K, plan.seed)
-            for sc in scs for _ in range(len(tgt))]
+    told = [ih.scenario_information(p, sc.level) for sc in scs for _ in range(len(tgt))]
     rows = len(tgt) * len(scs)
     out = {}
     for per in (None, 32, 8, 1):

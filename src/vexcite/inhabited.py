@@ -36,7 +36,8 @@ from vexcite.mpc.results import split_copies
 from vexcite.occupants import empty_household, generate_household
 from vexcite.progress import stage
 
-__all__ = ["QP_ROWS", "Scenario", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households", "inhabited_loops",
+__all__ = ["QP_ROWS", "Scenario", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
+           "scenario_information", "inhabited_loops",
            "inhabited_costs",
            "gaps_to_oracle"]
 
@@ -75,7 +76,10 @@ def households(profile: str | Profile, kind: str) -> list[pd.DataFrame]:
     return [generate_household(kind, seed=p.inhabited.seed * 10_000 + i) for i in range(p.n_targets)]
 
 
-def _information(p: Profile, level: str) -> Information:
+def scenario_information(profile: str | Profile, level: str) -> Information:
+    """What the controllers are told in a scenario of forecast ``level``: that forecast, and the
+    plan's thermometer noise wherever the forecast is imperfect."""
+    p = get_profile(profile)
     noise = 0.0 if level == "none" else p.inhabited.sensor_noise_K
     return Information(level, noise, p.inhabited.seed)
 
@@ -111,7 +115,7 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     occupancies = list(dict.fromkeys(sc.occupancy for sc in scs))
     frames_of = {o: households(p, o) for o in occupancies}
     frames = [f for sc in scs for f in frames_of[sc.occupancy]]  # one per row: scenario-major
-    infos = [_information(p, sc.level) for sc in scs for _ in range(n)]
+    infos = [scenario_information(p, sc.level) for sc in scs for _ in range(n)]
     told = {"levels": LEVELS, "lead_rho": LEAD_RHO, "noise": plan.sensor_noise_K, "seed": plan.seed}
     key = ["inhabited", [tuple(sc) for sc in scs], plan.end, told, _fingerprint(frames), {"rows_per_solve": QP_ROWS}]
     out: dict = {}
