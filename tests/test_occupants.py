@@ -197,3 +197,18 @@ def test_a_short_profile_table_is_left_to_repeat(tmp_path):
     day.write_text("#1\ndouble heatGain(3,2)\n0\t100\n720\t300\n1435\t100\n")
     rows = np.loadtxt(write_year_closed_profile(day, "heatGain", tmp_path / "out.txt", time_unit_s=60.0), skiprows=2)
     np.testing.assert_array_equal(rows, [[0, 100], [720, 300], [1435, 100]])
+
+
+def test_airing_intervals_are_those_with_a_window_open():
+    """Chapter 12 leaves the airing's discomfort out on the intervals with a window open at some time."""
+    from vexcite.inhabited import airing_intervals, gaps_to_oracle
+
+    index = pd.date_range("2025-01-01", "2025-01-03", freq="15min", inclusive="left")
+    occ = household(window_hours=(8,))
+    occ.loc["2025-01-01 09:05":"2025-01-01 09:09", "window"] = 0.5  # one 5-min row of the next hour
+    mask = airing_intervals([occ, empty_household()], index)
+    assert mask.shape == (2, len(index)) and not mask[1].any()
+    expected = (index.hour == 8) | ((index >= "2025-01-01 09:00") & (index < "2025-01-01 09:15"))
+    np.testing.assert_array_equal(mask[0], expected)
+    with pytest.raises(ValueError, match="column must be"):
+        gaps_to_oracle(pd.DataFrame(), "discomfort")

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.evaluation import bootstrap_ci_seeds, cost_rows
+from vexcite.evaluation import costs as paper_costs
 from vexcite.experiment import (BaselineSpec, CopyJob, Profile, batched_loops, beyond_plan, cached_loop, config_label,
                                 get_profile, lever_configurations, lever_controller, loop_path, populations,
                                 target_weather)
@@ -35,10 +36,11 @@ from vexcite.mpc.loop import OracleMPC, run_closed_loop
 from vexcite.mpc.results import split_copies
 from vexcite.occupants import empty_household, generate_household
 from vexcite.progress import stage
+from vexcite.sim.occupancy import occupancy_inputs
 
 __all__ = ["QP_ROWS", "Scenario", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
            "scenario_information", "inhabited_loops",
-           "inhabited_costs",
+           "airing_intervals", "inhabited_costs",
            "gaps_to_oracle"]
 
 #: the occupancy label of the empty house
@@ -165,16 +167,33 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     return out
 
 
+def airing_intervals(frames: list[pd.DataFrame], index: pd.DatetimeIndex) -> np.ndarray:
+    """Which 15-min intervals of ``index`` have a window open at some time (N, K) bool, one row per
+    occupancy frame (a closed loop's ``T`` at the end of such an interval is the airing's)."""
+    return occupancy_inputs(len(frames), frames, index).window.max(axis=2) > 0.0
+
+
 def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
-    """One row per (controller, seed, scenario, target): the paper's cost and BOPTEST's KPIs. A lever
-    run with several seeds has one row per seed (``seed``; -1 for the others)."""
+    """One row per (controller, seed, scenario, target): the paper's cost, BOPTEST's KPIs, and
+    ``discomfort_closed``: the paper's discomfort summed over the intervals with every window
+    closed (the airing's own cold, which no controller is told of and the heater cannot undo in
+    minutes, left out), and ``total_closed``, the paper's cost with that discomfort. A lever run with several seeds has one row per seed (``seed``; -1 for the
+    others)."""
     p = get_profile(profile)
     _, tgt = populations(p)
     rows = []
+    airing: dict[str, np.ndarray] = {}
     for (label, sc), r in inhabited_loops(p, progress).items():
         name, seed = _seed_of(label)
         labels = {"controller": name, "seed": seed, "occupancy": sc.occupancy, "forecast": sc.level}
-        cost = cost_rows(r, p.loop.weights, labels=labels)
+        if sc.occupancy not in airing:
+            airing[sc.occupancy] = airing_intervals(households(p, sc.occupancy), r.index)
+        lo, hi = np.broadcast_to(r.T_low, r.T.shape), np.broadcast_to(r.T_up, r.T.shape)
+        closed_T = np.where(airing[sc.occupancy], np.clip(r.T, lo, hi), r.T)
+        closed = paper_costs(closed_T, r.u2, r.T_low, r.T_up, p.loop.weights)["discomfort"].to_numpy()
+        total_closed = p.loop.weights.w0 * closed + p.loop.weights.w1 * r.u2.sum(axis=1)
+        cost = cost_rows(r, p.loop.weights, labels=labels,
+                         extra={"discomfort_closed": closed, "total_closed": total_closed})
         kp = kpi_rows(r, tgt)
         rows += [{**c, **{k: v for k, v in k_.items() if k != "target"}} for c, k_ in zip(cost, kp)]
     return pd.DataFrame(rows)
@@ -188,17 +207,22 @@ def _seed_of(label: str) -> tuple[str, int]:
     return label, -1
 
 
-def gaps_to_oracle(costs: pd.DataFrame) -> pd.DataFrame:
+def gaps_to_oracle(costs: pd.DataFrame, column: str = "total") -> pd.DataFrame:
     """Each controller's cost above the certainty-equivalent oracle's in each scenario [%], with a 95 %
     bootstrap interval over the targets and, for a controller run with several seeds, over its seeds
-    together (:func:`vexcite.evaluation.bootstrap_ci_seeds`)."""
+    together (:func:`vexcite.evaluation.bootstrap_ci_seeds`).
+
+    ``column``: the cost compared, ``"total"`` (the paper's cost) or ``"total_closed"`` (with the
+    discomfort of the intervals with a window open left out)."""
+    if column not in ("total", "total_closed"):
+        raise ValueError(f"column must be 'total' or 'total_closed', got {column!r}")
     out = []
     for (occ, level), g in costs.groupby(["occupancy", "forecast"], sort=False):
-        ref = g[g.controller == ORACLE_SAME].set_index("target").total
+        ref = g[g.controller == ORACLE_SAME].set_index("target")[column]
         for ctrl, gc in g.groupby("controller", sort=False):
-            model = gc.pivot_table(index="target", columns="seed", values="total").loc[ref.index]
+            model = gc.pivot_table(index="target", columns="seed", values=column).loc[ref.index]
             est, lo, hi = bootstrap_ci_seeds(ref.to_numpy(), model.to_numpy())
             out.append({"occupancy": occ, "forecast": level, "controller": ctrl, "seeds": model.shape[1],
-                        "total": float(model.to_numpy().mean()), "above CE oracle [%]": -100 * est,
+                        column: float(model.to_numpy().mean()), "above CE oracle [%]": -100 * est,
                         "95 % CI low": -100 * hi, "95 % CI high": -100 * lo, "targets": len(ref)})
     return pd.DataFrame(out)

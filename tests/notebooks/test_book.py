@@ -57,7 +57,7 @@ EXPECTED = {
     "12_inhabited_house": {"figures": 3, "tables": 2,
                            "artifacts": ["ch12_households.csv", "ch12_households.png", "ch12_forecast_errors.png",
                                          "ch12_per_target.csv", "ch12_scenarios.csv", "ch12_cost_vs_uncertainty.png"],
-                           "says": "What imperfect information costs a perfect model"},
+                           "says": "Perfect information is no bound"},
     # the reductions, then the build's chapter times and stage times (from the stage log the build wrote)
     "99_reproducibility": {"figures": 0, "tables": 3, "artifacts": ["reproducibility_reductions.csv"],
                            "says": "minutes in all"},
