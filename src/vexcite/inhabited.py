@@ -190,10 +190,10 @@ def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFra
             airing[sc.occupancy] = airing_intervals(households(p, sc.occupancy), r.index)
         lo, hi = np.broadcast_to(r.T_low, r.T.shape), np.broadcast_to(r.T_up, r.T.shape)
         closed_T = np.where(airing[sc.occupancy], np.clip(r.T, lo, hi), r.T)
-        closed = paper_costs(closed_T, r.u2, r.T_low, r.T_up, p.loop.weights)["discomfort"].to_numpy()
-        total_closed = p.loop.weights.w0 * closed + p.loop.weights.w1 * r.u2.sum(axis=1)
+        closed = paper_costs(closed_T, r.u2, r.T_low, r.T_up, p.loop.weights)
         cost = cost_rows(r, p.loop.weights, labels=labels,
-                         extra={"discomfort_closed": closed, "total_closed": total_closed})
+                         extra={"discomfort_closed": closed["discomfort"].to_numpy(),
+                                "total_closed": closed["total"].to_numpy()})
         kp = kpi_rows(r, tgt)
         rows += [{**c, **{k: v for k, v in k_.items() if k != "target"}} for c, k_ in zip(cost, kp)]
     return pd.DataFrame(rows)
