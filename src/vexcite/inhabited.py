@@ -177,8 +177,8 @@ def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFra
     """One row per (controller, seed, scenario, target): the paper's cost, BOPTEST's KPIs, and
     ``discomfort_closed``: the paper's discomfort summed over the intervals with every window
     closed (the airing's own cold, which no controller is told of and the heater cannot undo in
-    minutes, left out), and ``total_closed``, the paper's cost with that discomfort. A lever run with several seeds has one row per seed (``seed``; -1 for the
-    others)."""
+    minutes, left out), and ``total_closed``, the paper's cost with that discomfort. A lever run
+    with several seeds has one row per seed (``seed``; -1 for the others)."""
     p = get_profile(profile)
     _, tgt = populations(p)
     rows = []
