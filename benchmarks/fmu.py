@@ -12,9 +12,10 @@ largest temperature difference between paths 1 and 2 (parity). This FMU is a Pyt
 cost is fmpy's call overhead plus a small matrix product per sub-step.
 
 Where a BuilDa folder is named (``VEXCITE_BUILDA``), the closed loop on the paper's reference FMU
-against the built-in simulator, in the same run: PI (90 s) and the oracle MPC on 8 targets from
+against the built-in simulator, in the same run: PI (90 s) and the oracle MPC on 16 targets from
 1 December (standard operation) through January, typical-year weather; seconds per target-month of
-simulated time (December included) on each plant and their ratio.
+simulated time (December included) on each plant and their ratio, with the FMU's instances in one
+process and in worker processes (one per core), their speed-up and whether the results are identical.
 Run: ``.venv/bin/python benchmarks/fmu.py``
 """
 
@@ -71,12 +72,14 @@ def main() -> None:
     reference_fmu_loops()
 
 
-def reference_fmu_loops(n_targets: int = 8) -> None:
-    """Closed-loop seconds per target-month on the reference FMU against the built-in simulator."""
+def reference_fmu_loops(n_targets: int = 16) -> None:
+    """Closed-loop seconds per target-month on the reference FMU (its instances in this process, and
+    in worker processes, one per core) against the built-in simulator, and the workers' speed-up."""
     from vexcite.builda import HOW_TO_GET, builda_fmu, builda_folder
     from vexcite.buildings import target_population
     from vexcite.mpc.loop import LoopSettings, OracleMPC, PIBaseline, run_closed_loop
     from vexcite.reference import reference_weather
+    from vexcite.sim.fmu_workers import worker_count
     from vexcite.sim.plant import BuiltInPlant, FMUPlant
 
     if builda_folder() is None:
@@ -86,16 +89,23 @@ def reference_fmu_loops(n_targets: int = 8) -> None:
     W = reference_weather(tgt["city"])
     s = LoopSettings()
     months = (pd.Timestamp(s.end) - pd.Timestamp(s.warmup_start)) / pd.Timedelta(days=365 / 12)
-    print(f"closed loop, {n_targets} targets, {s.warmup_start} to {s.end} ({months:.2f} months), typical-year weather:")
+    k = worker_count(n_targets, None)
+    print(f"closed loop, {n_targets} targets, {s.warmup_start} to {s.end} ({months:.2f} months), typical-year "
+          f"weather; FMU workers: 1 and {k} (one per core):")
+    plants = (("built-in", BuiltInPlant()), ("FMU, 1 process", FMUPlant(builda_fmu(), workers=1)),
+              (f"FMU, {k} workers", FMUPlant(builda_fmu(), workers=k)))
     for name, make in (("PI (90 s)", PIBaseline), ("oracle MPC", OracleMPC)):
-        sec = {}
-        for label, plant in (("built-in", BuiltInPlant()), ("reference FMU", FMUPlant(builda_fmu()))):
+        sec, runs = {}, {}
+        for label, plant in plants:
             t = time.perf_counter()
-            run_closed_loop(tgt, W, make(), s, plant=plant)
+            runs[label] = run_closed_loop(tgt, W, make(), s, plant=plant)
             sec[label] = time.perf_counter() - t
-        per = {k: v / (n_targets * months) for k, v in sec.items()}
-        print(f"  {name:11s} built-in {per['built-in']:6.3f} s, reference FMU {per['reference FMU']:6.3f} s "
-              f"per target-month; ratio FMU / built-in = {sec['reference FMU'] / sec['built-in']:.1f}x")
+        one, many = plants[1][0], plants[2][0]
+        same = np.array_equal(runs[one].T, runs[many].T) and np.array_equal(runs[one].u, runs[many].u)
+        per = {label: v / (n_targets * months) for label, v in sec.items()}
+        print(f"  {name:11s} " + ", ".join(f"{label} {v:6.3f} s" for label, v in per.items()) + " per target-month; "
+              f"FMU / built-in = {sec[one] / sec['built-in']:.1f}x; {k} workers: {sec[one] / sec[many]:.2f}x faster, "
+              f"{'identical' if same else 'NOT identical'} results")
 
 
 if __name__ == "__main__":

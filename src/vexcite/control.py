@@ -36,6 +36,8 @@ __all__ = [
     "comfort_band",
     "comfort_band_seconds",
     "StandardSchedule",
+    "split_law",
+    "join_law",
     "draw_standard_schedules",
     "ControlLaw",
     "PLaw",
@@ -148,6 +150,10 @@ class StandardSchedule:
         night = (hour >= self.night_start_h) | (hour < self.night_end_h)
         return self.day_setpoint[..., None] - np.where(night, self.setback[..., None], 0.0)
 
+    def rows(self, index) -> "StandardSchedule":
+        """The schedules of the buildings ``index`` (a slice or an array of indices)."""
+        return StandardSchedule(self.day_setpoint[index], self.setback[index], self.night_start_h, self.night_end_h)
+
     def to_frame(self, ids=None) -> pd.DataFrame:
         return pd.DataFrame({"day_setpoint": self.day_setpoint, "night_setback": self.setback},
                             index=ids)
@@ -211,6 +217,18 @@ class PLaw(_Stateless):
     def __init__(self, setpoint, k: float = 1.0):
         self.k = real_number("k", k, lo=0.0, lo_open=True)
         self._sp = _setpoint_fn(setpoint)
+        #: the set point as given
+        self.setpoint = setpoint
+
+    def rows(self, index) -> "PLaw | None":
+        """The same law for the buildings ``index`` (a slice or an array of indices), or None where the set point is a
+        function of time (which cannot be split by buildings)."""
+        if isinstance(self.setpoint, StandardSchedule):
+            return PLaw(self.setpoint.rows(index), self.k)
+        if callable(self.setpoint):
+            return None
+        sp = np.asarray(self.setpoint, float)
+        return PLaw(sp if sp.ndim == 0 else sp[index], self.k)
 
     def __call__(self, T, t) -> np.ndarray:
         return np.clip(self.k * (_setpoint_at(self._sp, t, T) - T), 0.0, 1.0)
@@ -243,8 +261,23 @@ class PILaw:
                  n: int | None = None):
         self.kp, self.ki = real_number("kp", kp, lo=0.0), real_number("ki", ki, lo=0.0)
         self.dt = real_number("dt", dt, lo=0.0, lo_open=True)
-        self._sp = (lambda t: comfort_band_seconds(t)[0]) if setpoint is None else _setpoint_fn(setpoint)
+        self._sp = _lower_band if setpoint is None else _setpoint_fn(setpoint)
+        #: the set point as given (None: the comfort band's lower bound)
+        self.setpoint = setpoint
         self.integral = None if n is None else np.zeros(integer("n", n, lo=1))
+
+    def rows(self, index) -> "PILaw":
+        """The same law for the buildings ``index`` (an array of indices), with their rows of the
+        integral; its set point must be None or fixed values (see :func:`split_law`)."""
+        sp = self.setpoint
+        if isinstance(sp, StandardSchedule):
+            sp = sp.rows(index)
+        elif sp is not None:
+            sp = np.asarray(sp, float)
+            sp = sp if sp.ndim == 0 else sp[index]
+        part = PILaw(sp, self.kp, self.ki, self.dt)
+        part.integral = None if self.integral is None else self.integral[index].copy()
+        return part
 
     def __call__(self, T, t) -> np.ndarray:
         T = np.asarray(T, float)
@@ -268,13 +301,56 @@ class PILaw:
         self.integral = None if i is None else np.asarray(i, float).copy()
 
 
+def split_law(law, blocks: list) -> list | None:
+    """The laws of ``blocks`` of buildings (index arrays of the rows), each to run on its own for a
+    while (e.g. a 15-min step in an FMU worker process, :mod:`vexcite.sim.fmu_workers`), or None
+    where ``law`` cannot be split. A :class:`PLaw` on a schedule or on fixed set points and a
+    :class:`PILaw` on the comfort band or on fixed set points can: every building's signal depends
+    on that building alone. A PI law's parts carry the rows of its integral; :func:`join_law` writes
+    what they reached back. Any other law (a set point that is a function of time, a wrapper such as
+    a noisy thermometer, a law of the user's) stays whole."""
+    if type(law) is PLaw:
+        parts = [law.rows(b) for b in blocks]
+        return None if any(part is None for part in parts) else parts
+    if type(law) is PILaw and (law.setpoint is None or isinstance(law.setpoint, StandardSchedule)
+                               or not callable(law.setpoint)):
+        return [law.rows(b) for b in blocks]
+    return None
+
+
+def join_law(law, blocks: list, parts: list) -> None:
+    """Write the state that the ``parts`` of :func:`split_law` reached back into ``law`` (a PI
+    law's integral; a P law has none)."""
+    if type(law) is PILaw:
+        n = sum(len(b) for b in blocks)
+        if law.integral is None or law.integral.shape != (n,):
+            law.integral = np.zeros(n)
+        for b, part in zip(blocks, parts):
+            if part.integral is not None:
+                law.integral[b] = part.integral
+
+
+def _lower_band(t):
+    return comfort_band_seconds(t)[0]
+
+
 def _setpoint_fn(setpoint):
     if isinstance(setpoint, StandardSchedule):
         return setpoint.setpoint
     if callable(setpoint):
         return setpoint
-    arr = finite_array("setpoint", setpoint, ndim=(0, 1), lo=T_SET_RANGE[0], hi=T_SET_RANGE[1])
-    return lambda t: arr
+    return _FixedSetpoint(finite_array("setpoint", setpoint, ndim=(0, 1), lo=T_SET_RANGE[0], hi=T_SET_RANGE[1]))
+
+
+class _FixedSetpoint:
+    """A set point that does not change with time (a class, not a closure, so that a law can be
+    pickled to another process)."""
+
+    def __init__(self, value: np.ndarray):
+        self.value = value
+
+    def __call__(self, t) -> np.ndarray:
+        return self.value
 
 
 def _setpoint_at(sp_fn, t, T) -> np.ndarray:

@@ -156,7 +156,7 @@ def _mapping_check(p: Profile) -> pd.DataFrame:
     u = np.stack([ramp(sim.n_steps, np.random.default_rng([p.target_seed, 12, i])) for i in range(len(blds))])
     ref = sim.run(u)
     with FMUBuilding(builda_fmu(), blds, {c: w.attrs["source"] for c, w in W.items()}, *period,
-                     mapping=BUILDA) as f:
+                     mapping=BUILDA, workers=None) as f:
         got = f.run(u)
     e = got.T - ref.T
     jan = ref.index >= pd.Timestamp("2025-01-01")

@@ -29,33 +29,28 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import json
 import os
 import shutil
 import sys
 import tempfile
-import zipfile
 from collections import deque
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from vexcite.buildings import Building
-from vexcite.control import epoch_seconds
-from vexcite.sim.fmu_mapping import (BUILDA, READABLE, VEXCITE, FMUMapping, builda_parameters, building_spec,
-                                     check_profile_file, vexcite_parameters, write_year_closed_profile,
-                                     write_zero_profile)
+from vexcite.control import epoch_seconds, join_law, split_law
+from vexcite.sim.fmu_description import FMUError, fmu_variables, read_description, variable_list
+from vexcite.sim.fmu_export import export_fmu
+from vexcite.sim.fmu_mapping import (BUILDA, READABLE, VEXCITE, FMUMapping, builda_parameters, check_profile_file,
+                                     vexcite_parameters, write_year_closed_profile, write_zero_profile)
+from vexcite.sim.fmu_workers import FMUWorkers, worker_count
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
 from vexcite.sim.simulator import SimulationResult
 from vexcite.weather import STEP_S, year_positions
 
 __all__ = ["FMUError", "FMUMapping", "BUILDA", "VEXCITE", "builda_parameters", "vexcite_parameters",
            "FMUBuilding", "export_fmu", "fmu_variables"]
-
-
-class FMUError(ValueError):
-    """An FMU file that cannot be used as asked (not FMI 2.0 co-simulation, missing variables...)."""
 
 
 @contextlib.contextmanager
@@ -90,52 +85,6 @@ def _last_lines(path: Path, n: int = 6) -> str:
     return "\n".join(lines[-n:])
 
 
-# ---------------------------------------------------------------------------------------------
-def _read(path):
-    from fmpy import read_model_description
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"FMU file not found: {str(path)!r}")
-    if not zipfile.is_zipfile(path):
-        raise FMUError(f"{path.name} is not an FMU (an FMU is a zip archive with a modelDescription.xml)")
-    import xml.etree.ElementTree as ET
-
-    try:
-        with zipfile.ZipFile(path) as z:
-            root = ET.fromstring(z.read("modelDescription.xml"))
-    except (KeyError, ET.ParseError) as e:
-        raise FMUError(f"{path.name} has no readable modelDescription.xml ({e})") from None
-    version = root.get("fmiVersion")
-    if version != "2.0":
-        kinds = [k for k in ("CoSimulation", "ModelExchange", "ScheduledExecution") if root.find(k) is not None]
-        raise FMUError(f"{path.name} is an FMI {version} FMU ({', '.join(kinds) or 'no interface'}); "
-                       "FMUBuilding runs FMI 2.0 co-simulation FMUs")
-    try:
-        md = read_model_description(str(path), validate=False)
-    except Exception as e:
-        raise FMUError(f"{path.name}: cannot read its modelDescription.xml ({e})") from None
-    kinds = [k for k, v in (("co-simulation", md.coSimulation), ("model exchange", md.modelExchange)) if v]
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise FMUError(f"{path.name} is an FMI {md.fmiVersion} FMU for {' and '.join(kinds) or 'nothing'}; "
-                       "FMUBuilding runs FMI 2.0 co-simulation FMUs")
-    return md
-
-
-def fmu_variables(path) -> pd.DataFrame:
-    """The variables of an FMU: name, type, causality, variability, unit, start, description."""
-    md = _read(path)
-    return pd.DataFrame([{"name": v.name, "type": v.type, "causality": v.causality, "variability": v.variability,
-                          "unit": v.unit, "start": v.start, "description": v.description}
-                         for v in md.modelVariables])
-
-
-def _available(md, limit: int = 60) -> str:
-    names = sorted(v.name for v in md.modelVariables)
-    shown = ", ".join(names[:limit])
-    return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "")
-
-
 class FMUBuilding:
     """N buildings, one FMU instance each, behind the :class:`vexcite.sim.Simulator` interface.
 
@@ -168,6 +117,11 @@ class FMUBuilding:
         zero table (no occupants, windows closed). Each file is checked before the FMU reads it.
     log : bool
         Show the FMU's log (FMI logging on, and what the FMU prints while it starts). Off by default.
+    workers : int or None
+        Processes the instances run in (:mod:`vexcite.sim.fmu_workers`): 1 (the default) all in
+        this one; k > 1: k contiguous blocks of the buildings, each in a worker process, stepped at
+        the same time (the same numbers, bit for bit, in about 1/k of the FMU's time); None: one per
+        usable core, at most one per 8 buildings. With workers, :meth:`get_state` is not available.
 
     Raises
     ------
@@ -184,14 +138,15 @@ class FMUBuilding:
     -----
     FMU time is seconds since 1 January 00:00 of a non-leap year (the weather year repeats); the
     control laws get epoch seconds, as with the built-in simulator. Each 15-min step is one
-    ``fmi2DoStep`` with u held, or ``substeps`` of them for a control law; temperatures the FMU
-    gives in K are converted to degC. The log of :meth:`run` is a
-    :class:`~vexcite.sim.SimulationResult`, as the simulator's.
+    ``fmi2DoStep`` with u held, or ``substeps`` of them for a control law (:meth:`substep`
+    advances one with u held); temperatures the FMU gives in K are converted to degC. The log of
+    :meth:`run` is a :class:`~vexcite.sim.SimulationResult`, as the simulator's.
     """
 
     def __init__(self, fmu, buildings=None, weather=None, start="2025-01-01", end="2025-01-08", *,
                  mapping: FMUMapping = None, substeps: int = 10, n: int | None = None, T0: float | None = 20.0,
-                 parameters: dict | None = None, profiles: dict | None = None, log: bool = False):
+                 parameters: dict | None = None, profiles: dict | None = None, log: bool = False,
+                 workers: int | None = 1):
         from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
 
@@ -200,7 +155,7 @@ class FMUBuilding:
             raise TypeError(f"mapping must be an FMUMapping, got {type(mapping).__name__}")
         self.path = Path(fmu)
         self.log = bool(log)
-        md = self._md = _read(self.path)
+        md = self._md = read_description(self.path)
         if buildings is None:
             if not isinstance(n, (int, np.integer)) or n < 1:
                 raise ValueError("give buildings, or n (the number of instances) >= 1")
@@ -228,7 +183,7 @@ class FMUBuilding:
         missing = [x for x in wanted if x not in self._vars]
         if missing:
             raise FMUError(f"{self.path.name} lacks the variables {missing} of the {mapping.name!r} mapping; "
-                           f"it has: {_available(md)}")
+                           f"it has: {variable_list(md)}")
         if self._vars[mapping.control].causality != "input":
             raise FMUError(f"{self.path.name}: the control {mapping.control!r} is a "
                            f"{self._vars[mapping.control].causality} variable; the mapping needs an input")
@@ -237,6 +192,25 @@ class FMUBuilding:
                 raise FMUError(f"{self.path.name}: {name!r} is a {self._vars[name].causality} variable; the "
                                f"mapping reads it every step, so it must be one of {list(READABLE)}")
         files = self._weather_files(weather)
+        self._t_fmu0 = float(year_positions([self.start])[0] * STEP_S)
+        self._t_epoch0 = epoch_seconds(self.start)
+        self._wkeys = list(mapping.weather)
+        self._workers, self._inst, self._tmp = None, [], None
+        self.k, self._s = 0, 0
+        self.substep_u = None
+        n_workers = worker_count(self._n, workers)
+        if n_workers > 1:
+            def block_arguments(rows: np.ndarray) -> dict:
+                blds = None if self.buildings is None else [self.buildings[i] for i in rows]
+                return dict(fmu=self.path, buildings=blds, weather=None if files is None else [files[i] for i in rows],
+                            start=start, end=end, mapping=mapping, substeps=self.substeps,
+                            n=len(rows) if blds is None else None, T0=T0, parameters=parameters, profiles=profiles,
+                            log=log, workers=1)
+
+            self.profiles = {k: str(v) for k, v in profiles.items()}
+            self._workers = FMUWorkers(self._n, n_workers, block_arguments)
+            self._T = self._workers.T0
+            return
         self._tmp = Path(tempfile.mkdtemp(prefix="vexcite-fmu-"))
         try:
             profile_files = {}
@@ -252,9 +226,6 @@ class FMUBuilding:
         except BaseException:
             self.close()
             raise
-        self._t_fmu0 = float(year_positions([self.start])[0] * STEP_S)
-        self._t_epoch0 = epoch_seconds(self.start)
-        self._inst = []
         self._messages: deque = deque(maxlen=50)
         self._callbacks = self._make_callbacks()
         chatter = self._tmp / "fmu-output.txt"
@@ -296,10 +267,8 @@ class FMUBuilding:
             raise
         self._vr_u = [self._vars[mapping.control].valueReference]
         self._vr_T = [self._vars[mapping.T_air].valueReference]
-        self._wkeys = list(mapping.weather)
         self._vr_w = [self._vars[mapping.weather[k]].valueReference for k in self._wkeys]
         self._vr_x = [self._vars[s].valueReference for s in mapping.states]
-        self.k = 0
         self._T = self._read_T()
         if T0 is not None and not mapping.initial_temperature and np.abs(self._T - T0).max() > 1e-6:
             found = float(self._T[np.argmax(np.abs(self._T - T0))])
@@ -395,7 +364,10 @@ class FMUBuilding:
     def _read_T(self) -> np.ndarray:
         return self._temp([inst.getReal(self._vr_T)[0] for inst in self._inst], self.mapping.T_air_unit)
 
-    def _read_weather(self) -> np.ndarray:
+    def read_weather(self) -> np.ndarray:
+        """The mapping's weather outputs now (N, len(mapping.weather)); T_out in degC."""
+        if self._workers is not None:
+            return self._workers.call("weather")
         w = np.array([inst.getReal(self._vr_w) for inst in self._inst], float).reshape(self._n, len(self._vr_w))
         if "T_out" in self._wkeys:
             j = self._wkeys.index("T_out")
@@ -429,6 +401,8 @@ class FMUBuilding:
 
     def states(self) -> np.ndarray:
         """The mapping's state outputs (N, len(states)) [degC], e.g. the mass temperatures."""
+        if self._workers is not None:
+            return self._workers.call("states")
         x = np.array([inst.getReal(self._vr_x) for inst in self._inst], float).reshape(self._n, len(self._vr_x))
         return self._temp(x, self.mapping.T_air_unit)
 
@@ -447,31 +421,63 @@ class FMUBuilding:
             if status not in (None, 0):
                 raise RuntimeError(f"{self.path.name} instance {i}: doStep at t={t} s returned status {status}")
 
+    def _advance(self, u: np.ndarray, seconds: float) -> np.ndarray:
+        """Hold u (checked) over the next ``seconds`` from the current (step, sub-step); T after."""
+        for inst, v in zip(self._inst, u):
+            inst.setReal(self._vr_u, [float(v)])
+        self._do(self._fmu_time(self.k, self._s), seconds)
+        return self._read_T()
+
     def step(self, u) -> np.ndarray:
         """Advance one 15-min step with u held over it; returns T at the end (N,)."""
         self._check_k()
+        if self._s:
+            raise ValueError(f"step {self.k} is {self._s} sub-step(s) in; finish it with substep() first")
         u = check_u(u, self._n)
-        for inst, v in zip(self._inst, u):
-            inst.setReal(self._vr_u, [float(v)])
-        self._do(self._fmu_time(self.k), STEP_S)
+        self._T = self._workers.call("step", u) if self._workers is not None else self._advance(u, STEP_S)
         self.k += 1
-        self._T = self._read_T()
+        return self.T
+
+    def substep(self, u) -> np.ndarray:
+        """Advance one sub-step (15 min / ``substeps``) with u (N,) held; returns T at its end
+        (N,) [degC]. The step counter ``k`` advances with the last sub-step of a step."""
+        self._check_k()
+        u = check_u(u, self._n)
+        if self._workers is not None:
+            self._T = self._workers.call("substep", u)
+        else:
+            self._T = self._advance(u, STEP_S / self.substeps)
+        self._s += 1
+        if self._s == self.substeps:
+            self.k, self._s = self.k + 1, 0
         return self.T
 
     def step_controller(self, controller) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One 15-min step with the control law ``controller(T, t)`` acting every sub-step (as the
-        simulator's); returns (T at the end (N,) [degC], mean u (N,), mean u^2 (N,))."""
+        simulator's); returns (T at the end (N,) [degC], mean u (N,), mean u^2 (N,)); the signal of
+        every sub-step is left in ``substep_u`` (substeps, N).
+
+        With workers, a law that :func:`vexcite.control.split_law` can split (standard operation's
+        P law, the PI law) runs in the workers, one exchange per step, its state written back
+        (:func:`vexcite.control.join_law`); any other law here, one exchange per sub-step."""
         self._check_k()
+        if self._s:
+            raise ValueError(f"step {self.k} is {self._s} sub-step(s) in; finish it with substep() first")
         S, dt = self.substeps, STEP_S / self.substeps
-        U = np.zeros((S, self._n))
-        for s in range(S):
-            u = np.asarray(controller(self._T, self._t_epoch0 + self.k * STEP_S + s * dt), float)
-            U[s] = check_u(u, self._n)
-            for inst, v in zip(self._inst, U[s]):
-                inst.setReal(self._vr_u, [float(v)])
-            self._do(self._fmu_time(self.k, s), dt)
-            self._T = self._read_T()
-        self.k += 1
+        laws = None if self._workers is None else split_law(controller, self._workers.blocks)
+        if laws is not None:
+            out, reached = self._workers.law_step(laws)  # (N, 1 + S): T at the end, then the sub-steps' u
+            join_law(controller, self._workers.blocks, reached)
+            self._T, U = out[:, 0].copy(), out[:, 1:].T.copy()
+            self.k += 1
+        else:
+            U = np.zeros((S, self._n))
+            for s in range(S):
+                t = self._t_epoch0 + self.k * STEP_S + s * dt
+                U[s] = check_u(np.asarray(controller(self._T, t), float), self._n)
+                self.substep(U[s])
+        #: the heating signal of every sub-step of the last step_controller (substeps, N)
+        self.substep_u = U
         return self.T, U.mean(axis=0), (U * U).mean(axis=0)
 
     def run(self, control, n_steps: int | None = None) -> SimulationResult:
@@ -487,14 +493,14 @@ class FMUBuilding:
         u_arr = None if callable(control) else check_u_array(control, self._n, n_steps)
         for i in range(n_steps):
             if cols:
-                W[:, i, cols] = self._read_weather()
+                W[:, i, cols] = self.read_weather()
             if u_arr is None:
                 T[:, i], U[:, i], U2[:, i] = self.step_controller(control)
             else:
                 T[:, i] = self.step(u_arr[:, i])
                 U[:, i] = U2[:, i] = u_arr[:, i]
                 U2[:, i] **= 2
-        x_end = np.concatenate([self._T[:, None], self.states()], axis=1) if self._vr_x else None
+        x_end = np.concatenate([self._T[:, None], self.states()], axis=1) if self.mapping.states else None
         return SimulationResult(index=self.index[k0:k0 + n_steps], ids=self.ids, T=T, u=U, T_out=W[..., 0],
                                 Q_dir=W[..., 1], Q_dif=W[..., 2], x_end=x_end, u2=U2)
 
@@ -502,21 +508,29 @@ class FMUBuilding:
         """The FMU instances' states (``fmi2GetFMUstate``) and the step counter."""
         if not self._md.coSimulation.canGetAndSetFMUstate:
             raise NotImplementedError(f"{self.path.name} cannot save its state (canGetAndSetFMUstate is false)")
-        return {"fmu": [inst.getFMUstate() for inst in self._inst], "k": self.k, "T": self._T.copy()}
+        if self._workers is not None:
+            raise NotImplementedError("get_state: the instances run in worker processes (workers > 1), whose FMU "
+                                      "states cannot leave them; use workers=1")
+        return {"fmu": [inst.getFMUstate() for inst in self._inst], "k": self.k, "s": self._s, "T": self._T.copy()}
 
     def set_state(self, state: dict) -> None:
         """Restore a state from :meth:`get_state` (it stays valid for further restores)."""
         if not self._md.coSimulation.canGetAndSetFMUstate:
             raise NotImplementedError(f"{self.path.name} cannot restore a state (canGetAndSetFMUstate is false)")
+        if self._workers is not None:
+            raise NotImplementedError("set_state: the instances run in worker processes (workers > 1); use workers=1")
         if len(state.get("fmu", ())) != self._n:
             raise ValueError(f"state must hold {self._n} FMU states, got {len(state.get('fmu', ()))}")
         for inst, s in zip(self._inst, state["fmu"]):
             inst.setFMUstate(s)
-        self.k = int(state["k"])
+        self.k, self._s = int(state["k"]), int(state.get("s", 0))
         self._T = np.asarray(state["T"], float).copy()
 
     def close(self) -> None:
-        """Terminate and free the instances and remove the extracted files."""
+        """Terminate and free the instances (and end the worker processes), remove the extracted files."""
+        if getattr(self, "_workers", None) is not None:
+            self._workers.close()
+            self._workers = None
         for inst in getattr(self, "_inst", []):
             try:
                 inst.terminate()
@@ -539,43 +553,3 @@ class FMUBuilding:
             self.close()
         except Exception:
             pass
-
-
-# ---------------------------------------------------------------------------------------------
-def export_fmu(building: Building, weather: pd.DataFrame, path, *, validate: bool = True) -> Path:
-    """Export the built-in model of ``building`` with the weather year ``weather`` as an FMI 2.0
-    co-simulation FMU (pythonfmu); returns the path. Written atomically; checked with fmpy's
-    validation unless ``validate=False``. Run it with :class:`FMUBuilding` and :data:`VEXCITE`.
-    """
-    from pythonfmu import FmuBuilder
-
-    if not isinstance(building, Building):
-        raise TypeError(f"building must be a Building, got {type(building).__name__}")
-    if not isinstance(weather, pd.DataFrame):
-        raise TypeError(f"weather must be a weather frame (pandas DataFrame), got {type(weather).__name__}")
-    path = Path(path)
-    if path.suffix != ".fmu":
-        raise ValueError(f"path must end in .fmu, got {str(path)!r}")
-    with tempfile.TemporaryDirectory(prefix="vexcite-export-") as tmp:
-        tmp = Path(tmp)
-        src = tmp / "src"
-        src.mkdir()
-        script = src / "vexcite_building.py"
-        shutil.copy2(Path(__file__).with_name("_fmu_slave.py"), script)
-        spec = {"fields": building_spec(building), "weather_file": "weather.parquet", "id": building.id}
-        (src / "building.json").write_text(json.dumps(spec, indent=1))
-        weather.to_parquet(src / "weather.parquet")
-        out = FmuBuilder.build_FMU(script, dest=tmp / "VexciteBuilding.fmu",
-                                   project_files=[src / "building.json", src / "weather.parquet"],
-                                   canGetAndSetFMUstate=True)
-        if validate:
-            from fmpy.validation import validate_fmu
-
-            problems = validate_fmu(str(out))
-            if problems:
-                raise FMUError(f"the exported FMU does not validate: {problems}")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        staged = path.with_name(f".{path.name}.tmp")
-        shutil.copy2(out, staged)
-        os.replace(staged, path)
-    return path

@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.sim.fmu_mapping import BUILDA, FMUMapping
+from vexcite.sim.fmu_workers import worker_count
 from vexcite.sim.simulator import Simulator, resolve_weather
 
 __all__ = ["BuiltInPlant", "FMUPlant", "CoupledFMU"]
@@ -87,6 +88,10 @@ class FMUPlant:
         None: the zero tables (no occupants, windows closed: the paper's setting).
     log : bool
         Show the FMU's log.
+    workers : int or None
+        Processes the FMU's instances run in (see :class:`~vexcite.sim.fmu.FMUBuilding`): None (the
+        default) one per usable core, at most one per 8 buildings; 1: all in this process. The
+        results do not depend on it.
     """
 
     fmu: str | Path
@@ -94,6 +99,7 @@ class FMUPlant:
     weather_files: dict | None = None
     profiles: dict | None = field(default=None)
     log: bool = False
+    workers: int | None = None
 
     def __post_init__(self):
         if not isinstance(self.fmu, (str, os.PathLike)):
@@ -102,6 +108,8 @@ class FMUPlant:
             raise FileNotFoundError(f"FMU file not found: {str(self.fmu)!r}")
         if not isinstance(self.mapping, FMUMapping):
             raise TypeError(f"mapping must be an FMUMapping, got {type(self.mapping).__name__}")
+        if self.workers is not None:
+            worker_count(1, self.workers)  # checked: an integer >= 1
 
     @property
     def name(self) -> str:
@@ -157,31 +165,19 @@ class _Replay:
         return u
 
 
-class _Recorder:
-    """Wraps a controller and records the signal of each sub-step."""
-
-    def __init__(self, controller):
-        self.controller, self.U = controller, []
-
-    def __call__(self, T, t):
-        u = np.asarray(self.controller(T, t), float)
-        self.U.append(np.broadcast_to(u, T.shape).copy())
-        return u
-
-
 class CoupledFMU:
     """An FMU plant with the built-in model of the same buildings beside it.
 
     The FMU (:class:`~vexcite.sim.fmu.FMUBuilding`, one instance per building) is stepped with the
     controllers' signals and gives the measured air temperature. The built-in model
-    (:class:`~vexcite.sim.Simulator`) of the same buildings and weather is stepped with the same
-    signals (every sub-step) and supplies the weather series the controllers see, the discrete
-    model and its exogenous inputs.
+    (:class:`~vexcite.sim.Simulator`) of the same buildings and weather supplies the weather series
+    the controllers see, the discrete model and its exogenous inputs.
 
     The state ``x`` (N, 11): where the mapping exposes the FMU's mass temperatures (the reference
     FMU's do), it is the FMU's own state, the air temperature and the ten capacities in the model's
-    order. Otherwise it is the built-in model's state, run alongside with the same inputs, with its
-    air temperature set to the FMU's measured one after every step (an open-loop observer of the
+    order, and the built-in model is not stepped (nothing reads its state). Otherwise it is the
+    built-in model's state, run alongside with the same signals (every sub-step), with its air
+    temperature set to the FMU's measured one after every step (an open-loop observer of the
     masses).
     """
 
@@ -205,7 +201,7 @@ class CoupledFMU:
         frames = resolve_weather(self.model.buildings, weather)
         self.fmu = FMUBuilding(spec.fmu, self.model.buildings, spec.files_for(self.model.buildings, frames),
                                start, end, mapping=spec.mapping, substeps=substeps, T0=20.0,
-                               profiles=profiles, log=spec.log)
+                               profiles=profiles, log=spec.log, workers=spec.workers)
         if not np.array_equal(self.fmu.index, self.model.index):  # pragma: no cover - same constructor arguments
             raise RuntimeError("FMU and built-in model disagree on the period")
         self.has_states = bool(spec.mapping.states)
@@ -273,23 +269,20 @@ class CoupledFMU:
         return self.model.step_index(time)
 
     def step(self, u) -> np.ndarray:
-        """One 15-min step of the FMU (and of the model) with u held; returns the FMU's T (N,)."""
+        """One 15-min step of the FMU (and of the observer model) with u held; returns the FMU's T (N,)."""
         T = self.fmu.step(u)
-        self.model.step(u)
-        self._observe(T)
+        if not self.has_states:
+            self.model.step(u)
+            self.model.x[:, 0] = T
         return T
 
     def step_controller(self, controller):
         """One 15-min step with ``controller`` acting every sub-step on the FMU's temperature."""
-        rec = _Recorder(controller)
-        T, um, u2 = self.fmu.step_controller(rec)
-        self.model.step_controller(_Replay(np.asarray(rec.U)))
-        self._observe(T)
-        return T, um, u2
-
-    def _observe(self, T: np.ndarray) -> None:
+        T, um, u2 = self.fmu.step_controller(controller)
         if not self.has_states:
+            self.model.step_controller(_Replay(self.fmu.substep_u))
             self.model.x[:, 0] = T
+        return T, um, u2
 
     def close(self) -> None:
         self.fmu.close()
