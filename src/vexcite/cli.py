@@ -379,6 +379,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, hlp in (("run", "execute the chapter notebooks with papermill"),
                       ("book", "execute the notebooks and render the Jupyter Book"),
                       ("record", "run the chapters with recorded tables and write data/recorded/<profile>/"),
+                      ("evidence", "measure the profile's reductions against the unreduced stages and write "
+                                   "data/evidence/<profile>/"),
                       ("timings", "print the last build's chapter times; --save keeps them as reference times")):
         s = sub.add_parser(name, help=hlp)
         s.add_argument("--profile", default="quick", help="smoke, quick (default), paper-mlp or paper")
@@ -411,6 +413,14 @@ def main(argv: list[str] | None = None) -> int:
         run_notebooks(a.profile, a.build_dir, a.only)
     elif a.cmd == "record":
         record(a.profile, a.build_dir, a.chapters)
+    elif a.cmd == "evidence":
+        from vexcite.experiment.evidence import record_evidence
+
+        try:
+            folder = record_evidence(a.profile)
+        except ValueError as e:
+            ap.error(str(e))
+        print(f"[vexcite] evidence of profile {a.profile}'s reductions in {folder}", flush=True)
     elif a.cmd == "timings":
         try:
             timings(a.profile, a.save)

@@ -30,7 +30,7 @@ from vexcite.experiment import (BaselineSpec, CopyJob, Profile, artifact_dir, ar
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
-__all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_loops", "reference_costs",
+__all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_targets", "reference_loops", "reference_costs",
            "reference_comparison", "mapping_check"]
 
 #: the two plants, in the order of the tables
@@ -53,6 +53,13 @@ def _plants() -> dict:
     return {PLANT_LABELS[0]: BuiltInPlant(), PLANT_LABELS[1]: FMUPlant(builda_fmu())}
 
 
+def reference_targets(profile: str | Profile) -> pd.DataFrame:
+    """The targets of chapter 11: every ``Profile.reference.target_stride``-th of the profile's."""
+    p = get_profile(profile)
+    _, tgt = populations(p)
+    return tgt.iloc[::p.reference.target_stride]
+
+
 def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple[str, str], object]:
     """``{(plant label, controller label): LoopResult}`` of every controller on both plants.
 
@@ -62,7 +69,7 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     from vexcite.progress import stage
 
     p = get_profile(profile)
-    _, tgt = populations(p)
+    tgt = reference_targets(p)
     W = reference_weather(tgt["city"])
     files = {c: _sha(Path(w.attrs["source"])) for c, w in W.items()}
     fmu_sha = _sha(builda_fmu())
@@ -71,6 +78,8 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     out = {}
     for label, plant in _plants().items():
         key = ["reference", label, files, fmu_sha if label == PLANT_LABELS[1] else None]
+        if p.reference.target_stride != 1:
+            key.append({"target_stride": p.reference.target_stride})
         for kind in BASELINES:
             spec = BaselineSpec(kind)
 

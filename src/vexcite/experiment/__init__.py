@@ -15,6 +15,8 @@ the order of the data flow:
   the appendix runs);
 - :mod:`~vexcite.experiment.beyond` and :mod:`~vexcite.experiment.beyond_tables`: chapter 10;
 - :mod:`~vexcite.experiment.data_scale`: chapter 10's cost against the amount of training data;
+- :mod:`~vexcite.experiment.evidence`: the measured evidence for a profile's reductions
+  (``data/evidence/``, ``vexcite evidence``);
 - :mod:`~vexcite.experiment.recorded`: recorded runs of larger profiles (``data/recorded/``),
   shown beside the live tables;
 - :mod:`~vexcite.experiment.timing`: the stage log of every run (chapter and stage times, the
@@ -24,12 +26,13 @@ Every public name of these modules is available here: ``from vexcite import expe
 then ``ex.closed_loop(P, "pi")``.
 """
 
-from vexcite.experiment import (beyond, beyond_tables, controllers, data_scale, profiles, recorded, stages_loops,
-                                stages_models, store, timing, weather_files)
+from vexcite.experiment import (beyond, beyond_tables, controllers, data_scale, evidence, profiles, recorded,
+                                stages_loops, stages_models, store, timing, weather_files)
 from vexcite.experiment.beyond import *  # noqa: F401,F403
 from vexcite.experiment.beyond_tables import *  # noqa: F401,F403
 from vexcite.experiment.controllers import *  # noqa: F401,F403
 from vexcite.experiment.data_scale import *  # noqa: F401,F403
+from vexcite.experiment.evidence import *  # noqa: F401,F403
 from vexcite.experiment.profiles import *  # noqa: F401,F403
 from vexcite.experiment.recorded import *  # noqa: F401,F403
 from vexcite.experiment.stages_loops import *  # noqa: F401,F403
@@ -40,4 +43,4 @@ from vexcite.experiment.weather_files import *  # noqa: F401,F403
 
 __all__ = [*profiles.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
            *stages_loops.__all__, *beyond.__all__, *beyond_tables.__all__, *data_scale.__all__,
-           *recorded.__all__, *timing.__all__]
+           *recorded.__all__, *evidence.__all__, *timing.__all__]

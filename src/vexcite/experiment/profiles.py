@@ -315,6 +315,16 @@ class ReferencePlan:
     trajectory_targets: int = 2
     #: buildings off both grids (drawn within Table 1's ranges) for the open-loop check of the mapping
     check_buildings: int = 4
+    #: run the controllers on every ``target_stride``-th of the profile's targets (1: all of them);
+    #: the targets come sorted by the grid's U_wall, so a stride keeps every U_wall level (left out
+    #: of the profile's settings at 1, so the keys of the profiles that run every target stay)
+    target_stride: int = optional_field(1)
+
+    def __post_init__(self):
+        for name in ("trajectory_targets", "check_buildings", "target_stride"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"ReferencePlan.{name} must be an integer >= 1, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -470,18 +480,23 @@ PROFILES: dict[str, Profile] = {
                                  "4 targets, closed loop 1-2 January after a 17-day warm-up, "
                                  "10 optimiser iterations", "'ten weeks' are one week")),
     "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
-                     mpc=MPCPlan(lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02"),
+                     mpc=MPCPlan(mlp=NeuralMPCPlan(GradientSettings(iterations=50)),
+                                 lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02"),
                                  transformer=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2,
                                                            end="2025-01-02")),
                      appendix=AppendixPlan(sweep_end="2025-01-15", gradient=GradientSettings(iterations=50)),
                      beyond=BeyondPlan(levers=default_levers(screen_seeds=1, ensemble_seeds=2),
                                        gradient=GradientSettings(iterations=25), transformer_seeds=1),
                      inhabited=InhabitedPlan(end="2025-01-08"),
+                     reference=ReferencePlan(target_stride=4),
                      reductions=("weather check over 10 generated years instead of 20",
                                  "MLPs: every 4th training window (stride 4), at most 16 epochs, patience 4, "
                                  "3 seeds instead of 5",
                                  "LSTMs and Transformers: every 768th training window (every 1536th for "
                                  "validation), at most 2 epochs, 3 seeds instead of 5",
+                                 "MLP MPC of chapters 4-7: 50 warm-started optimiser iterations per step "
+                                 "instead of 200 (measured against 200: the same costs and order, see "
+                                 "'Evidence for the reductions')",
                                  "LSTM and Transformer MPC: 10 warm-started iterations instead of 200, "
                                  "the first 2 targets, 1 January only",
                                  "weight sweep (Appendix B) over 1-14 January; weight sweep and ten-week run "
@@ -490,7 +505,10 @@ PROFILES: dict[str, Profile] = {
                                  "control row, at 25 warm-started iterations; levers without an ensemble, "
                                  "the fine-tuning and the causal Transformer with seed 0 only, ensembles of "
                                  "seeds 0 and 1",
-                                 "chapter 12 (inhabited houses): the first week of January")),
+                                 "chapter 12 (inhabited houses): the first week of January",
+                                 "chapter 11 (the reference FMU as the plant): every 4th target (8 of 32, "
+                                 "every U_wall level of the grid; measured against all 32: the same verdicts, "
+                                 "see 'Evidence for the reductions')")),
     "paper": Profile("paper"),
     "paper-mlp": Profile(
         "paper-mlp", weather_check_years=10,

@@ -1,0 +1,226 @@
+"""Evidence for a profile's time reductions: each reduced stage beside the same stage unreduced.
+
+The default book (profile ``quick``) keeps within its time budget by reducing a few expensive
+stages; a reduction is kept only with a measurement that it leaves its chapter's verdicts unchanged.
+That measurement costs what the reduction saves, so it is recorded once, as a bundle with a manifest
+(``data/evidence/<profile>/``, written by ``vexcite evidence --profile quick``), and the
+reproducibility page shows it beside the list of reductions. A bundle whose profile key no longer
+matches the profile is shown as stale.
+
+- :func:`mlp_iterations_evidence` (chapters 4-7): the paper-faithful closed loop of every MLP (all
+  schemes and seeds of the profile) at the profile's optimiser iterations and at the paper's 200,
+  beside the baselines: per controller the mean total cost over seeds, its sd, the difference, and
+  the controllers' order under both.
+- :func:`reference_targets_evidence` (chapter 11): every controller's cost on both plants, on all the
+  profile's targets and on chapter 11's every k-th target: the difference between the plants, the
+  ranks, and the chapter's two verdicts (within 2 %, the same order on both plants) under both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vexcite.evaluation import cost_rows
+from vexcite.experiment.profiles import Profile, get_profile
+from vexcite.experiment.stages_loops import closed_loop, neural_loops
+from vexcite.experiment.store import artifact_key, repo_root
+from vexcite.experiment.timing import git_commit, machine_facts, now
+from vexcite.io import atomic_write
+from vexcite.mpc.gradient import GradientSettings
+
+__all__ = ["EVIDENCE_DIR", "EvidenceBundle", "mlp_iterations_evidence", "reference_targets_evidence",
+           "evidence_summary", "record_evidence", "load_evidence"]
+
+#: where evidence bundles live, below the repository root
+EVIDENCE_DIR = Path("data") / "evidence"
+#: the paper's optimiser iterations per MPC step (paper §2.3.3)
+PAPER_ITERATIONS = GradientSettings().iterations
+#: chapter 11's verdict on the plants' agreement: every controller's total within this [%]
+PLANT_AGREEMENT_PCT = 2.0
+
+
+def _with_mlp_iterations(p: Profile, iterations: int) -> Profile:
+    plan = p.mpc.mlp
+    plan = dataclasses.replace(plan, gradient=dataclasses.replace(plan.gradient, iterations=iterations))
+    return dataclasses.replace(p, mpc=dataclasses.replace(p.mpc, mlp=plan))
+
+
+def _mean_total(result, p: Profile) -> float:
+    """Mean total cost per target of a closed loop (discomfort + heating, the profile's weights)."""
+    return float(np.mean([r["total"] for r in cost_rows(result, p.loop.weights)]))
+
+
+def mlp_iterations_evidence(profile: str | Profile, progress: bool = False) -> pd.DataFrame:
+    """The MLP MPC at the profile's iterations against the paper's 200, beside the baselines.
+
+    Returns one row per controller (``kind``: every scheme's MLP MPC, then the baselines PI, the
+    oracle and the linear MPC):
+    the mean total cost per target at each iteration count (mean over the targets, then over seeds),
+    its sd over seeds, the difference of the means [%], that difference in units of the sd over seeds
+    at 200 iterations, and the rank of the controller by mean total under each count. The baselines
+    do not depend on the iterations (the same row twice).
+    """
+    p = get_profile(profile)
+    reduced = p.mpc.mlp.gradient.iterations
+    per_count = {}
+    for n_it in (PAPER_ITERATIONS, reduced):
+        runs = neural_loops(_with_mlp_iterations(p, n_it), "mlp", progress=progress)
+        rows = [dict(controller=f"MLP-{scheme}", seed=seed, total=_mean_total(res, p))
+                for (scheme, seed), res in runs.items()]
+        per_count[n_it] = pd.DataFrame(rows).groupby("controller", sort=False)["total"].agg(["mean", "std"])
+    base = {}
+    for kind in ("pi", "oracle", "linear"):
+        res = closed_loop(p, kind, progress=progress)
+        base[res.controller] = _mean_total(res, p)
+    full, red = per_count[PAPER_ITERATIONS], per_count[reduced]
+    out = pd.DataFrame({"controller": list(full.index) + list(base),
+                        "kind": ["MLP MPC"] * len(full) + ["baseline"] * len(base)})
+    out[f"mean, {PAPER_ITERATIONS} iterations"] = list(full["mean"]) + list(base.values())
+    out[f"sd over seeds, {PAPER_ITERATIONS} iterations"] = list(full["std"]) + [np.nan] * len(base)
+    out[f"mean, {reduced} iterations"] = list(red["mean"].reindex(full.index)) + list(base.values())
+    out[f"sd over seeds, {reduced} iterations"] = list(red["std"].reindex(full.index)) + [np.nan] * len(base)
+    a, b = out[f"mean, {PAPER_ITERATIONS} iterations"], out[f"mean, {reduced} iterations"]
+    out["difference [%]"] = 100 * (b - a) / a
+    out["difference / sd over seeds"] = (b - a).abs() / out[f"sd over seeds, {PAPER_ITERATIONS} iterations"]
+    out[f"rank, {PAPER_ITERATIONS} iterations"] = a.rank().astype(int)
+    out[f"rank, {reduced} iterations"] = b.rank().astype(int)
+    return out
+
+
+def reference_targets_evidence(profile: str | Profile, progress: bool = False) -> pd.DataFrame:
+    """Chapter 11 on every ``target_stride``-th target against all the profile's targets.
+
+    Returns one row per controller: the total's difference between the plants [%] ((FMU -
+    built-in) / built-in) and the controller's rank on each plant, on all targets and on the
+    subset, with the chapter's verdicts (every controller within 2 %, the same order on both plants)
+    in the columns ``within 2 %`` and ``same order`` (the same value in every row). Needs the BuilDa
+    folder (:class:`vexcite.builda.BuildaMissing` otherwise).
+    """
+    from vexcite.reference import PLANT_LABELS, reference_comparison, reference_costs
+
+    p = get_profile(profile)
+    every = dataclasses.replace(p, reference=dataclasses.replace(p.reference, target_stride=1))
+    b, f = PLANT_LABELS
+    parts = []
+    for label, prof in (("all targets", every), (f"every {p.reference.target_stride}th target", p)):
+        cost = reference_costs(prof, progress=progress)
+        cmp = reference_comparison(cost).set_index("controller")
+        n = cost["target"].nunique()
+        parts.append(pd.DataFrame({
+            f"difference [%], {label} ({n})": cmp["total: difference [%]"],
+            f"rank on the {b}, {label}": cmp[f"rank, {b}"], f"rank on the {f}, {label}": cmp[f"rank, {f}"]}))
+        agree = bool((cmp["total: difference [%]"].abs() <= PLANT_AGREEMENT_PCT).all())
+        same = bool((cmp[f"rank, {b}"] == cmp[f"rank, {f}"]).all())
+        parts[-1][f"within {PLANT_AGREEMENT_PCT:g} %, {label}"] = agree
+        parts[-1][f"same order on both plants, {label}"] = same
+    return pd.concat(parts, axis=1).reset_index()
+
+
+def evidence_summary(name: str, table: pd.DataFrame) -> str:
+    """One sentence of what an evidence table shows: whether the verdicts it carries are unchanged."""
+    if name == "mlp_iterations":
+        ranks = [c for c in table.columns if c.startswith("rank, ")]
+        same = bool((table[ranks[0]] == table[ranks[1]]).all())
+        mlp = table[table["kind"] == "MLP MPC"]
+        worst = mlp.loc[mlp["difference [%]"].abs().idxmax()]
+        in_sd = mlp["difference / sd over seeds"]
+        sd_text = (f"{worst['difference / sd over seeds']:.2f} sd over seeds; largest in sd: {in_sd.max():.2f}"
+                   if in_sd.notna().all() else "one seed: no sd over seeds")
+        return (f"The MLP MPC's mean cost moves by at most {worst['difference [%]']:+.1f} % ({worst['controller']}, "
+                f"{sd_text}); the order of the {len(table)} controllers is "
+                f"{'the same' if same else 'NOT the same'} under both iteration counts.")
+    if name == "reference_targets":
+        agree = [c for c in table.columns if c.startswith("within ")]
+        order = [c for c in table.columns if c.startswith("same order")]
+        said = [f"{c.split(', ', 1)[1]}: within {PLANT_AGREEMENT_PCT:g} % {'yes' if bool(table[c].all()) else 'NO'}, "
+                f"same order {'yes' if bool(table[o].all()) else 'NO'}" for c, o in zip(agree, order)]
+        diff = [c for c in table.columns if c.startswith("difference [%]")]
+        return ("Chapter 11's verdicts on " + "; on ".join(said) + ". Largest difference between the plants: "
+                + ", ".join(f"{table[c].abs().max():.2f} % ({c.split(', ', 1)[1]})" for c in diff) + ".")
+    raise ValueError(f"unknown evidence table {name!r}; known: mlp_iterations, reference_targets")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvidenceBundle:
+    """An evidence bundle as read from ``data/evidence/<profile>/``."""
+
+    #: the profile whose reductions it measures
+    profile: str
+    #: its manifest: commit, date, profile key, machine, seconds per table, the reductions measured
+    manifest: dict
+    #: table name -> table
+    tables: dict
+    #: why it no longer matches the profile (None: it matches)
+    stale_reason: str | None = None
+
+    def label(self) -> str:
+        """One line naming the run: profile, commit, date, machine."""
+        m = self.manifest
+        mach = m.get("machine", {})
+        return (f"recorded with profile `{m['profile']}` at commit {str(m.get('commit', '?'))[:10]} on "
+                f"{str(m.get('date', '?'))[:10]}, {mach.get('cpu', '?')} ({mach.get('cores', '?')} cores)"
+                + (f"; **stale**: {self.stale_reason}" if self.stale_reason else ""))
+
+
+def _evidence_of(p: Profile) -> dict:
+    """The evidence functions the profile's reductions call for: table name -> function."""
+    out = {}
+    if p.mpc.mlp.gradient.iterations != PAPER_ITERATIONS:
+        out["mlp_iterations"] = mlp_iterations_evidence
+    if p.reference.target_stride != 1:
+        out["reference_targets"] = reference_targets_evidence
+    return out
+
+
+def record_evidence(profile: str | Profile, root: Path | None = None, progress: bool = True) -> Path:
+    """Compute the evidence for the profile's reductions (from the artifact store: the unreduced
+    stages run where they are not stored yet) and write ``data/evidence/<profile>/``: one CSV per
+    table and ``manifest.json``. Returns the folder.
+
+    Raises
+    ------
+    ValueError
+        If the profile has no reduction that this module measures.
+    """
+    p = get_profile(profile)
+    todo = _evidence_of(p)
+    if not todo:
+        raise ValueError(f"profile {p.name!r} has no reduction with a measured evidence (its MLP MPC runs "
+                         f"{PAPER_ITERATIONS} iterations and chapter 11 every target)")
+    folder = Path(root or repo_root()) / EVIDENCE_DIR / p.name
+    folder.mkdir(parents=True, exist_ok=True)
+    seconds = {}
+    for name, fn in todo.items():
+        t0 = time.perf_counter()
+        table = fn(p, progress=progress)
+        seconds[name] = round(time.perf_counter() - t0, 1)
+        atomic_write(folder / f"{name}.csv", lambda tmp, t=table: t.to_csv(tmp, index=False))
+    manifest = {"profile": p.name, "profile_key": artifact_key(p.settings()), "commit": git_commit(), "date": now(),
+                "machine": machine_facts(), "seconds": seconds, "tables": sorted(todo),
+                "reduced": {"mlp_iterations": p.mpc.mlp.gradient.iterations,
+                            "reference_target_stride": p.reference.target_stride},
+                "unreduced": {"mlp_iterations": PAPER_ITERATIONS, "reference_target_stride": 1}}
+    atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
+    return folder
+
+
+def load_evidence(profile: str | Profile, root: Path | None = None) -> EvidenceBundle | None:
+    """The evidence bundle of ``profile`` (None where there is none), checked against its key."""
+    p = get_profile(profile)
+    folder = Path(root or repo_root()) / EVIDENCE_DIR / p.name
+    if not (folder / "manifest.json").is_file():
+        return None
+    manifest = json.loads((folder / "manifest.json").read_text())
+    stale = None
+    if manifest.get("profile_key") != artifact_key(p.settings()):
+        stale = (f"the profile's settings changed since it was recorded (key {manifest.get('profile_key')} then, "
+                 f"{artifact_key(p.settings())} now)")
+    names = [n for n in manifest.get("tables", []) if (folder / f"{n}.csv").is_file()]
+    tables = {n: pd.read_csv(folder / f"{n}.csv") for n in names}
+    return EvidenceBundle(p.name, manifest, tables, stale)

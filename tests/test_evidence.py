@@ -1,0 +1,57 @@
+"""Evidence for a profile's reductions: the reduced stage beside the unreduced one, computed by the
+real stages (smoke: 10 optimiser iterations against the paper's 200), recorded with a manifest,
+loaded, summarised, and marked stale once the profile changes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from vexcite import experiment as ex
+from vexcite.excitation import SCHEMES
+from vexcite.experiment import evidence
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("VEXCITE_ARTIFACTS", str(tmp_path / "artifacts"))
+    return tmp_path
+
+
+def test_mlp_iterations_evidence_is_recorded_loaded_and_goes_stale(store):
+    smoke = ex.get_profile("smoke")
+    assert smoke.mpc.mlp.gradient.iterations == 10 and evidence.PAPER_ITERATIONS == 200
+    folder = ex.record_evidence(smoke, root=store, progress=False)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["tables"] == ["mlp_iterations"]  # smoke runs chapter 11 on every target: nothing to measure
+    assert manifest["profile_key"] == ex.artifact_key(smoke.settings()) and manifest["machine"]["cores"] >= 1
+    assert manifest["reduced"]["mlp_iterations"] == 10 and manifest["unreduced"]["mlp_iterations"] == 200
+
+    b = ex.load_evidence(smoke, root=store)
+    assert b is not None and b.stale_reason is None and "smoke" in b.label()
+    t = b.tables["mlp_iterations"]
+    schemes = [f"MLP-{s}" for s in SCHEMES]
+    assert list(t.controller[:len(schemes)]) == schemes and len(t) == len(schemes) + 3  # + PI, oracle, linear
+    base = t.iloc[len(schemes):]
+    assert (base.kind == "baseline").all() and np.allclose(base["difference [%]"], 0.0)
+    mlp = t.iloc[:len(schemes)]
+    assert np.isfinite(mlp["mean, 10 iterations"]).all() and np.isfinite(mlp["mean, 200 iterations"]).all()
+    # two different runs (not one loaded twice); in closed loop more iterations need not cost less: the
+    # plans are optimal for a model, not for the plant
+    assert (mlp["mean, 200 iterations"] != mlp["mean, 10 iterations"]).any()
+    assert sorted(t["rank, 200 iterations"]) == list(range(1, len(t) + 1))
+    said = ex.evidence_summary("mlp_iterations", t)
+    assert "at most" in said and "order of the 7 controllers" in said
+
+    changed = dataclasses.replace(smoke, n_targets=3)
+    assert "settings changed" in ex.load_evidence(changed, root=store).stale_reason
+
+
+def test_a_profile_without_measured_reductions_is_refused(store):
+    with pytest.raises(ValueError, match="no reduction with a measured evidence"):
+        ex.record_evidence("paper", root=store)
+    with pytest.raises(ValueError, match="unknown evidence table 'x'"):
+        ex.evidence_summary("x", None)
