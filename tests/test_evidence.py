@@ -55,3 +55,20 @@ def test_a_profile_without_measured_reductions_is_refused(store):
         ex.record_evidence("paper", root=store)
     with pytest.raises(ValueError, match="unknown evidence table 'x'"):
         ex.evidence_summary("x", None)
+
+
+def test_the_committed_evidence_still_matches_its_profile():
+    """The quick profile's reductions are kept on the evidence committed with them; a change of its
+    settings must come with a new recording (vexcite evidence --profile quick), never by accident."""
+    quick = ex.get_profile("quick")
+    b = ex.load_evidence(quick)
+    assert b is not None, "data/evidence/quick is missing: record it with vexcite evidence --profile quick"
+    assert b.stale_reason is None, f"data/evidence/quick is stale: {b.stale_reason}"
+    assert set(b.tables) == {"mlp_iterations", "reference_targets"}
+    assert b.manifest["reduced"] == {"mlp_iterations": quick.mpc.mlp.gradient.iterations,
+                                     "reference_target_stride": quick.reference.target_stride}
+    t = b.tables["mlp_iterations"]
+    assert len(t) == 7 and "the same under both" in ex.evidence_summary("mlp_iterations", t)
+    r = b.tables["reference_targets"]
+    said = ex.evidence_summary("reference_targets", r)
+    assert said.count("within 2 % yes, same order yes") == 2, said
