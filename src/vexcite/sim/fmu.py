@@ -119,9 +119,10 @@ class FMUBuilding:
         Show the FMU's log (FMI logging on, and what the FMU prints while it starts). Off by default.
     workers : int or None
         Processes the instances run in (:mod:`vexcite.sim.fmu_workers`): 1 (the default) all in
-        this one; k > 1: k contiguous blocks of the buildings, each in a worker process, stepped at
-        the same time (the same numbers, bit for bit, in about 1/k of the FMU's time); None: one per
-        usable core, at most one per 8 buildings. With workers, :meth:`get_state` is not available.
+        this one; k > 1: k worker processes (worker j holds the buildings j, j + k, ...), stepped at
+        the same time (the same numbers, bit for bit, in about 1/k of the FMU's time where the loads
+        balance); None: one per usable core, at most one per 8 buildings. With workers,
+        :meth:`get_state` is not available.
 
     Raises
     ------
