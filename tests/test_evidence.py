@@ -72,3 +72,17 @@ def test_the_committed_evidence_still_matches_its_profile():
     r = b.tables["reference_targets"]
     said = ex.evidence_summary("reference_targets", r)
     assert said.count("within 2 % yes, same order yes") == 2, said
+
+
+def test_the_reproducibility_page_shows_the_quick_evidence(store):
+    """Chapter 99 of the quick profile computes nothing: executed against an empty store it shows the
+    committed evidence, each table with its sentence, as a reader of the quick book sees it."""
+    from vexcite import cli
+
+    nb = cli.run_notebooks("quick", build_dir=store / "build", only=["99_reproducibility"], progress=False)[0]
+    outputs = [o for c in json.loads(nb.read_text())["cells"] for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    shown = "".join("".join(o.get("data", {}).get(k, "")) for o in outputs for k in ("text/markdown", "text/html"))
+    assert "Evidence recorded with profile `quick`" in shown
+    assert "the order of the 7 controllers is the same under both iteration counts" in shown
+    assert shown.count("within 2 % yes, same order yes") == 2

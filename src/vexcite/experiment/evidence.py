@@ -130,7 +130,7 @@ def evidence_summary(name: str, table: pd.DataFrame) -> str:
         mlp = table[table["kind"] == "MLP MPC"]
         worst = mlp.loc[mlp["difference [%]"].abs().idxmax()]
         in_sd = mlp["difference / sd over seeds"]
-        sd_text = (f"{worst['difference / sd over seeds']:.2f} sd over seeds; largest in sd: {in_sd.max():.2f}"
+        sd_text = (f"{worst['difference / sd over seeds']:.3f} sd over seeds; largest in sd: {in_sd.max():.3f}"
                    if in_sd.notna().all() else "one seed: no sd over seeds")
         return (f"The MLP MPC's mean cost moves by at most {worst['difference [%]']:+.1f} % ({worst['controller']}, "
                 f"{sd_text}); the order of the {len(table)} controllers is "
