@@ -22,6 +22,7 @@ a process gets a core of its own with no shared state to race on.
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -78,6 +79,9 @@ def serve(fd: int) -> None:
     socket ``fd``, build it, then answer commands until "close" or until the parent is gone."""
     from vexcite.sim.fmu import FMUBuilding
 
+    # an interrupt is the parent's to handle (it closes the workers); Ctrl-C in a terminal reaches the
+    # whole process group, and a worker must not die mid-step with its instances open
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn = Connection(fd)
     try:
         fmu = FMUBuilding(**conn.recv())
@@ -86,6 +90,7 @@ def serve(fd: int) -> None:
         conn.close()
         return
     conn.send(("ok", fmu.T, None))
+
     def law_step(law):
         T, _, _ = fmu.step_controller(law)
         return np.column_stack([T, fmu.substep_u.T]), law  # the law with the state it reached
