@@ -312,8 +312,7 @@ def split_law(law, blocks: list) -> list | None:
     if type(law) is PLaw:
         parts = [law.rows(b) for b in blocks]
         return None if any(part is None for part in parts) else parts
-    if type(law) is PILaw and (law.setpoint is None or isinstance(law.setpoint, StandardSchedule)
-                               or not callable(law.setpoint)):
+    if type(law) is PILaw and not callable(law.setpoint):  # None, a schedule or fixed values
         return [law.rows(b) for b in blocks]
     return None
 

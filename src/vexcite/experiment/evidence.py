@@ -28,6 +28,7 @@ import pandas as pd
 
 from vexcite.evaluation import cost_rows
 from vexcite.experiment.profiles import Profile, get_profile
+from vexcite.experiment.recorded import read_bundle_folder
 from vexcite.experiment.stages_loops import closed_loop, neural_loops
 from vexcite.experiment.store import artifact_key, repo_root
 from vexcite.experiment.timing import git_commit, machine_facts, now
@@ -213,14 +214,12 @@ def record_evidence(profile: str | Profile, root: Path | None = None, progress: 
 def load_evidence(profile: str | Profile, root: Path | None = None) -> EvidenceBundle | None:
     """The evidence bundle of ``profile`` (None where there is none), checked against its key."""
     p = get_profile(profile)
-    folder = Path(root or repo_root()) / EVIDENCE_DIR / p.name
-    if not (folder / "manifest.json").is_file():
+    read = read_bundle_folder(Path(root or repo_root()) / EVIDENCE_DIR / p.name)
+    if read is None:
         return None
-    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest, tables = read
     stale = None
     if manifest.get("profile_key") != artifact_key(p.settings()):
         stale = (f"the profile's settings changed since it was recorded (key {manifest.get('profile_key')} then, "
                  f"{artifact_key(p.settings())} now)")
-    names = [n for n in manifest.get("tables", []) if (folder / f"{n}.csv").is_file()]
-    tables = {n: pd.read_csv(folder / f"{n}.csv") for n in names}
     return EvidenceBundle(p.name, manifest, tables, stale)

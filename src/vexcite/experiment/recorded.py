@@ -25,7 +25,7 @@ from vexcite.experiment.timing import git_commit, machine_facts, now
 from vexcite.io import atomic_write
 
 __all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "RecordedBundle", "write_bundle", "load_bundle",
-           "recorded_tables"]
+           "read_bundle_folder", "recorded_tables"]
 
 #: where bundles live, below the repository root
 RECORDED_DIR = Path("data") / "recorded"
@@ -160,9 +160,10 @@ def load_bundle(profile: str | Profile, root: Path | None = None) -> RecordedBun
     current settings."""
     p = get_profile(profile)
     folder = Path(root or repo_root()) / RECORDED_DIR / p.name
-    if not (folder / "manifest.json").is_file():
+    read = read_bundle_folder(folder)
+    if read is None:
         return None
-    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest, tables = read
     stale = None
     if manifest.get("profile_key") != artifact_key(p.settings()):
         now = json.loads(json.dumps(p.settings(), default=str))
@@ -170,9 +171,18 @@ def load_bundle(profile: str | Profile, root: Path | None = None) -> RecordedBun
         stale = ("the profile's settings changed since the run: " + ", ".join(diff[:6])
                  + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")) if diff else \
             "the profile's key changed since the run (a new physics revision or key rule)"
-    tables = {n: pd.read_csv(folder / f"{n}.csv") for n in manifest.get("tables", [])
-              if (folder / f"{n}.csv").is_file()}
     return RecordedBundle(p.name, folder, manifest, stale, tables)
+
+
+def read_bundle_folder(folder: Path) -> tuple[dict, dict[str, pd.DataFrame]] | None:
+    """``(manifest, {name: table})`` of a bundle folder (``manifest.json`` and the CSV tables it
+    lists that are there), or None where the folder has no manifest."""
+    folder = Path(folder)
+    if not (folder / "manifest.json").is_file():
+        return None
+    manifest = json.loads((folder / "manifest.json").read_text())
+    names = [n for n in manifest.get("tables", []) if (folder / f"{n}.csv").is_file()]
+    return manifest, {n: pd.read_csv(folder / f"{n}.csv") for n in names}
 
 
 def recorded_tables(live: str | Profile, name: str, root: Path | None = None,
