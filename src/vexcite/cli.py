@@ -5,6 +5,8 @@
   ``_build/<profile>/src/notebooks/``, showing each chapter's stages and progress in the terminal;
 - ``vexcite book --profile quick``: the same, then stages the book sources beside the executed
   notebooks and renders them with Jupyter Book into ``_build/<profile>/html`` (open ``index.html``);
+- ``--executor ray [--address ADDR]`` (run, book, record): the profile's expensive work runs first as
+  tasks on a Ray cluster (:mod:`vexcite.experiment.executors`), then the chapters;
 - ``vexcite record --profile paper-mlp``: runs the chapters whose tables a recorded bundle keeps and
   writes ``data/recorded/<profile>/``;
 - ``vexcite timings --profile quick [--save]``: the last build's chapter times from the stage log;
@@ -136,8 +138,13 @@ def _fmt_s(seconds: float) -> str:
 
 
 def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] | None = None,
-                  progress: bool = True) -> list[Path]:
+                  progress: bool = True, executor=None) -> list[Path]:
     """Execute the chapters with papermill; returns the executed notebooks' paths.
+
+    ``executor``: None (default) lets every chapter compute what it shows as it runs; an executor
+    of :mod:`vexcite.experiment.executors` (e.g. a :class:`~vexcite.experiment.executors.RayExecutor`)
+    first runs the profile's expensive work (:func:`vexcite.experiment.work.work_items`, only the
+    chosen chapters' items and what they depend on), and the chapters then find it in the store.
 
     Each chapter's MyST source is converted to a notebook (jupytext), executed with the profile
     injected, and written to ``<build_dir>/<profile>/src/notebooks/NN_*.ipynb`` atomically. The run,
@@ -162,6 +169,8 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     last = latest_build(p).seconds()
     expected, basis = _expected_times(p, [c.stem for c in chapters], last) if progress else ({}, "")
     run_id = log_run(p)["run"]["id"]
+    if executor is not None:
+        _run_work_items(p, executor, [c.stem for c in chapters], run_id, progress)
     times: dict[str, float] = {}
     done = []
     t_all = time.perf_counter()
@@ -223,6 +232,20 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
             print(f"[vexcite]   {c.stem:<34s} {_fmt_s(times[c.stem]):>14s}", flush=True)
         print(f"[vexcite]   {'all':<34s} {_fmt_s(time.perf_counter() - t_all):>14s}", flush=True)
     return done
+
+
+def _run_work_items(p, executor, chapters: list[str], run_id: str, progress: bool) -> None:
+    """Run the chosen chapters' work items (and the items they depend on) with ``executor``; their
+    stages go to the profile's stage log under this run, attributed to their chapters."""
+    from vexcite.experiment import artifact_dir
+    from vexcite.experiment.timing import STAGE_LOG
+    from vexcite.experiment.work import needed_items, work_items
+
+    items = needed_items(work_items(p), chapters)
+    print(f"[vexcite] {len(items)} work items of profile {p.name} on {type(executor).__name__}", flush=True)
+    with _environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
+        report = executor.run(items, p.name, progress=progress)
+    print(f"[vexcite] {report.summary()}", flush=True)
 
 
 def _cells_ran(notebook: str | Path) -> bool:
@@ -306,15 +329,16 @@ def ensure_mathjax(root: Path | None = None) -> Path:
 
 
 def build_book(profile: str, build_dir: Path | None = None, execute: bool = True,
-               strict: bool = True) -> Path:
-    """Execute the notebooks (unless ``execute=False``) and render the book; returns the html dir."""
+               strict: bool = True, executor=None) -> Path:
+    """Execute the notebooks (unless ``execute=False``; ``executor`` as for :func:`run_notebooks`)
+    and render the book; returns the html dir."""
     from vexcite.experiment import get_profile
 
     p = get_profile(profile)
     root = _root()
     build_dir = Path(build_dir or root / "_build") / p.name
     if execute:
-        run_notebooks(p.name, build_dir.parent)
+        run_notebooks(p.name, build_dir.parent, executor=executor)
     ensure_mathjax(root)
     src = build_dir / "src"
     src.mkdir(parents=True, exist_ok=True)
@@ -341,12 +365,13 @@ def build_book(profile: str, build_dir: Path | None = None, execute: bool = True
     return html
 
 
-def record(profile: str, build_dir: Path | None = None, chapters: list[str] | None = None) -> Path:
+def record(profile: str, build_dir: Path | None = None, chapters: list[str] | None = None,
+           executor=None) -> Path:
     """Run the chapters whose tables a bundle keeps and write ``data/recorded/<profile>/``.
 
     The chapters' stages resume from the artifact store (set ``VEXCITE_ARTIFACTS`` to a folder
     outside the checkout for a run made in pieces); the manifest's stage times are summed over
-    every piece logged there. Returns the bundle's folder.
+    every piece logged there. ``executor``: as for :func:`run_notebooks`. Returns the bundle's folder.
     """
     import pandas as pd
 
@@ -358,7 +383,7 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
     if not chosen:
         raise ValueError(f"chapters {chapters!r} name none of the recorded chapters {list(RECORDED_TABLES)}")
-    run_notebooks(p.name, build_dir, only=chosen)
+    run_notebooks(p.name, build_dir, only=chosen, executor=executor)
     tables = {}
     for chapter in chosen:
         for name in RECORDED_TABLES[chapter]:
@@ -389,6 +414,13 @@ def main(argv: list[str] | None = None) -> int:
                        help="a folder of typical-year weather files <City>.mos or <City>.epw (e.g. a BuilDa "
                             "clone's resources/weatherFiles) used instead of generated weather, for sources "
                             "and targets")
+        if name in ("run", "book", "record"):
+            s.add_argument("--executor", choices=("sequential", "ray"), default="sequential",
+                           help="sequential (default): each chapter computes what it shows as it runs; ray: the "
+                                "profile's expensive work first runs as tasks on a Ray cluster")
+            s.add_argument("--address", default=None,
+                           help="with --executor ray: the cluster to connect to (e.g. auto); default: a local "
+                                "cluster on this machine")
         if name == "run":
             s.add_argument("--only", nargs="*", help="run only notebooks whose name contains one of these")
         elif name == "record":
@@ -409,10 +441,17 @@ def main(argv: list[str] | None = None) -> int:
             weather_fingerprint(p.weather_dir)  # every city's file is there
     except (ValueError, TypeError, FileNotFoundError) as e:
         ap.error(str(e))
+    executor = None
+    if getattr(a, "executor", "sequential") == "ray":
+        from vexcite.experiment.executors import RayExecutor
+
+        executor = RayExecutor(address=a.address)
+    elif getattr(a, "address", None) is not None:
+        ap.error("--address names a Ray cluster: use it with --executor ray")
     if a.cmd == "run":
-        run_notebooks(a.profile, a.build_dir, a.only)
+        run_notebooks(a.profile, a.build_dir, a.only, executor=executor)
     elif a.cmd == "record":
-        record(a.profile, a.build_dir, a.chapters)
+        record(a.profile, a.build_dir, a.chapters, executor=executor)
     elif a.cmd == "evidence":
         from vexcite.experiment.evidence import record_evidence
 
@@ -427,7 +466,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             ap.error(str(e))
     else:
-        build_book(a.profile, a.build_dir, execute=not a.no_execute)
+        build_book(a.profile, a.build_dir, execute=not a.no_execute, executor=executor)
     return 0
 
 

@@ -5,7 +5,6 @@ figures, tables and rendered math are on the page."""
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -73,22 +72,6 @@ MATH = {"01_simulation_environment", "02_excitation_and_source_data", "03_pretra
         "05_zero_shot_mpc", "07_benchmarks", "08_appendix", "10_beyond_the_paper"}
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    build = tmp_path_factory.mktemp("build")
-    art = tmp_path_factory.mktemp("artifacts")
-    old = os.environ.get("VEXCITE_ARTIFACTS")
-    os.environ["VEXCITE_ARTIFACTS"] = str(art)
-    try:
-        html = cli.build_book("smoke", build_dir=build, strict=True)
-    finally:
-        if old is None:
-            os.environ.pop("VEXCITE_ARTIFACTS", None)
-        else:
-            os.environ["VEXCITE_ARTIFACTS"] = old
-    return {"html": html, "src": build / "smoke" / "src", "artifacts": art / "smoke"}
 
 
 def test_every_chapter_is_expected():

@@ -23,7 +23,7 @@ from vexcite.experiment.stages_loops import closed_loop, loop_signature
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
 from vexcite.progress import stage
 
-__all__ = ["data_scale_profile", "data_scale_evaluation"]
+__all__ = ["data_scale_profile", "data_scale_loops", "data_scale_evaluation"]
 
 
 def data_scale_profile(profile: str | Profile, stride: int) -> Profile:
@@ -50,6 +50,13 @@ def data_scale_profile(profile: str | Profile, stride: int) -> Profile:
     return dataclasses.replace(p, training=training, beyond=beyond)
 
 
+def data_scale_loops(profile: str | Profile, stride: int, progress: bool = True) -> dict[str, dict]:
+    """The closed loops of the data-scale plan's configurations trained on every ``stride``-th
+    window: :func:`vexcite.experiment.beyond.lever_loops` of :func:`data_scale_profile` (its
+    models trained first, as one stacked network)."""
+    return lever_loops(data_scale_profile(profile, stride), progress=progress)
+
+
 def data_scale_evaluation(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
     """Cost per (stride, configuration, seed, target) of the data-scale plan, and the oracle's.
 
@@ -64,7 +71,7 @@ def data_scale_evaluation(profile: str | Profile, progress: bool = True) -> pd.D
     runs = []
     for stride in p.data_scale.strides:
         q = data_scale_profile(p, stride)
-        loops = lever_loops(q, progress=progress)
+        loops = data_scale_loops(p, stride, progress=progress)
         for lv in q.beyond.levers:
             n_train = lever_geometry(q, lv.training).n_train
             for seed, r in loops[lv.name].items():

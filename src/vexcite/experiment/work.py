@@ -1,0 +1,226 @@
+"""The experiment's expensive work as items with dependencies: what an executor runs before the chapters.
+
+The chapters compute what they show as they run, one after the other (the default, sequential
+way). On a cluster the same work can run in parallel first: :func:`work_items` lists a profile's
+expensive computations (the source datasets, each training group, each closed-loop batch, the
+sweeps, chapter 10's configurations, chapters 11 and 12) as :class:`WorkItem` s, each a call of
+the very stage function a chapter calls, with the same arguments, so it computes the same batches
+and writes the same artifacts to the store. An executor
+(:mod:`vexcite.experiment.executors`) runs them, each after the items it depends on; the chapters
+then find everything in the store and only draw their figures and tables.
+
+Dependencies keep the batches the chapters would form: an item that reads artifacts another item
+writes (a model, a closed loop it reuses) runs after it, so nothing is computed twice or in a
+different batch.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from vexcite.excitation import SCHEMES
+from vexcite.experiment.beyond_tables import architecture_evaluation, beyond_evaluation
+from vexcite.experiment.data_scale import data_scale_evaluation, data_scale_loops
+from vexcite.experiment.profiles import Profile, get_profile
+from vexcite.experiment.stages_loops import closed_loop, neural_loops, ten_weeks, weight_sweep, zero_shot_evaluation
+from vexcite.experiment.stages_models import generalized_models, source_datasets, validation_metrics
+from vexcite.models import ARCHS
+
+__all__ = ["Resources", "WorkItem", "work_items", "needed_items", "check_plan"]
+
+#: the baselines' closed loops the chapters show (chapters 4, 5, 7, 8, 9)
+BASELINE_LOOPS = ("pi", "oracle", "linear", "standard")
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What one work item asks of the machine that runs it.
+
+    Attributes
+    ----------
+    cpus : float
+        CPU cores (its torch threads; default 1).
+    gpu : bool
+        Whether it uses a GPU where the cluster has one (one whole GPU; its tensors go to the GPU
+        its task is given, else to the CPU).
+    memory_gib : float or None
+        Memory it needs [GiB] (None: no request).
+    """
+
+    cpus: float = 1.0
+    gpu: bool = False
+    memory_gib: float | None = None
+
+    def __post_init__(self):
+        if not (isinstance(self.cpus, (int, float)) and self.cpus > 0):
+            raise ValueError(f"cpus must be a positive number of cores, got {self.cpus!r}")
+        if not isinstance(self.gpu, bool):
+            raise TypeError(f"gpu must be True or False, got {self.gpu!r}")
+        if self.memory_gib is not None and not (isinstance(self.memory_gib, (int, float)) and self.memory_gib > 0):
+            raise ValueError(f"memory_gib must be None or a positive number of GiB, got {self.memory_gib!r}")
+
+
+@dataclass(frozen=True)
+class WorkItem:
+    """One expensive computation of a profile: a stage function called on the profile.
+
+    Attributes
+    ----------
+    name : str
+        Unique within the plan, e.g. ``"train lstm ramp s0"``.
+    group : str
+        What the item belongs to, e.g. ``"03 models"`` (an executor shows one progress bar per group).
+    chapter : str
+        The chapter whose stage log receives its stages (e.g. ``"03_pretraining"``).
+    call : callable
+        ``call(profile_name)`` computes and stores the item's artifacts (a picklable function:
+        a module-level function or a :func:`functools.partial` of one); what it returns is not kept.
+    after : tuple of str
+        Names of the items that must be done first.
+    resources : Resources
+        What it asks of the machine.
+    """
+
+    name: str
+    group: str
+    chapter: str
+    call: Callable[[str], object]
+    after: tuple[str, ...] = ()
+    resources: Resources = Resources()
+
+    def run(self, profile: str) -> None:
+        """Compute the item's artifacts for ``profile`` (a profile's name)."""
+        self.call(profile)
+
+
+def _validation(profile: str, progress: bool = False) -> None:
+    """Chapter 3's validation metrics of every generalized model (as the chapter computes them)."""
+    validation_metrics(profile, generalized_models(profile, progress=progress))
+
+
+def _reference(profile: str, progress: bool = False) -> None:
+    from vexcite.reference import mapping_check, reference_costs
+
+    mapping_check(profile)
+    reference_costs(profile, progress=progress)
+
+
+def _inhabited(profile: str, progress: bool = False) -> None:
+    from vexcite.inhabited import inhabited_costs
+
+    inhabited_costs(profile, progress=progress)
+
+
+def work_items(profile: str | Profile, *, with_reference: bool | None = None) -> list[WorkItem]:
+    """The expensive work of ``profile``'s chapters as items with dependencies, in chapter order.
+
+    Parameters
+    ----------
+    profile : str or Profile
+        The profile (its name is what the items are called with; a profile given as an object
+        must be the registered one of that name).
+    with_reference : bool or None
+        Include chapter 11's runs on the reference FMU (None: where a BuilDa folder is named, as
+        the chapter does).
+
+    Returns
+    -------
+    list of WorkItem
+        Every item's dependencies come before it.
+    """
+    from vexcite.builda import builda_folder
+
+    p = get_profile(profile)
+    if with_reference is None:
+        with_reference = builda_folder() is not None
+    name = p.name
+    items: list[WorkItem] = []
+
+    def add(item_name, group, chapter, call, after=(), **resources):
+        items.append(WorkItem(item_name, group, chapter, call, tuple(after), Resources(**resources)))
+        return item_name
+
+    data = add("source datasets", "02 data", "02_excitation_and_source_data",
+               functools.partial(source_datasets, progress=False), cpus=1)
+    trained: dict[str, list[str]] = {a: [] for a in ARCHS}
+    for arch in ARCHS:
+        plan = p.training.get(arch)
+        if arch == "mlp":  # all MLPs as one stacked network, as chapter 3 trains them
+            trained[arch].append(add("train mlp (stacked)", "03 models", "03_pretraining",
+                                     functools.partial(generalized_models, archs=["mlp"], progress=False),
+                                     [data], cpus=2, gpu=True))
+            continue
+        for scheme in SCHEMES:
+            for seed in plan.seeds:  # one by one, as chapter 3 trains them
+                trained[arch].append(add(f"train {arch} {scheme} s{seed}", "03 models", "03_pretraining",
+                                         functools.partial(generalized_models, schemes=[scheme], archs=[arch],
+                                                           seeds=[int(seed)], progress=False),
+                                         [data], cpus=1, gpu=True))
+    models = [n for a in ARCHS for n in trained[a]]
+    add("validation metrics", "03 models", "03_pretraining", functools.partial(_validation, progress=False), models)
+    base = {c: add(f"closed loop {c}", "04 baselines", "04_mpc", functools.partial(closed_loop, controller=c,
+                                                                                   progress=False))
+            for c in BASELINE_LOOPS}
+    mpc = {a: add(f"neural MPC {a}", "05 zero-shot MPC", "05_zero_shot_mpc",
+                  functools.partial(neural_loops, arch=a, progress=False), trained[a], cpus=1, gpu=True)
+           for a in ARCHS}
+    add("zero-shot evaluation", "05 zero-shot MPC", "05_zero_shot_mpc",
+        functools.partial(zero_shot_evaluation, progress=False), [*mpc.values(), base["standard"], *models])
+    add("weight sweep", "08 appendix", "08_appendix", functools.partial(weight_sweep, progress=False),
+        [*trained["mlp"], base["linear"]])
+    add("ten weeks", "08 appendix", "08_appendix", functools.partial(ten_weeks, progress=False), trained["mlp"])
+    levers = add("levers", "10 beyond the paper", "10_beyond_the_paper",
+                 functools.partial(beyond_evaluation, progress=False),
+                 [*trained["mlp"], base["oracle"], base["linear"], base["pi"]], cpus=1, gpu=True)
+    if p.data_scale is not None:
+        strides = [add(f"data scale: every {s}th window", "10 beyond the paper", "10_beyond_the_paper",
+                       functools.partial(data_scale_loops, stride=int(s), progress=False), [levers], gpu=True)
+                   for s in p.data_scale.strides]
+        add("data scale", "10 beyond the paper", "10_beyond_the_paper",
+            functools.partial(data_scale_evaluation, progress=False), [*strides, base["oracle"]])
+    add("architectures", "10 beyond the paper", "10_beyond_the_paper",
+        functools.partial(architecture_evaluation, progress=False),
+        [levers, *trained["lstm"], *trained["transformer"], mpc["lstm"], mpc["transformer"]], gpu=True)
+    if with_reference:  # one FMU worker process per core of its task
+        add("reference simulator", "11 reference simulator", "11_reference_simulator",
+            functools.partial(_reference, progress=False), [levers, *base.values()], cpus=2)
+    add("inhabited house", "12 inhabited house", "12_inhabited_house", functools.partial(_inhabited, progress=False),
+        [levers], gpu=True)
+    check_plan(items)
+    return items
+
+
+def check_plan(items: list[WorkItem]) -> None:
+    """Check that ``items`` is a plan an executor can run: unique names, every dependency an earlier item.
+
+    Raises
+    ------
+    ValueError
+        Naming the duplicate item, or the item and the dependency that is not before it.
+    """
+    seen: set[str] = set()
+    for it in items:
+        if not isinstance(it, WorkItem):
+            raise TypeError(f"a plan holds WorkItems, got {type(it).__name__}")
+        if it.name in seen:
+            raise ValueError(f"work item {it.name!r} appears twice in the plan")
+        missing = [d for d in it.after if d not in seen]
+        if missing:
+            raise ValueError(f"work item {it.name!r} depends on {missing}, which are not earlier items of the plan")
+        seen.add(it.name)
+
+
+def needed_items(items: list[WorkItem], chapters: list[str]) -> list[WorkItem]:
+    """The items of ``chapters`` (chapter names such as ``"05_zero_shot_mpc"``) and every item they
+    depend on, in plan order."""
+    by_name = {it.name: it for it in items}
+    want = {it.name for it in items if it.chapter in chapters}
+    todo = list(want)
+    while todo:
+        for d in by_name[todo.pop()].after:
+            if d not in want:
+                want.add(d)
+                todo.append(d)
+    return [it for it in items if it.name in want]

@@ -1,0 +1,38 @@
+"""The smoke profile's work items on a local 2-worker Ray cluster give the artifacts the chapters
+compute one after the other (the session's smoke book), and the plan covers what they compute."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from store_compare import artifacts, differences
+from vexcite.experiment.executors import RayExecutor
+from vexcite.experiment.work import work_items
+
+pytestmark = pytest.mark.slow  # the smoke plan on Ray: minutes
+
+
+def test_ray_executor_gives_the_sequential_artifacts(built, tmp_path):
+    pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'vexcite[ray]')")
+    old = os.environ.get("VEXCITE_ARTIFACTS")
+    os.environ["VEXCITE_ARTIFACTS"] = str(tmp_path)
+    try:
+        report = RayExecutor(num_cpus=2, num_gpus=0).run(work_items("smoke"), "smoke", progress=False)
+    finally:
+        if old is None:
+            os.environ.pop("VEXCITE_ARTIFACTS", None)
+        else:
+            os.environ["VEXCITE_ARTIFACTS"] = old
+    assert not report.failed and all(r.status == "done" for r in report.items)
+    ray_store, book_store = tmp_path / "smoke", built["artifacts"]
+    on_ray, in_book = artifacts(ray_store), artifacts(book_store)
+    # the plan computes every model, closed loop and dataset the chapters compute, and nothing else
+    expensive = {a for a in in_book if a.split("/")[0] in ("models", "loops", "datasets")}
+    assert not expensive - on_ray, f"the chapters compute what no work item does: {sorted(expensive - on_ray)}"
+    assert not on_ray - in_book, f"work items compute what no chapter reads: {sorted(on_ray - in_book)}"
+    # equal to the chapters' own: weights, trajectories, tables (all but wall times)
+    diffs = [d for a in sorted(on_ray) for d in differences(ray_store, book_store, a)]
+    assert not diffs, "\n".join(diffs[:20])
+    assert not list(ray_store.rglob(".*.tmp"))

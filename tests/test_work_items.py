@@ -1,0 +1,106 @@
+"""The plan of work items and its executors: dependencies, retries, failures reported, bad settings refused."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import pytest
+
+from vexcite.experiment.executors import RayExecutor, SequentialExecutor, WorkItemsFailed
+from vexcite.experiment.work import Resources, WorkItem, check_plan, needed_items, work_items
+
+
+def _write(profile: str, folder: str, name: str, after: tuple = ()) -> None:
+    """A toy item: writes ``<folder>/<name>`` holding the profile's name, after checking its inputs exist."""
+    for a in after:
+        assert (Path(folder) / a).is_file(), f"{name} ran before {a}"
+    (Path(folder) / name).write_text(profile)
+
+
+def _flaky(profile: str, folder: str) -> None:
+    """Fails on its first call, succeeds on the second."""
+    mark = Path(folder) / "tried"
+    if not mark.exists():
+        mark.write_text("1")
+        raise OSError("a transient failure")
+    (Path(folder) / "flaky").write_text(profile)
+
+
+def _broken(profile: str) -> None:
+    raise ValueError(f"item of {profile} is broken")
+
+
+def _toy_plan(folder: Path) -> list[WorkItem]:
+    w = functools.partial
+    return [WorkItem("a", "g1", "01_x", w(_write, folder=str(folder), name="a")),
+            WorkItem("flaky", "g1", "01_x", w(_flaky, folder=str(folder))),
+            WorkItem("broken", "g2", "02_y", _broken),
+            WorkItem("b", "g2", "02_y", w(_write, folder=str(folder), name="b", after=("a",)), after=("a",)),
+            WorkItem("after broken", "g2", "02_y", w(_write, folder=str(folder), name="c"), after=("broken", "b")),
+            WorkItem("after that", "g2", "02_y", w(_write, folder=str(folder), name="d"), after=("after broken",))]
+
+
+def _check_report(e: WorkItemsFailed, folder: Path) -> None:
+    status = {r.name: (r.status, r.attempts) for r in e.value.report.items}
+    assert status == {"a": ("done", 1), "flaky": ("done", 2), "broken": ("failed", 2), "b": ("done", 1),
+                      "after broken": ("skipped", 0), "after that": ("skipped", 0)}
+    text = str(e.value)
+    assert "broken: failed after 2 attempts: ValueError: item of smoke is broken" in text
+    assert "flaky: done after 2 attempts" in text and "not started" in text and "after that" in text
+    assert (folder / "a").read_text() == "smoke" and (folder / "flaky").is_file() and (folder / "b").is_file()
+    assert not (folder / "c").exists() and not (folder / "d").exists()
+
+
+def test_sequential_executor_retries_reports_and_skips_dependents(tmp_path):
+    with pytest.raises(WorkItemsFailed) as e:
+        SequentialExecutor().run(_toy_plan(tmp_path), "smoke", progress=False)
+    _check_report(e, tmp_path)
+
+
+def test_ray_executor_retries_reports_and_skips_dependents(tmp_path):
+    ray = pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'vexcite[ray]')")
+    import sys
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the toy items live in this test file
+    with pytest.raises(WorkItemsFailed) as e:
+        RayExecutor(num_cpus=2, num_gpus=0).run(_toy_plan(tmp_path), "smoke", progress=False)
+    _check_report(e, tmp_path)
+
+
+def test_plans_are_checked():
+    item = WorkItem("a", "g", "01_x", _broken)
+    with pytest.raises(ValueError, match="'a' appears twice"):
+        check_plan([item, item])
+    with pytest.raises(ValueError, match=r"'b' depends on \['c'\]"):
+        check_plan([item, WorkItem("b", "g", "01_x", _broken, after=("c",))])
+    with pytest.raises(TypeError, match="WorkItems"):
+        check_plan(["a"])
+    with pytest.raises(ValueError, match="cpus must be a positive"):
+        Resources(cpus=0)
+    with pytest.raises(TypeError, match="gpu must be True or False"):
+        Resources(gpu=1)
+    with pytest.raises(ValueError, match="memory_gib"):
+        Resources(memory_gib=-1)
+    with pytest.raises(ValueError, match="attempts must be a whole number"):
+        SequentialExecutor(attempts=0)
+    with pytest.raises(ValueError, match="num_cpus sizes a local cluster"):
+        RayExecutor(address="auto", num_cpus=2)
+    with pytest.raises(ValueError, match="num_gpus must be None or a whole number"):
+        RayExecutor(num_gpus=-1)
+    with pytest.raises(ValueError, match="address must be None"):
+        RayExecutor(address="")
+
+
+def test_the_profiles_plan():
+    """Every chapter with expensive work has items; a chapter's items come with what they depend on."""
+    items = work_items("quick", with_reference=True)
+    chapters = {it.chapter for it in items}
+    assert {"02_excitation_and_source_data", "03_pretraining", "04_mpc", "05_zero_shot_mpc", "08_appendix",
+            "10_beyond_the_paper", "11_reference_simulator", "12_inhabited_house"} <= chapters
+    assert "11_reference_simulator" not in {it.chapter for it in work_items("quick", with_reference=False)}
+    only = needed_items(items, ["05_zero_shot_mpc"])
+    names = [it.name for it in only]
+    assert "zero-shot evaluation" in names and "train mlp (stacked)" in names and "source datasets" in names
+    assert "levers" not in names and "ten weeks" not in names
+    check_plan(only)
