@@ -90,6 +90,8 @@ def test_plans_are_checked():
         RayExecutor(num_gpus=-1)
     with pytest.raises(ValueError, match="address must be None"):
         RayExecutor(address="")
+    with pytest.raises(ValueError, match="torch_threads must be None"):
+        RayExecutor(torch_threads=0)
 
 
 def test_the_profiles_plan():
@@ -104,3 +106,14 @@ def test_the_profiles_plan():
     assert "zero-shot evaluation" in names and "train mlp (stacked)" in names and "source datasets" in names
     assert "levers" not in names and "ten weeks" not in names
     check_plan(only)
+
+
+def test_cli_refuses_an_address_without_ray(capsys):
+    from vexcite import cli
+
+    with pytest.raises(SystemExit):
+        cli.main(["run", "--profile", "smoke", "--address", "auto"])
+    assert "--address names a Ray cluster" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["run", "--profile", "smoke", "--executor", "dask"])
+    assert "invalid choice: 'dask'" in capsys.readouterr().err

@@ -199,11 +199,12 @@ class _chapter:
             os.environ[CHAPTER_ENV] = self.old
 
 
-def _task(item: WorkItem, profile: str) -> float:
-    """What a Ray task runs: the item, with its cores as torch threads; returns its wall time [s]."""
+def _task(item: WorkItem, profile: str, threads: int | None) -> float:
+    """What a Ray task runs: the item with ``threads`` torch threads (None: its cores); returns its
+    wall time [s]."""
     import torch
 
-    torch.set_num_threads(max(1, int(item.resources.cpus)))
+    torch.set_num_threads(threads or max(1, int(item.resources.cpus)))
     t = time.perf_counter()
     with _chapter(item.chapter):
         item.run(profile)
@@ -224,12 +225,19 @@ class RayExecutor:
         ``address``.
     attempts : int
         Tries per item, counting a task whose worker died (default 2).
+    torch_threads : int or None
+        Torch threads of every task (None: each task's CPU cores). torch's CPU kernels round
+        differently with different numbers of threads, so a plan reproduces a sequential run of
+        this machine bit for bit only with that run's number (``torch.get_num_threads()``); with
+        fewer, the LSTMs' and Transformers' weights differ in the 8th digit, and their MPC, which
+        is not smooth in its model, can move the temperatures of a closed loop by up to a kelvin.
     """
 
     address: str | None = None
     num_cpus: int | None = None
     num_gpus: int | None = None
     attempts: int = 2
+    torch_threads: int | None = None
     #: environment variables the tasks get (beyond the store, BuilDa and weather folders and the stage log)
     env: dict = field(default_factory=dict)
 
@@ -245,6 +253,9 @@ class RayExecutor:
                                  f"got {v!r}")
             if v is not None and self.address is not None:
                 raise ValueError(f"{k} sizes a local cluster; with address={self.address!r} the cluster has its size")
+        t = self.torch_threads
+        if t is not None and (isinstance(t, bool) or not isinstance(t, int) or t < 1):
+            raise ValueError(f"torch_threads must be None (each task's cores) or a whole number >= 1, got {t!r}")
 
     def task_environment(self, profile: str) -> dict[str, str]:
         """The environment variables every task gets: the store (absolute), the BuilDa and weather
@@ -303,7 +314,7 @@ class RayExecutor:
             if r.memory_gib is not None:
                 opts["memory"] = int(r.memory_gib * 2 ** 30)
             attempts[it.name] = attempts.get(it.name, 0) + 1
-            running[remote.options(**opts).remote(it, profile)] = (it.name, time.perf_counter())
+            running[remote.options(**opts).remote(it, profile, self.torch_threads)] = (it.name, time.perf_counter())
 
         def ready() -> list[WorkItem]:
             out = []
