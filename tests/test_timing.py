@@ -83,6 +83,18 @@ def test_reference_times_need_a_complete_fresh_build_and_scale_with_the_calibrat
         timing.save_reference_times("smoke", chapters, root=store)
 
 
+def test_a_build_whose_work_ran_first_is_no_reference(tmp_path, monkeypatch):
+    """With an executor (e.g. --executor ray) the chapters only read the store: their times are no reference."""
+    monkeypatch.setenv("VEXCITE_ARTIFACTS", str(tmp_path / "artifacts"))
+    monkeypatch.setenv(progress.STAGE_LOG_ENV, str(ex.artifact_dir("smoke") / timing.STAGE_LOG))
+    run = timing.log_run("smoke", work_first=True)["run"]
+    assert run["fresh"] is True and run["work_first"] is True
+    assert "work_first" not in timing.log_run("quick")["run"]
+    for c in ("01_simulation", "03_pretraining"):
+        _chapter(monkeypatch, c, [], seconds=2.0, run_id=run["id"])
+    with pytest.raises(ValueError, match="ran its work items first"):
+        timing.save_reference_times("smoke", ["01_simulation", "03_pretraining"], root=tmp_path)
+
 
 def test_stages_and_chapters_are_matched_to_their_run_by_id(store, monkeypatch):
     """Two runs logging at once (e.g. two chapters run side by side): each chapter gets its own run's

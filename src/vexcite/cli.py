@@ -168,7 +168,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     chapters = [c for c in chapter_sources(root) if not only or any(o in c.name for o in only)]
     last = latest_build(p).seconds()
     expected, basis = _expected_times(p, [c.stem for c in chapters], last) if progress else ({}, "")
-    run_id = log_run(p)["run"]["id"]
+    run_id = log_run(p, work_first=executor is not None)["run"]["id"]
     if executor is not None:
         _run_work_items(p, executor, [c.stem for c in chapters], run_id, progress)
     times: dict[str, float] = {}

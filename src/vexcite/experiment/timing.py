@@ -84,15 +84,18 @@ def _append(profile: str | Profile, entry: dict) -> dict:
     return entry
 
 
-def log_run(profile: str | Profile) -> dict:
+def log_run(profile: str | Profile, work_first: bool = False) -> dict:
     """Log the start of a run (one piece of a run made in pieces): its ``id`` (for the stage and
-    chapter lines, through :data:`vexcite.progress.RUN_ID_ENV`), commit, date, machine and whether
-    the artifact store held nothing of the profile yet (``fresh``); returns the entry."""
+    chapter lines, through :data:`vexcite.progress.RUN_ID_ENV`), commit, date, machine, whether
+    the artifact store held nothing of the profile yet (``fresh``) and, where ``work_first``, that an
+    executor ran the expensive work before the chapters (their times are then not their cost);
+    returns the entry."""
     d = artifact_dir(profile)
     fresh = not any(f.name != STAGE_LOG for f in d.iterdir())
     date = now()
-    return _append(profile, {"run": {"id": f"{date}-{uuid.uuid4().hex[:8]}", "commit": git_commit(), "date": date,
-                                     "machine": machine_facts(), "fresh": fresh}})
+    run = {"id": f"{date}-{uuid.uuid4().hex[:8]}", "commit": git_commit(), "date": date, "machine": machine_facts(),
+           "fresh": fresh}
+    return _append(profile, {"run": {**run, "work_first": True} if work_first else run})
 
 
 def log_chapter(profile: str | Profile, chapter: str, seconds: float, status: str, run_id: str | None = None) -> dict:
@@ -285,13 +288,18 @@ def save_reference_times(profile: str | Profile, chapters: list[str], root: Path
     if len(run_ids) > 1:
         raise ValueError(f"the chapters of profile {p.name!r} last ran in {len(run_ids)} runs; reference times need "
                          "one build of all of them")
+    run = next((r for r in run_pieces(p) if r.get("id") == run_ids[0]), {})
+    if run.get("work_first"):
+        raise ValueError(f"the last build of profile {p.name!r} ran its work items first (an executor such as "
+                         "--executor ray): its chapter times are not what the chapters cost; reference times need a "
+                         "build without an executor")
     here = machine_facts()
     row = ch.loc[chapters[0]]
     if any(row[k] != here[k] for k in ("cpu", "cores", "torch_threads")):
         raise ValueError(f"the build ran on {row['cpu']} ({row['cores']} cores, {row['torch_threads']} torch threads), "
                          f"this is {here['cpu']} ({here['cores']} cores, {here['torch_threads']} torch threads): "
                          "calibrate on the build's machine")
-    build_machine = next((r["machine"] for r in run_pieces(p) if r.get("id") == run_ids[0]), here)
+    build_machine = run.get("machine", here)
     doc = {"profile": p.name, "chapters": {c: float(ch.loc[c, "seconds"]) for c in chapters},
            "calibration": calibrate(), "machine": build_machine, "commit": str(ch.loc[chapters[0], "commit"]),
            "date": max(ch.loc[c, "date"] for c in chapters)[:10]}
