@@ -17,6 +17,11 @@ step of the closed loop, and the sub-step ones among them hand the loop a law.
 - :class:`PILaw`: BuilDa's PI control with anti-windup (the paper's PI baseline, paper §2.4; see the
   book's Methods page, *MPC*);
 - :class:`SignalLaw`: an open-loop law replaying a precomputed sub-step signal (the excitation).
+
+The simulator evaluates a :class:`PLaw` or :class:`PILaw` whose set point is not a function of
+time without calling it (:mod:`vexcite.sim.fused`: the same operations, from the laws' public
+attributes ``k``, ``kp``, ``ki``, ``dt``, ``setpoint`` and ``integral``); a change to their
+``__call__`` must be made there too (``tests/test_sim_fused.py`` compares the two to the bit).
 """
 
 from __future__ import annotations

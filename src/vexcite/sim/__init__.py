@@ -4,7 +4,9 @@
   inputs linear in time over the step.
 - :mod:`vexcite.sim.simulator`: :class:`Simulator` (N buildings together, 15-min steps, 90 s
   sub-steps for control laws, state save/restore) and :func:`simulate`; :mod:`vexcite.sim.checks`:
-  the checks of their inputs (buildings, heating signal) that the FMU runner shares.
+  the checks of their inputs (buildings, heating signal) that the FMU runner shares;
+  :mod:`vexcite.sim.fused`: the P and PI laws evaluated inside the simulator's sub-step loop,
+  to the bit as if called.
 - :mod:`vexcite.sim.plant`: the plant of a closed loop (the built-in simulator or a building FMU).
 - :mod:`vexcite.sim.fmu`: :class:`~vexcite.sim.fmu.FMUBuilding` (any FMI 2.0 co-simulation FMU
   through fmpy behind the same interface; the BuilDa mapping) and

@@ -197,9 +197,14 @@ def state_space(buildings: list[Building]) -> StateSpace:
     buildings = as_buildings(buildings)
     nd = N_STATES
     A, B, Cs, K_alg, L_alg, Gbs, P, Bg, Lg = [], [], [], [], [], [], [], [], []
+    networks: dict[int, tuple] = {}  # a building listed twice (e.g. in two winters) is reduced once
     for b in buildings:
         if not isinstance(b, Building):
             raise TypeError(f"buildings must be Building objects, got {type(b).__name__}")
+        if id(b) in networks:
+            for out, part in zip((A, B, Cs, K_alg, L_alg, Gbs, P, Bg, Lg), networks[id(b)]):
+                out.append(part)
+            continue
         cap, G, Gb, E, e_gain = _network(b)
         # Laplacian: L T = sum_j g_ij (T_i - T_j) + sum_b gb_i T_i
         L = np.diag(G.sum(axis=1) + Gb.sum(axis=1)) - G
@@ -224,6 +229,7 @@ def state_space(buildings: list[Building]) -> StateSpace:
         lg = Laa_inv @ e_gain[a]
         Bg.append((e_gain[d] - L[d, a] @ lg) / c)
         Lg.append(lg)
+        networks[id(b)] = tuple(out[-1] for out in (A, B, Cs, K_alg, L_alg, Gbs, P, Bg, Lg))
     return StateSpace(A=np.array(A), B=np.array(B), C=np.array(Cs), P_nom=np.array(P),
                       K_alg=np.array(K_alg), L_alg=np.array(L_alg), G_bound=np.array(Gbs),
                       B_gain=np.array(Bg), L_alg_gain=np.array(Lg))
@@ -272,7 +278,14 @@ def discretize(ss: StateSpace, dt: float, *, integrals: bool = False) -> Discret
     M[:, iv:ir, ir:iy] = np.eye(m) / dt
     if integrals:
         M[:, iy:, :n] = np.eye(n)
-    E = scipy.linalg.expm(M * dt)
+    # one exponential per distinct matrix (a building listed twice, e.g. in two winters); expm works
+    # matrix by matrix, so this changes no bit of the result
+    flat = M.reshape(N, -1)
+    distinct, where = np.unique(flat, axis=0, return_inverse=True)
+    if len(distinct) < N:
+        E = scipy.linalg.expm(distinct.reshape(-1, size, size) * dt)[where.reshape(-1)]
+    else:
+        E = scipy.linalg.expm(M * dt)
     Ad = E[:, :n, :n].copy()
     Bd = E[:, :n, iv:ir].copy()
     Bd1 = 2.0 * E[:, :n, ir:iy] - Bd

@@ -37,6 +37,7 @@ from vexcite.buildings import Building
 from vexcite.checks import check_memory, finite_array, integer, real_number
 from vexcite.control import epoch_seconds
 from vexcite.sim.checks import as_buildings, check_u, check_u_array
+from vexcite.sim.fused import fused_law
 from vexcite.sim.model import N_EXO, N_STATES, Discrete, StateSpace, discretize, state_space
 from vexcite.sim.occupancy import (OccupancyInputs, advance_with_windows, occupancy_inputs, sample_thirds,
                                    window_coefficient)
@@ -296,11 +297,15 @@ class Simulator:
         eg = self._M_sub[:, ns:ns + 2, :].view()
         eg.shape = (n, 1, 2 * ns)  # rows e and g as one row, a view (raises if it cannot be one)
         self._eg = eg
-        self._z = np.zeros((n, 1, ns + 3))
-        self._zb = np.zeros((n, 1, ns + 3))
-        self._z[:, 0, ns] = 1.0
-        self._zb[:, 0, ns] = 1.0
-        self._U = np.zeros((self.substeps, n))
+        # row vectors [x, 1, tau_j, u] of the sub-steps j = 0 .. S (the last one: the state reached),
+        # their constant columns set once
+        self._Z = np.zeros((S + 1, n, 1, ns + 3))
+        self._Z[:, :, 0, ns] = 1.0
+        self._Z[:S, :, 0, ns + 1] = self._tau_sub[:, None]
+        Z = self._Z  # views of each sub-step's row vector, its T and u, and where it writes the next state
+        self._Z_views = ([Z[j] for j in range(S)], [Z[j][:, 0, 0] for j in range(S)],
+                         [Z[j][:, 0, ns + 2] for j in range(S)], [Z[j + 1][:, :, :ns] for j in range(S)])
+        self._U = np.zeros((S, n))
         self.occupancy: OccupancyInputs | None = None
         if occupants is not None:
             self._init_occupants(occupants)
@@ -421,48 +426,62 @@ class Simulator:
 
         The controller is called as ``controller(T, t)`` with the current air temperature (N,)
         and the sub-step start time ``t`` [s since 1970-01-01 00:00 local standard time, see
-        :func:`vexcite.control.epoch_seconds`] and returns u (N,) in [0, 1].
+        :func:`vexcite.control.epoch_seconds`] and returns u (N,) in [0, 1]. A
+        :class:`~vexcite.control.PLaw` or :class:`~vexcite.control.PILaw` whose set point is not a
+        function of time is evaluated without the call (:func:`vexcite.sim.fused.fused_law`), with
+        the same result to the bit.
         Returns (T at the end (N,), mean u over the step (N,), mean u^2 over the step (N,)).
         """
+        return self._step_law(controller, fused_law(controller, self.n))
+
+    def _step_law(self, controller, kernel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step_controller` with the controller's fused kernel (None: call it)."""
         self._check_k()
         S = self.substeps
         dt = STEP_S / S
         ns = N_STATES
         np.matmul(self.w[:, self.k, None, :], self._P_sub, out=self._eg)
-        z, zb, M = self._z, self._zb, self._M_sub
-        z[:, 0, :ns] = self.x
-        U = self._U
-        tau = self._tau_sub
+        Z, M = self._Z, self._M_sub
+        Z[0, :, 0, :ns] = self.x
         t0 = self._t0 + self.k * STEP_S
+        times = [t0 + s * dt for s in range(S)]
+        if kernel is not None:
+            kernel.begin(times)
         occ = self.occupancy
         if occ is not None:  # each sub-step holds the profiles' values at its start
             q_sub = occ.gains[:, self.k][:, self._sub_third]  # (N, S)
             open_sub = self._open_sub[:, self.k]  # (N, S)
+        zs, Ts, us, nexts = self._Z_views
         for s in range(S):
-            u = controller(z[:, 0, 0].copy(), t0 + s * dt)  # a copy: a law must not reach the state
-            if getattr(u, "shape", ()) not in ((), (self.n,)):
-                raise ValueError(f"the controller returned u of shape {np.shape(u)}, expected ({self.n},) (one per "
-                                 "building)")
-            U[s] = u
-            z[:, 0, ns + 1] = tau[s]
-            z[:, 0, ns + 2] = U[s]
-            np.matmul(z, M, out=zb[:, :, :ns])
+            if kernel is not None:
+                kernel.signal(s, Ts[s], us[s])
+            else:
+                u = controller(Ts[s].copy(), times[s])  # a copy: a law must not reach the state
+                if getattr(u, "shape", ()) not in ((), (self.n,)):
+                    raise ValueError(f"the controller returned u of shape {np.shape(u)}, expected ({self.n},) (one "
+                                     "per building)")
+                us[s][:] = u
+            np.matmul(zs[s], M, out=nexts[s])
             if occ is not None:
+                zb = Z[s + 1]
                 zb[:, 0, :ns] += q_sub[:, s, None] * self._gain_sub
                 rows = np.flatnonzero(open_sub[:, s])
                 if rows.size:
-                    zb[rows, 0, :ns] = self._with_windows(rows, z[rows, 0, :ns], U[s, rows], int(self._sub_third[s]),
-                                                          s * dt, (s + 1) * dt)
-            z, zb = zb, z
-        self._z, self._zb = z, zb
-        if not (np.all(U >= 0.0) and np.all(U <= 1.0)):
+                    zb[rows, 0, :ns] = self._with_windows(rows, Z[s, rows, 0, :ns], Z[s, rows, 0, ns + 2],
+                                                          int(self._sub_third[s]), s * dt, (s + 1) * dt)
+        if kernel is not None:
+            kernel.end()
+        U = self._U
+        U[:] = Z[:S, :, 0, ns + 2]
+        if not (U.min() >= 0.0 and U.max() <= 1.0):  # False for NaN too
             bad = ~((U >= 0.0) & (U <= 1.0))
             j, i = np.unravel_index(int(np.argmax(bad)), bad.shape)
             raise ValueError(f"the controller returned u outside [0, 1]: {float(U[j, i])!r} for building {i} at "
                              f"sub-step {j} of step {self.k} ({pd.Timestamp(t0 + j * dt, unit='s')})")
-        self.x = z[:, 0, :N_STATES].copy()
+        self.x = Z[S, :, 0, :ns].copy()
         self.k += 1
-        return self.x[:, 0].copy(), U.mean(axis=0), (U * U).mean(axis=0)
+        # the means as ndarray.mean takes them (a sum over the sub-steps, then a division)
+        return self.x[:, 0].copy(), np.add.reduce(U, axis=0) / S, np.add.reduce(U * U, axis=0) / S
 
     def run(self, control, n_steps: int | None = None) -> SimulationResult:
         """Run ``n_steps`` steps (default: to the end) with an array of u or a controller.
@@ -477,8 +496,9 @@ class Simulator:
         U = np.zeros((self.n, n_steps))
         U2 = np.zeros((self.n, n_steps))
         if callable(control):
+            kernel = fused_law(control, self.n)  # nothing changes the law's settings within the run
             for i in range(n_steps):
-                T[:, i], U[:, i], U2[:, i] = self.step_controller(control)
+                T[:, i], U[:, i], U2[:, i] = self._step_law(control, kernel)
         else:
             u = check_u_array(control, self.n, n_steps)
             for i in range(n_steps):
