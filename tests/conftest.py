@@ -1,6 +1,9 @@
+import os
+
 import numpy as np
 import pytest
 
+from vexcite import cli
 from vexcite.buildings import Building
 from vexcite.weather import synthetic_weather
 
@@ -60,3 +63,22 @@ def energy_balance(sim, u):
         heat_in += 900.0 * (ss.P_nom * u[:, k] + w[:, 4:8].sum(axis=1))
         sim.step(u[:, k])
     return heat_in, (ss.C * (sim.x - x0)).sum(axis=1), lost
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory):
+    """The smoke book, built once per test session (chapters executed by papermill, rendered by Jupyter
+    Book) into a temporary artifact store, for the book tests and the executor test (tests/notebooks):
+    ``{"html": rendered book, "src": executed sources, "artifacts": the smoke store's folder}``."""
+    build = tmp_path_factory.mktemp("build")
+    art = tmp_path_factory.mktemp("artifacts")
+    old = os.environ.get("VEXCITE_ARTIFACTS")
+    os.environ["VEXCITE_ARTIFACTS"] = str(art)
+    try:
+        html = cli.build_book("smoke", build_dir=build, strict=True)
+    finally:
+        if old is None:
+            os.environ.pop("VEXCITE_ARTIFACTS", None)
+        else:
+            os.environ["VEXCITE_ARTIFACTS"] = old
+    return {"html": html, "src": build / "smoke" / "src", "artifacts": art / "smoke"}
