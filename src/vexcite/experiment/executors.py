@@ -21,10 +21,11 @@ driver's store, BuilDa folder, weather folder and stage log through their enviro
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 from vexcite.experiment.profiles import WEATHER_DIR_ENV, get_profile
@@ -167,7 +168,7 @@ class SequentialExecutor:
                 for attempt in range(1, self.attempts + 1):
                     t = time.perf_counter()
                     try:
-                        with _chapter(it.chapter):
+                        with _in_chapter(it.chapter):
                             it.run(name)
                         reports[it.name] = ItemReport(it.name, "done", attempt, time.perf_counter() - t)
                         break
@@ -182,21 +183,18 @@ class SequentialExecutor:
         return _finish(items, reports, t0)
 
 
-class _chapter:
+@contextlib.contextmanager
+def _in_chapter(chapter: str) -> Iterator[None]:
     """Attribute the stages of a block to ``chapter`` in the stage log."""
-
-    def __init__(self, chapter: str):
-        self.chapter, self.old = chapter, None
-
-    def __enter__(self):
-        self.old = os.environ.get(CHAPTER_ENV)
-        os.environ[CHAPTER_ENV] = self.chapter
-
-    def __exit__(self, *exc):
-        if self.old is None:
+    old = os.environ.get(CHAPTER_ENV)
+    os.environ[CHAPTER_ENV] = chapter
+    try:
+        yield
+    finally:
+        if old is None:
             os.environ.pop(CHAPTER_ENV, None)
         else:
-            os.environ[CHAPTER_ENV] = self.old
+            os.environ[CHAPTER_ENV] = old
 
 
 def _task(item: WorkItem, profile: str, threads: int | None) -> float:
@@ -206,7 +204,7 @@ def _task(item: WorkItem, profile: str, threads: int | None) -> float:
 
     torch.set_num_threads(threads or max(1, int(item.resources.cpus)))
     t = time.perf_counter()
-    with _chapter(item.chapter):
+    with _in_chapter(item.chapter):
         item.run(profile)
     return time.perf_counter() - t
 
