@@ -178,3 +178,16 @@ def test_the_fused_law_reads_the_laws_current_gain(sims):
         T += [sim.step_controller(wrap(law))[0] for _ in range(4)]
         out.append(np.array(T))
     np.testing.assert_array_equal(out[0], out[1])
+
+
+def test_a_signal_of_minus_zero_keeps_its_sign_as_the_laws_clip_does(sims):
+    """A PI law without gains signals clip(-0.0) = -0.0 above its set point: the fused path too, bit for bit."""
+    (fused, _), (plain, _) = run_both(sims[False], lambda: PILaw(21.0, kp=0.0, ki=0.0))
+    np.testing.assert_array_equal(np.signbit(fused.u), np.signbit(plain.u))
+
+
+def test_a_laws_set_point_is_read_only():
+    """Checked once when the law is built (so the fused path and the called law cannot part)."""
+    for law in (PLaw(21.0), PILaw()):
+        with pytest.raises(AttributeError):
+            law.setpoint = 30.0

@@ -76,8 +76,14 @@ def test_plans_are_checked():
         check_plan([item, WorkItem("b", "g", "01_x", _broken, after=("c",))])
     with pytest.raises(TypeError, match="WorkItems"):
         check_plan(["a"])
-    with pytest.raises(ValueError, match="cpus must be a positive"):
+    with pytest.raises(ValueError, match="cpus must be"):
         Resources(cpus=0)
+    with pytest.raises(TypeError, match="cpus must be a real number"):
+        Resources(cpus=True)
+    with pytest.raises(ValueError, match="memory_gib must be"):
+        Resources(memory_gib=float("inf"))
+    with pytest.raises(TypeError, match="after must be a tuple of item names"):
+        WorkItem("a", "g", "01_x", _broken, after="b")
     with pytest.raises(TypeError, match="gpu must be True or False"):
         Resources(gpu=1)
     with pytest.raises(ValueError, match="memory_gib"):
@@ -106,6 +112,15 @@ def test_the_profiles_plan():
     assert "zero-shot evaluation" in names and "train mlp (stacked)" in names and "source datasets" in names
     assert "levers" not in names and "ten weeks" not in names
     check_plan(only)
+    # chapter 10's levers read the MLP-ramp loops of chapter 4's batch: they come after it
+    levers = next(it for it in items if it.name == "levers")
+    assert "neural MPC mlp" in levers.after
+    import dataclasses
+
+    from vexcite.experiment import get_profile
+
+    with pytest.raises(ValueError, match="differs from the registered profile"):
+        work_items(dataclasses.replace(get_profile("quick"), n_targets=4))
 
 
 def test_cli_refuses_an_address_without_ray(capsys):

@@ -445,7 +445,11 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(a, "executor", "sequential") == "ray":
         from vexcite.experiment.executors import RayExecutor
 
-        executor = RayExecutor(address=a.address)
+        import torch
+
+        # a local cluster's tasks run with this process's torch threads, so that the build reproduces a
+        # sequential one of this machine bit for bit (torch's CPU kernels round by thread count)
+        executor = RayExecutor(address=a.address, torch_threads=None if a.address else torch.get_num_threads())
     elif getattr(a, "address", None) is not None:
         ap.error("--address names a Ray cluster: use it with --executor ray")
     if a.cmd == "run":

@@ -222,8 +222,12 @@ class PLaw(_Stateless):
     def __init__(self, setpoint, k: float = 1.0):
         self.k = real_number("k", k, lo=0.0, lo_open=True)
         self._sp = _setpoint_fn(setpoint)
-        #: the set point as given
-        self.setpoint = setpoint
+        self._setpoint = setpoint
+
+    @property
+    def setpoint(self):
+        """The set point as given (read-only: a law's set point is checked once, when it is built)."""
+        return self._setpoint
 
     def rows(self, index) -> "PLaw | None":
         """The same law for the buildings ``index`` (a slice or an array of indices), or None where the set point is a
@@ -267,9 +271,14 @@ class PILaw:
         self.kp, self.ki = real_number("kp", kp, lo=0.0), real_number("ki", ki, lo=0.0)
         self.dt = real_number("dt", dt, lo=0.0, lo_open=True)
         self._sp = _lower_band if setpoint is None else _setpoint_fn(setpoint)
-        #: the set point as given (None: the comfort band's lower bound)
-        self.setpoint = setpoint
+        self._setpoint = setpoint
         self.integral = None if n is None else np.zeros(integer("n", n, lo=1))
+
+    @property
+    def setpoint(self):
+        """The set point as given, None for the comfort band's lower bound (read-only: a law's set
+        point is checked once, when it is built)."""
+        return self._setpoint
 
     def rows(self, index) -> "PILaw":
         """The same law for the buildings ``index`` (an array of indices), with their rows of the

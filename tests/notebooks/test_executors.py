@@ -15,15 +15,16 @@ import os
 import pytest
 import torch
 
-from store_compare import artifacts, differences
-from vexcite.experiment.executors import RayExecutor
-from vexcite.experiment.work import work_items
+pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'vexcite[ray]')")
+
+from store_compare import artifacts, differences  # noqa: E402
+from vexcite.experiment.executors import RayExecutor  # noqa: E402
+from vexcite.experiment.work import work_items  # noqa: E402
 
 pytestmark = pytest.mark.slow  # the smoke plan on Ray: minutes
 
 
 def test_ray_executor_gives_the_sequential_artifacts(built, tmp_path):
-    pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'vexcite[ray]')")
     old = os.environ.get("VEXCITE_ARTIFACTS")
     os.environ["VEXCITE_ARTIFACTS"] = str(tmp_path)
     try:

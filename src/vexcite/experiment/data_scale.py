@@ -51,9 +51,24 @@ def data_scale_profile(profile: str | Profile, stride: int) -> Profile:
 
 
 def data_scale_loops(profile: str | Profile, stride: int, progress: bool = True) -> dict[str, dict]:
-    """The closed loops of the data-scale plan's configurations trained on every ``stride``-th
-    window: :func:`vexcite.experiment.beyond.lever_loops` of :func:`data_scale_profile` (its
-    models trained first, as one stacked network)."""
+    """The closed loops of the data-scale plan's configurations trained on every ``stride``-th window.
+
+    Parameters
+    ----------
+    profile : str or Profile
+        A profile with a data-scale plan.
+    stride : int
+        One of the plan's strides (training windows: every ``stride``-th).
+    progress : bool
+        Show the stages' progress.
+
+    Returns
+    -------
+    dict
+        ``{lever name: {seed or None (the ensemble): LoopResult}}``:
+        :func:`vexcite.experiment.beyond.lever_loops` of :func:`data_scale_profile` (its models
+        trained first, as one stacked network).
+    """
     return lever_loops(data_scale_profile(profile, stride), progress=progress)
 
 

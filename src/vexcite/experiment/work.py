@@ -20,6 +20,7 @@ import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from vexcite.checks import real_number
 from vexcite.excitation import SCHEMES
 from vexcite.experiment.beyond_tables import architecture_evaluation, beyond_evaluation
 from vexcite.experiment.data_scale import data_scale_evaluation, data_scale_loops
@@ -54,12 +55,11 @@ class Resources:
     memory_gib: float | None = None
 
     def __post_init__(self):
-        if not (isinstance(self.cpus, (int, float)) and self.cpus > 0):
-            raise ValueError(f"cpus must be a positive number of cores, got {self.cpus!r}")
+        real_number("cpus", self.cpus, lo=0.0, lo_open=True)
         if not isinstance(self.gpu, bool):
             raise TypeError(f"gpu must be True or False, got {self.gpu!r}")
-        if self.memory_gib is not None and not (isinstance(self.memory_gib, (int, float)) and self.memory_gib > 0):
-            raise ValueError(f"memory_gib must be None or a positive number of GiB, got {self.memory_gib!r}")
+        if self.memory_gib is not None:
+            real_number("memory_gib", self.memory_gib, lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,17 @@ class WorkItem:
     after: tuple[str, ...] = ()
     resources: Resources = Resources()
 
+    def __post_init__(self):
+        for k in ("name", "group", "chapter"):
+            if not isinstance(getattr(self, k), str) or not getattr(self, k):
+                raise TypeError(f"{k} must be a non-empty string, got {getattr(self, k)!r}")
+        if not callable(self.call):
+            raise TypeError(f"call must be callable (a function of the profile's name), got {self.call!r}")
+        if not isinstance(self.after, tuple) or not all(isinstance(d, str) for d in self.after):
+            raise TypeError(f"after must be a tuple of item names, got {self.after!r}")
+        if not isinstance(self.resources, Resources):
+            raise TypeError(f"resources must be Resources, got {type(self.resources).__name__}")
+
     def run(self, profile: str) -> None:
         """Compute the item's artifacts for ``profile`` (a profile's name)."""
         self.call(profile)
@@ -119,8 +130,8 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     Parameters
     ----------
     profile : str or Profile
-        The profile (its name is what the items are called with; a profile given as an object
-        must be the registered one of that name).
+        The profile (its name is what the items are called with, so a profile given as an object
+        must equal the registered one of that name: ``ValueError`` otherwise).
     with_reference : bool or None
         Include chapter 11's runs on the reference FMU (None: where a BuilDa folder is named, as
         the chapter does).
@@ -133,6 +144,9 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     from vexcite.builda import builda_folder
 
     p = get_profile(profile)
+    if p != get_profile(p.name):  # every item is called with the name: it computes the registered profile
+        raise ValueError(f"profile {p.name!r} differs from the registered profile of that name; a plan runs "
+                         "registered profiles (pass the name)")
     if with_reference is None:
         with_reference = builda_folder() is not None
     name = p.name
@@ -163,8 +177,9 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     base = {c: add(f"closed loop {c}", "04 baselines", "04_mpc", functools.partial(closed_loop, controller=c,
                                                                                    progress=False))
             for c in BASELINE_LOOPS}
+    # the neural MPC runs on the CPU (its tensors are its models', loaded on the CPU): no GPU asked
     mpc = {a: add(f"neural MPC {a}", "05 zero-shot MPC", "05_zero_shot_mpc",
-                  functools.partial(neural_loops, arch=a, progress=False), trained[a], cpus=1, gpu=True)
+                  functools.partial(neural_loops, arch=a, progress=False), trained[a], cpus=1)
            for a in ARCHS}
     add("zero-shot evaluation", "05 zero-shot MPC", "05_zero_shot_mpc",
         functools.partial(zero_shot_evaluation, progress=False), [*mpc.values(), base["standard"], *models])
@@ -173,7 +188,7 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     add("ten weeks", "08 appendix", "08_appendix", functools.partial(ten_weeks, progress=False), trained["mlp"])
     levers = add("levers", "10 beyond the paper", "10_beyond_the_paper",
                  functools.partial(beyond_evaluation, progress=False),
-                 [*trained["mlp"], base["oracle"], base["linear"], base["pi"]], cpus=1, gpu=True)
+                 [*trained["mlp"], mpc["mlp"], base["oracle"], base["linear"], base["pi"]], cpus=1, gpu=True)
     if p.data_scale is not None:
         strides = [add(f"data scale: every {s}th window", "10 beyond the paper", "10_beyond_the_paper",
                        functools.partial(data_scale_loops, stride=int(s), progress=False), [levers], gpu=True)
@@ -183,11 +198,11 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     add("architectures", "10 beyond the paper", "10_beyond_the_paper",
         functools.partial(architecture_evaluation, progress=False),
         [levers, *trained["lstm"], *trained["transformer"], mpc["lstm"], mpc["transformer"]], gpu=True)
-    if with_reference:  # one FMU worker process per core of its task
+    if with_reference:  # its FMU plant starts a worker process per core of the machine it runs on
         add("reference simulator", "11 reference simulator", "11_reference_simulator",
             functools.partial(_reference, progress=False), [levers, *base.values()], cpus=2)
     add("inhabited house", "12 inhabited house", "12_inhabited_house", functools.partial(_inhabited, progress=False),
-        [levers], gpu=True)
+        [levers])
     check_plan(items)
     return items
 
@@ -213,8 +228,21 @@ def check_plan(items: list[WorkItem]) -> None:
 
 
 def needed_items(items: list[WorkItem], chapters: list[str]) -> list[WorkItem]:
-    """The items of ``chapters`` (chapter names such as ``"05_zero_shot_mpc"``) and every item they
-    depend on, in plan order."""
+    """The items a run of some chapters needs.
+
+    Parameters
+    ----------
+    items : list of WorkItem
+        A plan (:func:`work_items`).
+    chapters : list of str
+        Chapter names such as ``"05_zero_shot_mpc"``.
+
+    Returns
+    -------
+    list of WorkItem
+        The items of ``chapters`` and every item they depend on, in plan order. A chapter that owns
+        no item (6, 7, 9 read what others compute) adds none: run it with the chapters it reads.
+    """
     by_name = {it.name: it for it in items}
     want = {it.name for it in items if it.chapter in chapters}
     todo = list(want)

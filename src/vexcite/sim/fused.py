@@ -122,9 +122,7 @@ class PKernel:
         np.subtract(self._sp[s], T, out=e)
         if self.k != 1.0:  # 1.0 e is e, to the bit
             np.multiply(self.k, e, out=e)
-        # max then min is np.clip for every value, NaN included (k (T_set - T) is never -0.0)
-        np.maximum(e, 0.0, out=e)
-        np.minimum(e, 1.0, out=out)
+        np.clip(e, 0.0, 1.0, out=out)  # the law's own operation (also for -0.0 and NaN)
 
     def end(self) -> None:
         """End the step (a P law has no state)."""
@@ -167,7 +165,7 @@ class PIKernel:
         np.multiply(law.kp, e, out=v)
         np.multiply(law.ki, I, out=a)
         np.add(v, a, out=v)  # v = kp e + ki I
-        np.minimum(np.maximum(v, 0.0, out=a), 1.0, out=out)
+        np.clip(v, 0.0, 1.0, out=out)  # the law's own operation (also for -0.0 and NaN)
         # clamp = ((v > 1) & (e > 0)) | ((v < 0) & (e < 0)): keep I where clamped, else I + e dt
         np.logical_and(np.greater(v, 1.0, out=hi), np.greater(e, 0.0, out=b), out=hi)
         np.logical_and(np.less(v, 0.0, out=lo), np.less(e, 0.0, out=b), out=lo)
