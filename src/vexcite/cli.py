@@ -29,6 +29,7 @@ import threading
 import time
 from pathlib import Path
 
+from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, PROGRESS_FILE_ENV, RUN_ID_ENV, STAGE_LOG_ENV
 
 __all__ = ["main", "run_notebooks", "build_book", "record", "timings", "chapter_sources", "chapter_notebook",
@@ -117,21 +118,6 @@ class _ProgressRelay:
                 return
 
 
-@contextlib.contextmanager
-def _environment(variables: dict[str, str]):
-    """Set environment variables (inherited by the notebook kernels) for the duration of a block."""
-    old = {k: os.environ.get(k) for k in variables}
-    os.environ.update(variables)
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def _fmt_s(seconds: float) -> str:
     m, s = divmod(int(round(seconds)), 60)
     return f"{m} min {s:02d} s" if m else f"{s} s"
@@ -190,7 +176,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
         os.close(fd)
         progress_file = out_dir / f".{source.stem}.progress"
         relay = _ProgressRelay(progress_file, f"[vexcite]   {source.stem[:2]} |") if progress else contextlib.nullcontext()
-        kernel_env = _environment({CHAPTER_ENV: source.stem, STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG),
+        kernel_env = environment({CHAPTER_ENV: source.stem, STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG),
                                    RUN_ID_ENV: run_id, **({PROGRESS_FILE_ENV: str(progress_file)} if progress else {})})
         status = "failed"
         try:
@@ -243,7 +229,7 @@ def _run_work_items(p, executor, chapters: list[str], run_id: str, progress: boo
 
     items = needed_items(work_items(p), chapters)
     print(f"[vexcite] {len(items)} work items of profile {p.name} on {type(executor).__name__}", flush=True)
-    with _environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
+    with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
         report = executor.run(items, p.name, progress=progress)
     print(f"[vexcite] {report.summary()}", flush=True)
 

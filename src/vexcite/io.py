@@ -12,13 +12,15 @@ not change the keys of what was computed without it.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import tempfile
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any, Callable
 
-__all__ = ["atomic_write", "atomic_write_text", "settings_dict", "optional_field"]
+__all__ = ["atomic_write", "atomic_write_text", "settings_dict", "optional_field", "environment"]
 
 
 def optional_field(default: Any):
@@ -69,3 +71,19 @@ def _umask() -> int:
 def atomic_write_text(path, text: str) -> Path:
     """Write ``text`` to ``path`` atomically."""
     return atomic_write(path, lambda p: p.write_text(text))
+
+
+@contextlib.contextmanager
+def environment(variables: dict[str, str]) -> Iterator[None]:
+    """Set environment variables (inherited by child processes, e.g. notebook kernels) for the
+    duration of a block; their old values (or their absence) are restored afterwards."""
+    old = {k: os.environ.get(k) for k in variables}
+    os.environ.update(variables)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

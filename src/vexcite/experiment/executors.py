@@ -21,16 +21,16 @@ driver's store, BuilDa folder, weather folder and stage log through their enviro
 
 from __future__ import annotations
 
-import contextlib
 import os
 import time
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from vexcite.experiment.profiles import WEATHER_DIR_ENV, get_profile
 from vexcite.experiment.store import ARTIFACTS_ENV, artifact_dir
 from vexcite.experiment.work import WorkItem, check_plan
+from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV, bar
 
 __all__ = ["ItemReport", "RunReport", "WorkItemsFailed", "SequentialExecutor", "RayExecutor"]
@@ -168,7 +168,7 @@ class SequentialExecutor:
                 for attempt in range(1, self.attempts + 1):
                     t = time.perf_counter()
                     try:
-                        with _in_chapter(it.chapter):
+                        with environment({CHAPTER_ENV: it.chapter}):
                             it.run(name)
                         reports[it.name] = ItemReport(it.name, "done", attempt, time.perf_counter() - t)
                         break
@@ -183,20 +183,6 @@ class SequentialExecutor:
         return _finish(items, reports, t0)
 
 
-@contextlib.contextmanager
-def _in_chapter(chapter: str) -> Iterator[None]:
-    """Attribute the stages of a block to ``chapter`` in the stage log."""
-    old = os.environ.get(CHAPTER_ENV)
-    os.environ[CHAPTER_ENV] = chapter
-    try:
-        yield
-    finally:
-        if old is None:
-            os.environ.pop(CHAPTER_ENV, None)
-        else:
-            os.environ[CHAPTER_ENV] = old
-
-
 def _task(item: WorkItem, profile: str, threads: int | None) -> float:
     """What a Ray task runs: the item with ``threads`` torch threads (None: its cores); returns its
     wall time [s]."""
@@ -204,7 +190,7 @@ def _task(item: WorkItem, profile: str, threads: int | None) -> float:
 
     torch.set_num_threads(threads or max(1, int(item.resources.cpus)))
     t = time.perf_counter()
-    with _in_chapter(item.chapter):
+    with environment({CHAPTER_ENV: item.chapter}):
         item.run(profile)
     return time.perf_counter() - t
 
