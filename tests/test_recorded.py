@@ -103,3 +103,45 @@ def test_the_committed_bundles_still_match_their_profiles():
         b = recorded.load_bundle(name)
         if b is not None:
             assert not b.stale, f"data/recorded/{name} is stale: {b.stale_reason}"
+
+
+def test_a_table_recorded_in_parts_keeps_the_other_parts_stages_and_pieces(store):
+    """Chapter 10's data-scale table grows a stride at a time, each part possibly from another machine's
+    store: the rows, stage times and pieces of the parts recorded before are kept, the shared rows (the
+    oracle's, stride 0) come from the newest part, and the bundle says which strides are missing."""
+    smoke = ex.get_profile("smoke")  # data-scale strides (96, 48)
+
+    def part(stride, cost):
+        return pd.DataFrame({"stride": [0, stride, stride], "train_windows": [0, 10, 10],
+                             "config": ["Oracle MPC (true plant)", "ramp", "ramp"], "seed": [-1, 0, 0],
+                             "target": [0, 0, 1], "total": [cost, cost + 1, cost + 2]})
+
+    machine_a = {**timing.machine_facts(), "cpu": "machine A"}
+    first = [{"commit": "aaaa", "date": "2026-12-01T00:00:00+00:00", "machine": machine_a}]
+    stages_a = [{"chapter": "10_beyond_the_paper", "stage": "train 6 beyond models", "seconds": 100.0, "pieces": 1},
+                {"chapter": "04_mpc", "stage": "closed loop: Oracle MPC (true plant)", "seconds": 60.0, "pieces": 1}]
+    folder = recorded.write_bundle(smoke, {"ch10_data_scale": part(48, 10.0)}, stages_a, first, root=store)
+    b = recorded.load_bundle("smoke", root=store)
+    assert b.missing_parts("ch10_data_scale") == (96,)
+    assert "ch10_data_scale by stride: 48 at" in b.label() and "(stride 96 not recorded yet)" in b.label()
+
+    second = [{"commit": "bbbb", "date": "2026-12-02T00:00:00+00:00", "machine": timing.machine_facts()}]
+    stages_b = [{"chapter": "10_beyond_the_paper", "stage": "train 3 beyond models", "seconds": 50.0, "pieces": 1},
+                {"chapter": "04_mpc", "stage": "closed loop: Oracle MPC (true plant)", "seconds": 61.0, "pieces": 1}]
+    recorded.write_bundle(smoke, {"ch10_data_scale": part(96, 10.5)}, stages_b, second, root=store)
+    b = recorded.load_bundle("smoke", root=store)
+    t = b.tables["ch10_data_scale"]
+    assert t.stride.tolist() == [0, 96, 96, 48, 48]  # the oracle once, then the plan's order
+    assert t[t.stride == 0].total.tolist() == [10.5] and t[t.stride == 48].total.tolist() == [11.0, 12.0]
+    assert b.missing_parts("ch10_data_scale") == ()
+    assert list(b.manifest["part_records"]["ch10_data_scale"]) == ["96", "48"]
+    assert "not recorded yet" not in b.label() and "its pieces ran on" in b.label()  # two machines
+    stages = {s["stage"]: s["seconds"] for s in b.manifest["stages"]}
+    assert stages == {"train 6 beyond models": 100.0, "train 3 beyond models": 50.0,
+                      "closed loop: Oracle MPC (true plant)": 61.0}
+    assert [pc["commit"] for pc in b.manifest["pieces"]] == ["aaaa", "bbbb"]
+    # recording a part again replaces its rows, not the others'
+    recorded.write_bundle(smoke, {"ch10_data_scale": part(48, 20.0)}, stages_b, second, root=store)
+    t = recorded.load_bundle("smoke", root=store).tables["ch10_data_scale"]
+    assert t[t.stride == 48].total.tolist() == [21.0, 22.0] and t[t.stride == 96].total.tolist() == [11.5, 12.5]
+    assert (folder / "manifest.json").is_file()

@@ -123,6 +123,22 @@ def test_the_profiles_plan():
         work_items(dataclasses.replace(get_profile("quick"), n_targets=4))
 
 
+def test_the_data_scale_strides_as_items():
+    """Stride 1 shares the levers' models and loops, so it runs after them; the other strides need only
+    the source datasets, so a part of the study can run (and be recorded) without the levers."""
+    from vexcite.experiment.work import data_scale_item
+
+    items = {it.name: it for it in work_items("paper-mlp", with_reference=False)}
+    assert items[data_scale_item(1)].after == ("levers",)
+    for s in (16, 8, 4, 2):
+        assert items[data_scale_item(s)].after == ("source datasets",)
+    part = [it.name for it in needed_items(list(items.values()), names=[data_scale_item(16), "closed loop oracle"])]
+    assert part == ["source datasets", "closed loop oracle", data_scale_item(16)]
+    assert data_scale_item(1) == "data scale: every window" and data_scale_item(8) == "data scale: every 8th window"
+    with pytest.raises(ValueError, match="names \\['data scale: every 3th window'\\] are not items"):
+        needed_items(list(items.values()), names=[data_scale_item(3)])
+
+
 def test_cli_refuses_an_address_without_ray(capsys):
     from vexcite import cli
 

@@ -9,6 +9,8 @@
   tasks on a Ray cluster (:mod:`vexcite.experiment.executors`), then the chapters;
 - ``vexcite record --profile paper-mlp``: runs the chapters whose tables a recorded bundle keeps and
   writes ``data/recorded/<profile>/``;
+- ``vexcite record --profile paper-mlp --data-scale 16 8``: computes and records those strides of
+  chapter 10's data-scale study only, beside the strides recorded before;
 - ``vexcite timings --profile quick [--save]``: the last build's chapter times from the stage log;
   ``--save`` keeps a fresh build's as the reference from which a first build estimates its time.
 
@@ -411,6 +413,9 @@ def main(argv: list[str] | None = None) -> int:
             s.add_argument("--only", nargs="*", help="run only notebooks whose name contains one of these")
         elif name == "record":
             s.add_argument("--chapters", nargs="*", help="record only these chapters (e.g. 03 05)")
+            s.add_argument("--data-scale", nargs="+", type=int, default=None, metavar="STRIDE",
+                           help="record only these strides of chapter 10's data-scale study (e.g. 16 8), "
+                                "beside the strides recorded before; the chapters are not run")
         elif name == "timings":
             s.add_argument("--save", action="store_true",
                            help="write data/timings/<profile>.json (needs a complete build from an empty store)")
@@ -440,6 +445,15 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--address names a Ray cluster: use it with --executor ray")
     if a.cmd == "run":
         run_notebooks(a.profile, a.build_dir, a.only, executor=executor)
+    elif a.cmd == "record" and a.data_scale is not None:
+        from vexcite.experiment.record_parts import record_data_scale
+
+        if a.chapters:
+            ap.error("--data-scale records a part of chapter 10 only: leave out --chapters")
+        try:
+            record_data_scale(a.profile, a.data_scale, executor=executor)
+        except ValueError as e:
+            ap.error(str(e))
     elif a.cmd == "record":
         record(a.profile, a.build_dir, a.chapters, executor=executor)
     elif a.cmd == "evidence":

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pandas as pd
 
 from vexcite.evaluation import cost_rows
@@ -23,7 +24,25 @@ from vexcite.experiment.stages_loops import closed_loop, loop_signature
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
 from vexcite.progress import stage
 
-__all__ = ["data_scale_profile", "data_scale_loops", "data_scale_evaluation"]
+__all__ = ["data_scale_profile", "data_scale_strides", "data_scale_loops", "data_scale_evaluation"]
+
+
+def data_scale_strides(profile: str | Profile, strides=None) -> tuple[int, ...]:
+    """``strides`` checked against the profile's data-scale plan, in the plan's order (None: all of
+    the plan's strides); ``ValueError`` naming the allowed ones otherwise."""
+    p = get_profile(profile)
+    if p.data_scale is None:
+        raise ValueError(f"profile {p.name!r} has no data-scale plan (Profile.data_scale is None)")
+    plan = tuple(p.data_scale.strides)
+    if strides is None:
+        return plan
+    if isinstance(strides, (str, bytes)) or not hasattr(strides, "__iter__"):
+        raise TypeError(f"strides must be a sequence of the plan's strides {plan}, got {strides!r}")
+    given = list(strides)
+    bad = [s for s in given if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s not in plan]
+    if bad or not given:
+        raise ValueError(f"strides must be some of profile {p.name!r}'s data-scale strides {plan}, got {given!r}")
+    return tuple(s for s in plan if s in given)
 
 
 def data_scale_profile(profile: str | Profile, stride: int) -> Profile:
@@ -72,19 +91,35 @@ def data_scale_loops(profile: str | Profile, stride: int, progress: bool = True)
     return lever_loops(data_scale_profile(profile, stride), progress=progress)
 
 
-def data_scale_evaluation(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+def data_scale_evaluation(profile: str | Profile, progress: bool = True,
+                          strides: tuple[int, ...] | None = None) -> pd.DataFrame:
     """Cost per (stride, configuration, seed, target) of the data-scale plan, and the oracle's.
 
-    Columns: ``stride``, ``train_windows`` (training windows of the configuration), ``config``,
-    ``seed`` (-1: the oracle or an ensemble), ``target`` and the cost columns of
-    :func:`vexcite.evaluation.cost_rows`. Cached as CSV keyed by the loops it reads.
+    Parameters
+    ----------
+    profile : str or Profile
+        A profile with a data-scale plan.
+    progress : bool
+        Show the stages' progress.
+    strides : tuple of int, optional
+        Only these of the plan's strides (a part of the study, e.g. to record it a stride at a
+        time; default: all of them).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``stride`` (0: the oracle), ``train_windows`` (training windows of the
+        configuration; 0: the oracle), ``config``, ``seed`` (-1: the oracle or an ensemble),
+        ``target`` and the cost columns of :func:`vexcite.evaluation.cost_rows`. Cached as CSV keyed
+        by the loops it reads.
     """
     p = get_profile(profile)
     if p.data_scale is None:
         raise ValueError(f"profile {p.name!r} has no data-scale plan (Profile.data_scale is None)")
+    chosen = data_scale_strides(p, strides)
     oracle = closed_loop(p, "oracle", progress=progress)
     runs = []
-    for stride in p.data_scale.strides:
+    for stride in chosen:
         q = data_scale_profile(p, stride)
         loops = data_scale_loops(p, stride, progress=progress)
         for lv in q.beyond.levers:

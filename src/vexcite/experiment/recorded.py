@@ -9,6 +9,12 @@ A chapter shows a bundle of another profile beside its live numbers (:func:`reco
 labelled with its manifest (:meth:`RecordedBundle.label`), never mixed into the live tables. When the
 profile's settings have changed since the bundle was recorded, the bundle is *stale*: its key no
 longer matches, and :attr:`RecordedBundle.stale_reason` names the settings that differ.
+
+A bundle can grow in pieces, each recorded on whatever machine ran it: a few chapters at a time
+(the tables of an earlier recording of the same settings are kept), and a table of
+:data:`TABLE_PARTS` a part at a time (chapter 10's data-scale study, one stride at a time: the rows
+of the parts recorded earlier are kept). The manifest keeps the stage times and pieces of every
+recording, and names the commit and date of every table and part.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import pandas as pd
 
@@ -24,8 +31,8 @@ from vexcite.experiment.store import artifact_key, repo_root
 from vexcite.experiment.timing import git_commit, machine_facts, now
 from vexcite.io import atomic_write
 
-__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "RecordedBundle", "write_bundle", "load_bundle",
-           "read_bundle_folder", "recorded_tables"]
+__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "TablePart", "TABLE_PARTS", "RecordedBundle",
+           "write_bundle", "load_bundle", "read_bundle_folder", "recorded_tables"]
 
 #: where bundles live, below the repository root
 RECORDED_DIR = Path("data") / "recorded"
@@ -38,6 +45,24 @@ RECORDED_TABLES: dict[str, tuple[str, ...]] = {
 }
 #: tables only some profiles compute: name -> whether a profile computes it
 OPTIONAL_TABLES = {"ch10_data_scale": lambda p: p.data_scale is not None}
+
+
+@dataclass(frozen=True)
+class TablePart:
+    """How a table is recorded in parts: the rows of one part share a value of ``column``."""
+
+    #: the column whose value names a row's part
+    column: str
+    #: the part values a profile's settings ask for
+    wanted: Callable[[Profile], tuple]
+    #: values of rows every part carries (e.g. the oracle's): taken from the newest part
+    shared: tuple = ()
+
+
+#: tables a bundle may hold in parts, name -> how
+TABLE_PARTS: dict[str, TablePart] = {
+    "ch10_data_scale": TablePart("stride", lambda p: tuple(p.data_scale.strides) if p.data_scale else (), shared=(0,)),
+}
 
 
 @dataclass(frozen=True)
@@ -60,6 +85,16 @@ class RecordedBundle:
         """Whether the profile's settings changed since the run."""
         return self.stale_reason is not None
 
+    def missing_parts(self, name: str) -> tuple:
+        """The parts of table ``name`` (a table of :data:`TABLE_PARTS`) that the profile's settings
+        ask for and the bundle does not hold yet, in the settings' order (empty: none missing, or
+        not a table recorded in parts)."""
+        if name not in TABLE_PARTS or name not in self.tables or self.profile not in PROFILES:
+            return ()
+        part = TABLE_PARTS[name]
+        have = set(self.tables[name][part.column].tolist())
+        return tuple(v for v in part.wanted(get_profile(self.profile)) if v not in have)
+
     def label(self) -> str:
         """One line naming the run: profile, commit, date, machine, wall time (and staleness)."""
         m = self.manifest
@@ -72,12 +107,27 @@ class RecordedBundle:
         commits = sorted({pc["commit"][:10] for pc in m.get("pieces", [])} - {m.get("commit", "?")[:10]})
         if commits:
             text += f"; earlier pieces ran at commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}"
+        cpus = sorted({f"{pc['machine'].get('cpu', '?')} ({pc['machine'].get('cores', '?')} cores)"
+                       for pc in m.get("pieces", []) if "machine" in pc})
+        if len(cpus) > 1:
+            text += f"; its pieces ran on {' and '.join(cpus)}"
         records = m.get("table_records", {})
         by_commit: dict[str, list[str]] = {}
         for name, rec in sorted(records.items()):
             by_commit.setdefault(f"{rec.get('commit', '?')[:10]} ({rec.get('date', '?')[:10]})", []).append(name)
         if len(by_commit) > 1:  # recorded a few chapters at a time
             text += "; tables recorded in parts: " + "; ".join(f"{', '.join(v)} at {k}" for k, v in by_commit.items())
+        for name, parts in sorted(m.get("part_records", {}).items()):
+            if name not in self.tables:
+                continue
+            col = TABLE_PARTS[name].column if name in TABLE_PARTS else "part"
+            by_commit = {}
+            for value, rec in parts.items():
+                by_commit.setdefault(f"{rec.get('commit', '?')[:10]} ({rec.get('date', '?')[:10]})", []).append(value)
+            text += f"; {name} by {col}: " + "; ".join(f"{', '.join(v)} at {k}" for k, v in by_commit.items())
+            missing = self.missing_parts(name)
+            if missing:
+                text += f" ({col} {', '.join(map(str, missing))} not recorded yet)"
         if self.stale:
             text += f" — **stale**: {self.stale_reason}"
         return text
@@ -87,9 +137,11 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
                  pieces: list[dict] | None = None, root: Path | None = None) -> Path:
     """Write the bundle of ``profile``: every table as ``<name>.csv`` and ``manifest.json``.
 
-    A bundle can be recorded a few chapters at a time: the tables an earlier recording of the same
-    settings left in the folder are kept and listed (``table_records`` names the commit and date of
-    each table); those of a recording of other settings are removed.
+    A bundle can be recorded in pieces. Where the folder holds an earlier recording of the same
+    settings, what it recorded is kept: its other tables (``table_records`` names the commit and date
+    of each table); for a table of :data:`TABLE_PARTS`, the rows of its other parts (``part_records``
+    names the commit and date of each part); its stage times (a stage the new recording also timed
+    takes the new time) and its pieces. An earlier recording of other settings is removed.
 
     Parameters
     ----------
@@ -114,34 +166,67 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
     folder.mkdir(parents=True, exist_ok=True)
     key = artifact_key(p.settings())
     commit, date = git_commit(), now()
+    earlier = _earlier_recording(folder, key)
+    tables = dict(tables)
+    part_records = {n: dict(r) for n, r in earlier.get("part_records", {}).items()}
+    for name in [n for n in tables if n in TABLE_PARTS]:
+        part = TABLE_PARTS[name]
+        new = tables[name]
+        values = {v for v in new[part.column].tolist() if v not in part.shared}
+        old = earlier.get("tables", {}).get(name)
+        if old is not None:  # the rows of the parts recorded earlier and not now
+            keep = old[~old[part.column].isin(values) & ~old[part.column].isin(part.shared)]
+            order = {v: i for i, v in enumerate((*part.shared, *part.wanted(p)))}
+            new = pd.concat([new, keep], ignore_index=True)
+            new = new.iloc[new[part.column].map(lambda v: order.get(v, len(order))).argsort(kind="stable")]
+            new = new.reset_index(drop=True)
+        tables[name] = new
+        recs = part_records.get(name, {}) if old is not None else {}
+        part_records[name] = dict(sorted({**recs, **{str(v): {"commit": commit, "date": date} for v in values}}.items(),
+                                         key=lambda kv: _part_order(p, part, kv[0])))
     written = {name: {"commit": commit, "date": date} for name in tables}
-    earlier = _earlier_tables(folder, key, keep_out=set(tables))
+    records = {n: r for n, r in earlier.get("table_records", {}).items() if n not in tables}
     for name, df in tables.items():
         atomic_write(folder / f"{name}.csv", lambda tmp, df=df: df.to_csv(tmp, index=False))
+    new_stages = {(s_["chapter"], s_["stage"]) for s_ in stages}
+    all_stages = [s_ for s_ in earlier.get("stages", []) if (s_["chapter"], s_["stage"]) not in new_stages] + list(stages)
+    seen = {(pc.get("commit"), pc.get("date")) for pc in pieces or []}
+    all_pieces = [pc for pc in earlier.get("pieces", []) if (pc.get("commit"), pc.get("date")) not in seen]
     manifest = {"profile": p.name, "profile_key": key,
                 "profile_settings": json.loads(json.dumps(p.settings(), default=str)),
-                "commit": commit, "date": date, "machine": machine_facts(), "stages": stages,
-                "pieces": list(pieces or []), "tables": sorted(set(tables) | set(earlier)),
-                "table_records": dict(sorted({**earlier, **written}.items()))}
+                "commit": commit, "date": date, "machine": machine_facts(), "stages": all_stages,
+                "pieces": all_pieces + list(pieces or []), "tables": sorted(set(tables) | set(records)),
+                "table_records": dict(sorted({**records, **written}.items()))}
+    if part_records:
+        manifest["part_records"] = {n: r for n, r in sorted(part_records.items()) if n in manifest["tables"]}
     atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
     return folder
 
 
-def _earlier_tables(folder: Path, key: str, keep_out: set[str]) -> dict[str, dict]:
-    """The tables an earlier recording of the same settings left in ``folder`` (name -> its commit
-    and date), other than ``keep_out``; a recording of other settings is removed (its tables would
-    mix two runs)."""
-    mf = folder / "manifest.json"
-    if not mf.is_file():
+def _part_order(p: Profile, part: TablePart, value: str) -> tuple:
+    """Sort key of a part's name (a value as text): the order of the profile's settings, then by name."""
+    wanted = [str(v) for v in part.wanted(p)]
+    return (wanted.index(value), "") if value in wanted else (len(wanted), value)
+
+
+def _earlier_recording(folder: Path, key: str) -> dict:
+    """What an earlier recording of the same settings left in ``folder``: ``tables`` (name ->
+    table), ``table_records``, ``part_records``, ``stages`` and ``pieces`` (empty where there is none);
+    a recording of other settings is removed (its tables would mix two runs)."""
+    read = read_bundle_folder(folder)
+    if read is None:
         return {}
-    old = json.loads(mf.read_text())
-    names = [n for n in old.get("tables", []) if n not in keep_out and (folder / f"{n}.csv").is_file()]
+    old, tables = read
     if old.get("profile_key") != key:
-        for n in names:
+        for n in tables:
             (folder / f"{n}.csv").unlink()
         return {}
     records = old.get("table_records", {})
-    return {n: records.get(n, {"commit": old.get("commit", "?"), "date": old.get("date", "?")}) for n in names}
+    return {"tables": tables,
+            "table_records": {n: records.get(n, {"commit": old.get("commit", "?"), "date": old.get("date", "?")})
+                              for n in tables},
+            "part_records": old.get("part_records", {}), "stages": old.get("stages", []),
+            "pieces": old.get("pieces", [])}
 
 
 def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:

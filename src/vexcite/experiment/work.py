@@ -17,7 +17,7 @@ different batch.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from vexcite.checks import real_number
@@ -29,7 +29,7 @@ from vexcite.experiment.stages_loops import closed_loop, neural_loops, ten_weeks
 from vexcite.experiment.stages_models import generalized_models, source_datasets, validation_metrics
 from vexcite.models import ARCHS
 
-__all__ = ["Resources", "WorkItem", "work_items", "needed_items", "check_plan"]
+__all__ = ["Resources", "WorkItem", "work_items", "data_scale_item", "needed_items", "check_plan"]
 
 #: the baselines' closed loops the chapters show (chapters 4, 5, 7, 8, 9)
 BASELINE_LOOPS = ("pi", "oracle", "linear", "standard")
@@ -177,9 +177,10 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     base = {c: add(f"closed loop {c}", "04 baselines", "04_mpc", functools.partial(closed_loop, controller=c,
                                                                                    progress=False))
             for c in BASELINE_LOOPS}
-    # the neural MPC runs on the CPU (its tensors are its models', loaded on the CPU): no GPU asked
+    # the neural MPC runs where its task's resources put it (NeuralMPC's device "auto": a GPU where
+    # the cluster gives one)
     mpc = {a: add(f"neural MPC {a}", "05 zero-shot MPC", "05_zero_shot_mpc",
-                  functools.partial(neural_loops, arch=a, progress=False), trained[a], cpus=1)
+                  functools.partial(neural_loops, arch=a, progress=False), trained[a], cpus=1, gpu=True)
            for a in ARCHS}
     add("zero-shot evaluation", "05 zero-shot MPC", "05_zero_shot_mpc",
         functools.partial(zero_shot_evaluation, progress=False), [*mpc.values(), base["standard"], *models])
@@ -190,8 +191,11 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
                  functools.partial(beyond_evaluation, progress=False),
                  [*trained["mlp"], mpc["mlp"], base["oracle"], base["linear"], base["pi"]], cpus=1, gpu=True)
     if p.data_scale is not None:
-        strides = [add(f"data scale: every {s}th window", "10 beyond the paper", "10_beyond_the_paper",
-                       functools.partial(data_scale_loops, stride=int(s), progress=False), [levers], gpu=True)
+        # stride 1's models and loops are the levers' own (the same artifacts): after them; the other
+        # strides train and run models of their own on the source datasets
+        strides = [add(data_scale_item(s), "10 beyond the paper", "10_beyond_the_paper",
+                       functools.partial(data_scale_loops, stride=int(s), progress=False),
+                       [levers] if s == 1 else [data], gpu=True)
                    for s in p.data_scale.strides]
         add("data scale", "10 beyond the paper", "10_beyond_the_paper",
             functools.partial(data_scale_evaluation, progress=False), [*strides, base["oracle"]])
@@ -227,24 +231,41 @@ def check_plan(items: list[WorkItem]) -> None:
         seen.add(it.name)
 
 
-def needed_items(items: list[WorkItem], chapters: list[str]) -> list[WorkItem]:
-    """The items a run of some chapters needs.
+def data_scale_item(stride: int) -> str:
+    """The name of the work item that trains and runs chapter 10's data-scale configurations on
+    every ``stride``-th window (:func:`vexcite.experiment.data_scale_loops`)."""
+    return "data scale: every window" if stride == 1 else f"data scale: every {stride}th window"
+
+
+def needed_items(items: list[WorkItem], chapters: Sequence[str] = (), names: Sequence[str] = ()) -> list[WorkItem]:
+    """The items a run of some chapters (or some items) needs.
 
     Parameters
     ----------
     items : list of WorkItem
         A plan (:func:`work_items`).
-    chapters : list of str
+    chapters : sequence of str
         Chapter names such as ``"05_zero_shot_mpc"``.
+    names : sequence of str
+        Names of items of the plan (e.g. :func:`data_scale_item`).
 
     Returns
     -------
     list of WorkItem
-        The items of ``chapters`` and every item they depend on, in plan order. A chapter that owns
-        no item (6, 7, 9 read what others compute) adds none: run it with the chapters it reads.
+        The items of ``chapters``, those named, and every item they depend on, in plan order. A
+        chapter that owns no item (6, 7, 9 read what others compute) adds none: run it with the
+        chapters it reads.
+
+    Raises
+    ------
+    ValueError
+        If a name is not an item of the plan.
     """
     by_name = {it.name: it for it in items}
-    want = {it.name for it in items if it.chapter in chapters}
+    unknown = [n for n in names if n not in by_name]
+    if unknown:
+        raise ValueError(f"names {unknown} are not items of the plan; its items are {list(by_name)}")
+    want = {it.name for it in items if it.chapter in chapters} | set(names)
     todo = list(want)
     while todo:
         for d in by_name[todo.pop()].after:
