@@ -94,6 +94,14 @@ def test_a_build_whose_work_ran_first_is_no_reference(tmp_path, monkeypatch):
         _chapter(monkeypatch, c, [], seconds=2.0, run_id=run["id"])
     with pytest.raises(ValueError, match="ran its work items first"):
         timing.save_reference_times("smoke", ["01_simulation", "03_pretraining"], root=tmp_path)
+    # nor a base for a later build's estimate: it keeps the times of the last build that computed
+    earlier = timing.log_run("smoke")["run"]["id"]
+    _chapter(monkeypatch, "01_simulation", [], seconds=40.0, run_id=earlier)
+    later = timing.log_run("smoke", work_first=True)["run"]["id"]
+    _chapter(monkeypatch, "01_simulation", [], seconds=1.0, run_id=later)
+    bt = timing.latest_build("smoke")
+    assert bt.seconds()["01_simulation"] == 40.0 and "03_pretraining" not in bt.seconds()
+    assert bt.chapters.set_index("chapter").loc["01_simulation", "seconds"] == 1.0  # still the latest run shown
 
 
 def test_stages_and_chapters_are_matched_to_their_run_by_id(store, monkeypatch):

@@ -147,7 +147,8 @@ class BuildTimes:
     chapters: pd.DataFrame
     #: per chapter and stage of those chapter runs: chapter, stage, seconds, status
     stages: pd.DataFrame
-    #: chapter -> wall time [s] of its last run that finished ("done")
+    #: chapter -> wall time [s] of its last run that finished ("done") and computed what it shows
+    #: (a run whose work items ran first, e.g. on Ray, only read the store: not counted)
     done: dict
 
     def seconds(self) -> dict[str, float]:
@@ -158,7 +159,8 @@ class BuildTimes:
 def latest_build(profile: str | Profile) -> BuildTimes:
     """Per chapter, its latest logged run (done or not) with the stages logged during it and the
     machine of the run it belonged to (matched by run id; lines of logs without ids belong to the
-    run logged last before them)."""
+    run logged last before them). The estimates' times (``done``, :meth:`BuildTimes.seconds`) leave
+    out the chapters of runs whose work items ran first: those chapters only read the store."""
     runs: dict[str, dict] = {}
     current = ""
     pending: dict[tuple[str, str], list[dict]] = {}
@@ -181,7 +183,7 @@ def latest_build(profile: str | Profile) -> BuildTimes:
                            "cpu": m.get("cpu"), "cores": m.get("cores"), "torch_threads": m.get("torch_threads"),
                            "fresh": run.get("fresh")}
             stages[c] = pending.pop((rid, c), [])
-            if e["status"] == "done":
+            if e["status"] == "done" and not run.get("work_first"):
                 done[c] = float(e["chapter_seconds"])
     cols = ["chapter", "seconds", "status", "date", "run_id", "commit", "cpu", "cores", "torch_threads", "fresh"]
     ch = pd.DataFrame([chapters[c] for c in sorted(chapters)], columns=cols)

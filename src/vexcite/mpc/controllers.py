@@ -34,6 +34,7 @@ Controllers (all batched over the targets), see the book's Methods page, *MPC*:
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from enum import Enum
 from typing import TYPE_CHECKING, NamedTuple, Protocol
@@ -42,6 +43,7 @@ import numpy as np
 
 from vexcite.checks import integer
 from vexcite.control import SUBSTEP_S, ControlLaw, PILaw, PLaw, StandardSchedule, draw_standard_schedules
+from vexcite.devices import resolve_device
 from vexcite.models.linear import ARXModel, fit_arx
 from vexcite.mpc.gradient import GradientMPC, GradientSettings
 from vexcite.mpc.objective import Weights, horizon_band
@@ -371,17 +373,28 @@ class NeuralMPC:
         Objective weights (w0, w1, w2) per row of the batch instead of ``weights`` (weight sweeps).
     trust_rows : array (B, 3) or None
         Trust region (weight, lo, hi) per row on the plan's horizon mean (see :mod:`vexcite.mpc.gradient`).
+    device : str
+        Where the optimisation runs: "auto" (default: CUDA where it is available, else the CPU),
+        "cpu" or "cuda" (:func:`vexcite.devices.resolve_device`). A predictor on another device is
+        copied there (the caller's model stays where it is); plans and predictions come back as
+        NumPy arrays either way. On CUDA the plans equal the CPU's to float rounding, which a closed
+        loop can amplify over many steps.
     """
 
     kind = ControllerKind.MPC
 
     def __init__(self, predictor, weights: Weights | None = None, settings: GradientSettings = GradientSettings(),
-                 name: str = "neural MPC", row_weights=None, trust_rows=None):
+                 name: str = "neural MPC", row_weights=None, trust_rows=None, device: str = "auto"):
         self.name = name
         #: objective weights; None: the loop's ``settings.weights`` (taken at the first step)
         self.weights = _weights(weights)
+        #: the torch device the optimisation runs on
+        self.device = resolve_device(device)
+        params = list(predictor.parameters()) if hasattr(predictor, "parameters") else []
+        if params and params[0].device != self.device:
+            predictor = copy.deepcopy(predictor)  # GradientMPC moves its predictor: leave the caller's alone
         self.mpc = GradientMPC(predictor, self.weights or Weights(), settings, row_weights=row_weights,
-                               trust_rows=trust_rows)
+                               trust_rows=trust_rows, device=str(self.device))
         self.predictor = predictor
 
     def warmup_steps(self, settings: LoopSettings) -> int:

@@ -15,6 +15,7 @@ import torch
 
 from vexcite import progress as progress_bars
 from vexcite.checks import integer, real_number
+from vexcite.devices import DEVICES, resolve_device
 from vexcite.io import atomic_write, optional_field, settings_dict
 from vexcite.models import ModelSettings, Predictor, build_model
 
@@ -60,8 +61,8 @@ class TrainSettings:
             real_number(name, getattr(self, name), lo=0.0)
         if not isinstance(self.fused_adam, bool):
             raise ValueError(f"fused_adam must be True or False, got {self.fused_adam!r}")
-        if self.device not in ("auto", "cpu", "cuda"):
-            raise ValueError(f"device must be 'auto', 'cpu' or 'cuda', got {self.device!r}")
+        if self.device not in DEVICES:
+            raise ValueError(f"device must be one of {DEVICES}, got {self.device!r}")
 
     def to_dict(self) -> dict:
         """The settings; the options beyond the paper appear only where set, so that the keys of
@@ -93,15 +94,6 @@ class Member(NamedTuple):
     #: validation windows
     val: object
     settings: TrainSettings
-
-
-def resolve_device(device: str) -> torch.device:
-    """The torch device of ``device``: "auto" (CUDA if available), "cpu" or "cuda"."""
-    if device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise RuntimeError("device='cuda' asked for, but CUDA is not available")
-    return torch.device(device)
 
 
 def batch_to(batch: dict, device) -> dict:
