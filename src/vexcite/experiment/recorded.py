@@ -111,19 +111,14 @@ class RecordedBundle:
                        for pc in m.get("pieces", []) if "machine" in pc})
         if len(cpus) > 1:
             text += f"; its pieces ran on {' and '.join(cpus)}"
-        records = m.get("table_records", {})
-        by_commit: dict[str, list[str]] = {}
-        for name, rec in sorted(records.items()):
-            by_commit.setdefault(f"{rec.get('commit', '?')[:10]} ({rec.get('date', '?')[:10]})", []).append(name)
+        by_commit = _by_commit(sorted(m.get("table_records", {}).items()))
         if len(by_commit) > 1:  # recorded a few chapters at a time
             text += "; tables recorded in parts: " + "; ".join(f"{', '.join(v)} at {k}" for k, v in by_commit.items())
         for name, parts in sorted(m.get("part_records", {}).items()):
             if name not in self.tables:
                 continue
             col = TABLE_PARTS[name].column if name in TABLE_PARTS else "part"
-            by_commit = {}
-            for value, rec in parts.items():
-                by_commit.setdefault(f"{rec.get('commit', '?')[:10]} ({rec.get('date', '?')[:10]})", []).append(value)
+            by_commit = _by_commit(parts.items())
             text += f"; {name} by {col}: " + "; ".join(f"{', '.join(v)} at {k}" for k, v in by_commit.items())
             missing = self.missing_parts(name)
             if missing:
@@ -131,6 +126,14 @@ class RecordedBundle:
         if self.stale:
             text += f" — **stale**: {self.stale_reason}"
         return text
+
+
+def _by_commit(records) -> dict[str, list[str]]:
+    """Names grouped by the "commit (date)" of their records (``(name, {"commit", "date"})`` pairs)."""
+    out: dict[str, list[str]] = {}
+    for name, rec in records:
+        out.setdefault(f"{rec.get('commit', '?')[:10]} ({rec.get('date', '?')[:10]})", []).append(name)
+    return out
 
 
 def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages: list[dict],
