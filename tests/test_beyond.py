@@ -283,3 +283,41 @@ def test_data_scale_profiles_change_only_the_mlp_windows_seeds_and_levers():
         ex.data_scale_profile("quick", 16)
     with pytest.raises(ValueError, match="strides must be integers"):
         ex.DataScalePlan(strides=(0,))
+
+
+def test_chapter_10_configurations_are_chosen_by_name_and_checked():
+    p = ex.get_profile("paper-mlp")
+    configs = ex.beyond_configurations(p)
+    assert configs[0] == ex.control_row_label(p) == "MLP - Ramp, 200 iterations (chapter 4)"
+    assert list(configs[1:]) == [lv.name for lv in p.beyond.levers]
+    assert ex.beyond_selection(p, ["mixed schemes", configs[0]]) == (configs[0], "mixed schemes")  # table order
+    assert ex.beyond_selection(p) == configs
+    assert [lv.name for lv in ex.levers_named(p, ["mixed schemes", configs[1]])] == ["mixed schemes", configs[1]]
+    for bad in (["no such lever"], []):
+        with pytest.raises(ValueError, match="chapter-10 configurations"):
+            ex.beyond_selection(p, bad)
+        with pytest.raises(ValueError, match="levers"):
+            ex.levers_named(p, bad)
+    with pytest.raises(TypeError, match="configs must be a sequence of profile .paper-mlp..s chapter-10 configurations"):
+        ex.beyond_selection(p, "mixed schemes")
+    with pytest.raises(ValueError, match="not fine-tuned"):
+        ex.lever_configurations("quick", ["fine-tuned on the target's December"], progress=False)
+
+
+def test_a_paper_faithful_lever_whose_mpc_is_chapter_4s_reads_chapter_4s_loop():
+    """Where chapter 10's optimiser, targets and period are chapter 4's (paper-mlp), a seed's
+    paper-faithful configuration is chapter 4's closed loop of that model; in quick (25 warm-started
+    iterations against chapter 4's 50) it is a loop of its own, and so is any other lever."""
+    def config(profile, name, seed=0):
+        lv = next(lv for lv in ex.get_profile(profile).beyond.levers if lv.name == name)
+        return ex.LeverConfiguration(lv, seed, [], ex.TrustRegion(0.0, 0.0, 1.0))
+
+    faithful = "MLP - Ramp (paper-faithful)"
+    assert ex.is_chapter4_loop(ex.get_profile("paper-mlp"), config("paper-mlp", faithful))
+    assert not ex.is_chapter4_loop(ex.get_profile("quick"), config("quick", faithful))
+    assert not ex.is_chapter4_loop(ex.get_profile("paper-mlp"), config("paper-mlp", "mixed schemes"))
+    assert not ex.is_chapter4_loop(ex.get_profile("paper-mlp"),
+                                   config("paper-mlp", "causal ensemble, spread in the objective", None))
+    trust = next(lv for lv in ex.get_profile("quick").beyond.levers if lv.trust)
+    assert not ex.is_chapter4_loop(ex.get_profile("smoke"), ex.LeverConfiguration(trust, 0, [], ex.TrustRegion(
+        trust.trust, 0.0, 1.0)))

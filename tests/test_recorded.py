@@ -82,17 +82,17 @@ def test_a_bundle_recorded_chapter_by_chapter_keeps_the_earlier_tables(store):
     m = json.loads((folder / "manifest.json").read_text())  # as if recorded at an earlier commit
     m["table_records"]["table4_benchmarks"] = {"commit": "0123456789abcdef", "date": "2026-12-01T00:00:00+00:00"}
     (folder / "manifest.json").write_text(json.dumps(m))
-    recorded.write_bundle(smoke, {"ch10_levers": second}, [], root=store)  # a later recording of chapter 10
+    recorded.write_bundle(smoke, {"table3_generalized_models": second}, [], root=store)  # a later recording of chapter 5
     b = recorded.load_bundle("smoke", root=store)
-    assert sorted(b.tables) == ["ch10_levers", "table4_benchmarks"]
+    assert sorted(b.tables) == ["table3_generalized_models", "table4_benchmarks"]
     pd.testing.assert_frame_equal(b.tables["table4_benchmarks"], first)
-    assert set(b.manifest["table_records"]) == {"ch10_levers", "table4_benchmarks"}
+    assert set(b.manifest["table_records"]) == {"table3_generalized_models", "table4_benchmarks"}
     assert "tables recorded in parts: " in b.label() and "table4_benchmarks at 0123456789 (2026-12-01)" in b.label()
     # a recording of other settings does not mix with the earlier one: its tables are removed
     other = dataclasses.replace(smoke, n_targets=5)
-    recorded.write_bundle(other, {"ch10_levers": second}, [], root=store)
+    recorded.write_bundle(other, {"table3_generalized_models": second}, [], root=store)
     manifest = json.loads((store / recorded.RECORDED_DIR / "smoke" / "manifest.json").read_text())
-    assert manifest["tables"] == ["ch10_levers"]
+    assert manifest["tables"] == ["table3_generalized_models"]
     assert not (store / recorded.RECORDED_DIR / "smoke" / "table4_benchmarks.csv").exists()
 
 

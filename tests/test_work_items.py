@@ -148,3 +148,17 @@ def test_cli_refuses_an_address_without_ray(capsys):
     with pytest.raises(SystemExit):
         cli.main(["run", "--profile", "smoke", "--executor", "dask"])
     assert "invalid choice: 'dask'" in capsys.readouterr().err
+
+
+def test_cli_refuses_a_part_of_chapter_10_it_cannot_record(capsys):
+    """``vexcite record --levers`` names configurations of the profile's chapter 10, and records a
+    part of chapter 10 only (checked before anything is computed)."""
+    from vexcite import cli
+
+    for argv, msg in ((["--levers", "no such lever"], "chapter-10 configurations"),
+                      (["--levers", "mixed schemes", "--chapters", "05"], "leave out --chapters"),
+                      (["--levers", "mixed schemes", "--data-scale", "16"], "one after the other"),
+                      (["--levers", "mixed schemes", "--executor", "ray"], "leave out --executor ray")):
+        with pytest.raises(SystemExit):
+            cli.main(["record", "--profile", "paper-mlp", *argv])
+        assert msg in capsys.readouterr().err

@@ -15,7 +15,7 @@ import numbers
 
 import numpy as np
 
-__all__ = ["real_number", "integer", "finite_array", "check_memory", "available_memory"]
+__all__ = ["real_number", "integer", "some_of", "finite_array", "check_memory", "available_memory"]
 
 
 def _interval(lo, hi, lo_open, hi_open) -> str:
@@ -84,6 +84,37 @@ def integer(name: str, value, *, lo: int | None = None, hi: int | None = None) -
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         raise ValueError(f"{name} must be an integer {_interval(lo, hi, False, False)}, got {value!r}")
     return v
+
+
+def some_of(name: str, value, allowed, what: str) -> list:
+    """``value``, a non-empty sequence of some of ``allowed``, as a list in its order without repeats.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (for the message).
+    value : sequence
+        The values given (a string is not a sequence of names here).
+    allowed : sequence
+        What may be chosen (bools are never taken for the integers 0 and 1).
+    what : str
+        What ``allowed`` are, e.g. ``"profile 'paper-mlp''s levers"``.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is a string or not iterable.
+    ValueError
+        If it is empty or holds a value that is not allowed (the message lists ``allowed``).
+    """
+    allowed = list(allowed)
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise TypeError(f"{name} must be a sequence of {what} {allowed}, got {value!r}")
+    given = list(value)
+    bad = [v for v in given if isinstance(v, (bool, np.bool_)) or v not in allowed]
+    if bad or not given:
+        raise ValueError(f"{name} must be some of {what} {allowed}, got {given!r}")
+    return list(dict.fromkeys(given))
 
 
 def finite_array(name: str, value, *, ndim: int | tuple[int, ...] | None = None, shape: tuple | None = None,

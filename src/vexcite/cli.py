@@ -11,6 +11,8 @@
   writes ``data/recorded/<profile>/``;
 - ``vexcite record --profile paper-mlp --data-scale 16 8``: computes and records those strides of
   chapter 10's data-scale study only, beside the strides recorded before;
+- ``vexcite record --profile paper-mlp --levers "mixed schemes" ...``: the same for some of chapter
+  10's configurations (levers by name, or the control row);
 - ``vexcite timings --profile quick [--save]``: the last build's chapter times from the stage log;
   ``--save`` keeps a fresh build's as the reference from which a first build estimates its time.
 
@@ -416,6 +418,9 @@ def main(argv: list[str] | None = None) -> int:
             s.add_argument("--data-scale", nargs="+", type=int, default=None, metavar="STRIDE",
                            help="record only these strides of chapter 10's data-scale study (e.g. 16 8), "
                                 "beside the strides recorded before; the chapters are not run")
+            s.add_argument("--levers", nargs="+", default=None, metavar="NAME",
+                           help="record only these of chapter 10's configurations (lever names as in its table, "
+                                "or the control row's), beside those recorded before; the chapters are not run")
         elif name == "timings":
             s.add_argument("--save", action="store_true",
                            help="write data/timings/<profile>.json (needs a complete build from an empty store)")
@@ -433,6 +438,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, TypeError, FileNotFoundError) as e:
         ap.error(str(e))
     executor = None
+    if getattr(a, "levers", None) is not None and a.executor == "ray":
+        ap.error("--levers computes in this process: leave out --executor ray")
     if getattr(a, "executor", "sequential") == "ray":
         from vexcite.experiment.executors import RayExecutor
 
@@ -445,13 +452,18 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--address names a Ray cluster: use it with --executor ray")
     if a.cmd == "run":
         run_notebooks(a.profile, a.build_dir, a.only, executor=executor)
-    elif a.cmd == "record" and a.data_scale is not None:
-        from vexcite.experiment.record_parts import record_data_scale
+    elif a.cmd == "record" and (a.data_scale is not None or a.levers is not None):
+        from vexcite.experiment.record_parts import record_data_scale, record_levers
 
         if a.chapters:
-            ap.error("--data-scale records a part of chapter 10 only: leave out --chapters")
+            ap.error("--data-scale and --levers record a part of chapter 10 only: leave out --chapters")
+        if a.data_scale is not None and a.levers is not None:
+            ap.error("--data-scale and --levers are two recordings: run them one after the other")
         try:
-            record_data_scale(a.profile, a.data_scale, executor=executor)
+            if a.levers is not None:
+                record_levers(a.profile, a.levers)
+            else:
+                record_data_scale(a.profile, a.data_scale, executor=executor)
         except ValueError as e:
             ap.error(str(e))
     elif a.cmd == "record":

@@ -1,5 +1,6 @@
-"""Chapter 10's data-scale study recorded a stride at a time from the smoke book's store: the parts
-together are the table the chapter computes in one go."""
+"""Chapter 10 recorded a part at a time from the smoke book's store (its data-scale study a stride at a
+time, its levers a configuration at a time): the parts together are the tables the chapter computes in
+one go."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ import os
 import pandas as pd
 import pytest
 
-from vexcite.experiment import get_profile, load_bundle
-from vexcite.experiment.record_parts import record_data_scale
+from vexcite.experiment import (BASELINE_CONFIGS, beyond_configurations, get_profile, lever_loops, load_bundle,
+                                neural_loops)
+from vexcite.experiment.record_parts import record_data_scale, record_levers
 from vexcite.experiment.timing import STAGE_LOG
 
 
@@ -48,5 +50,35 @@ def test_the_data_scale_study_recorded_a_stride_at_a_time(built, smoke_store, tm
     pd.testing.assert_frame_equal(b.tables["ch10_data_scale"], whole)
     assert b.missing_parts("ch10_data_scale") == () and len(b.manifest["pieces"]) == 2
     assert not list(smoke_store.glob(".*.tmp"))  # nothing half-written
-    with pytest.raises(ValueError, match="data-scale strides \\(96, 48\\)"):
+    with pytest.raises(ValueError, match="data-scale strides \\[96, 48\\]"):
         record_data_scale("smoke", [4], root=tmp_path, progress=False)
+
+
+def test_the_levers_recorded_a_configuration_at_a_time(built, smoke_store, tmp_path):
+    configs = beyond_configurations("smoke")
+    whole = {n: pd.read_csv(built["artifacts"] / f"{n}.csv") for n in ("ch10_per_target", "ch10_levers")}
+    first = [configs[3]]
+    record_levers("smoke", first, root=tmp_path, progress=False)
+    b = load_bundle("smoke", root=tmp_path)
+    for name, col in (("ch10_per_target", "config"), ("ch10_levers", "configuration")):
+        want = whole[name][whole[name][col].isin([*BASELINE_CONFIGS, *first])].reset_index(drop=True)
+        pd.testing.assert_frame_equal(b.tables[name], want)
+    assert b.missing_parts("ch10_levers") == tuple(c for c in configs if c not in first)
+    assert "(configuration " in b.label() and "not recorded yet" in b.label()
+
+    record_levers("smoke", [c for c in configs if c not in first], root=tmp_path, progress=False)
+    b = load_bundle("smoke", root=tmp_path)
+    for name in whole:  # the parts in the chapter's order, the baselines once
+        pd.testing.assert_frame_equal(b.tables[name], whole[name])
+    assert b.missing_parts("ch10_levers") == () and b.missing_parts("ch10_per_target") == ()
+    with pytest.raises(ValueError, match="chapter-10 configurations"):
+        record_levers("smoke", ["no such lever"], root=tmp_path, progress=False)
+
+
+def test_the_paper_faithful_lever_is_chapter_4s_loop_where_the_optimisers_agree(built, smoke_store):
+    """smoke's chapter 10 uses chapter 4's optimiser: its paper-faithful configuration is chapter 4's
+    closed loop of each seed, not a second run of it."""
+    faithful = lever_loops("smoke", progress=False, names=["MLP - Ramp (paper-faithful)"])
+    ch4 = neural_loops("smoke", "mlp", schemes=["ramp"], progress=False)
+    for seed, r in faithful["MLP - Ramp (paper-faithful)"].items():
+        assert r.T.shape == ch4[("ramp", seed)].T.shape and (r.T == ch4[("ramp", seed)].T).all()

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.buildings import source_population
+from vexcite.checks import some_of
 from vexcite.datasets import generate_source_data, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.experiment.profiles import PAPER_TRAINING, Lever, NeuralMPCPlan, Profile, TrainingConfig, get_profile
@@ -28,10 +29,11 @@ from vexcite.experiment.weather_files import typical_year_weather
 from vexcite.progress import stage
 from vexcite.weather import synthetic_weather
 
-__all__ = ["beyond_plan", "grid_dataset", "extra_winters_dataset", "lever_seeds", "LeverGeometry", "lever_geometry",
+__all__ = ["beyond_plan", "grid_dataset", "extra_winters_dataset", "levers_named", "lever_seeds", "LeverGeometry",
+           "lever_geometry",
            "lever_training_seeds", "lever_windows", "lever_models", "december_dataset", "finetuned_models",
            "trust_band", "TrustRegion", "LeverConfiguration", "lever_configurations", "lever_controller",
-           "config_label", "lever_loops", "TransformerLevers", "transformer_levers"]
+           "config_label", "is_chapter4_loop", "lever_loops", "TransformerLevers", "transformer_levers"]
 
 
 def beyond_plan(p: Profile) -> NeuralMPCPlan:
@@ -89,6 +91,24 @@ def extra_winters_dataset(profile: str | Profile, progress: bool = True) -> pd.D
 
     key = artifact_key(p.settings("n_sources", "source_seed", "weather_seed", "dataset"), list(years))
     return _ramp_dataset(p, "extra-winters-ramp", key, make, settings)
+
+
+def levers_named(profile: str | Profile, names=None) -> tuple[Lever, ...]:
+    """The profile's chapter-10 levers, or those called ``names`` (in the order of ``names``).
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``names`` is not a sequence of names, or names a lever the profile lacks (the message
+        lists them).
+    """
+    p = get_profile(profile)
+    levers = tuple(p.beyond.levers)
+    if names is None:
+        return levers
+    names = some_of("names", names, [lv.name for lv in levers], f"profile {p.name!r}'s levers")
+    by_name = {lv.name: lv for lv in levers}
+    return tuple(by_name[n] for n in names)
 
 
 def lever_seeds(p: Profile, lv: Lever) -> list[int]:
@@ -163,11 +183,12 @@ def _lever_frame(p: Profile, data: str, cache: dict) -> pd.DataFrame:
     return cache[data]
 
 
-def lever_training_seeds(profile: str | Profile) -> dict[TrainingConfig, list[int]]:
-    """The seeds every training configuration (:attr:`Lever.training`) of the levers needs."""
+def lever_training_seeds(profile: str | Profile, names=None) -> dict[TrainingConfig, list[int]]:
+    """The seeds every training configuration (:attr:`Lever.training`) of the levers (all, or
+    those called ``names``) needs."""
     p = get_profile(profile)
     need: dict[TrainingConfig, set] = {}
-    for lv in p.beyond.levers:
+    for lv in levers_named(p, names):
         need.setdefault(lv.training, set()).update(lever_seeds(p, lv))
     return {tc: sorted(seeds) for tc, seeds in need.items()}
 
@@ -199,8 +220,10 @@ def lever_windows(p: Profile, tc: TrainingConfig, cache: dict, n_train: int | No
 # ---------------------------------------------------------------------------------------------
 # Models
 # ---------------------------------------------------------------------------------------------
-def lever_models(profile: str | Profile, progress: bool = True) -> dict[TrainingConfig, dict[int, TrainedModel]]:
-    """The MLPs of the levers, one per (training configuration, seed): ``{config: {seed: model}}``.
+def lever_models(profile: str | Profile, progress: bool = True,
+                 names=None) -> dict[TrainingConfig, dict[int, TrainedModel]]:
+    """The MLPs of the levers (all, or those called ``names``), one per (training configuration,
+    seed): ``{config: {seed: model}}``.
 
     The paper-faithful configuration is the chapter-3 MLP-ramp (same files). The others train
     with the profile's MLP plan plus their levers, on the paper-faithful configuration's number of
@@ -214,7 +237,7 @@ def lever_models(profile: str | Profile, progress: bool = True) -> dict[Training
     out: dict[TrainingConfig, dict] = {}
     jobs, owners = [], []
     cache: dict = {}
-    for tc, seeds in lever_training_seeds(p).items():
+    for tc, seeds in lever_training_seeds(p, names).items():
         if tc == PAPER_TRAINING:
             gm = generalized_models(p, schemes=["ramp"], archs=["mlp"], progress=progress)
             out[tc] = {s: gm[("ramp", "mlp", s)] for s in seeds}
@@ -262,7 +285,7 @@ def finetuned_models(profile: str | Profile, progress: bool = True) -> dict[int,
     seeds = sorted({s for lv in b.levers if lv.finetune for s in lever_seeds(p, lv)})
     if not seeds:
         return {}
-    base = lever_models(p, progress=progress)[PAPER_TRAINING]
+    base = lever_models(p, progress=progress, names=[lv.name for lv in b.levers if lv.finetune])[PAPER_TRAINING]
     dec = december_dataset(p)
     ids = list(dict.fromkeys(dec["id"]))
     ts0 = dataclasses.replace(plan.train, stride=1, val_stride=1, epochs=b.finetune_epochs, lr=b.finetune_lr)
@@ -325,14 +348,12 @@ def lever_configurations(profile: str | Profile, names=None, progress: bool = Tr
     """The zero-shot MPC configurations of chapter 10's levers (all, or those named ``names``):
     one per seed of a lever, or one for the lever's seeds together where it has ``ensemble``."""
     p = get_profile(profile)
-    levers = [lv for lv in p.beyond.levers if not lv.finetune]
-    if names is not None:
-        known = {lv.name: lv for lv in levers}
-        unknown = [n for n in names if n not in known]
-        if unknown:
-            raise ValueError(f"no zero-shot lever named {unknown} in profile {p.name!r}; it has {sorted(known)}")
-        levers = [known[n] for n in names]
-    models = lever_models(p, progress=progress)
+    levers = [lv for lv in levers_named(p, names) if not lv.finetune]
+    if names is not None and len(levers) < len(set(names)):
+        raise ValueError(f"names must be zero-shot levers of profile {p.name!r} (not fine-tuned ones), got {list(names)!r}")
+    if not levers:
+        return []
+    models = lever_models(p, progress=progress, names=[lv.name for lv in levers])
     out = []
     for lv in levers:
         per = models[lv.training]
@@ -361,13 +382,24 @@ def lever_controller(profile: str | Profile, configs: list[LeverConfiguration], 
     return NeuralMPC(ens, p.loop.weights, plan.gradient, name=name, trust_rows=trust_rows)
 
 
-def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict]:
-    """Closed loops of every lever configuration on the headline's targets and period.
+def is_chapter4_loop(p: Profile, c: LeverConfiguration) -> bool:
+    """Whether configuration ``c``'s closed loop is chapter 4's MPC of its model: one seed's
+    paper-faithful MLP-ramp, no MPC lever, and chapter 10's optimiser, targets and period those of
+    chapter 4's MLP plan (as in ``paper-mlp``). Such a loop is chapter 4's file, not run again."""
+    lv, plan = c.lever, p.mpc.get("mlp")
+    return (c.seed is not None and lv.training == PAPER_TRAINING and not lv.trust and not lv.finetune
+            and beyond_plan(p) == plan and plan.n_targets is None and plan.end is None)
+
+
+def lever_loops(profile: str | Profile, progress: bool = True, names=None) -> dict[str, dict]:
+    """Closed loops of every lever configuration (of all levers, or those called ``names``) on the
+    headline's targets and period.
 
     ``{lever name: {seed or None (the ensemble): LoopResult}}``. All zero-shot configurations (each
     seed's model, or the mean of the seeds' models; objectives with or without the ensemble's
     scenarios and the trust region) share one MPC batch (:class:`vexcite.models.EnsembleMLP`); the
-    fine-tuned models (one per target and seed) run as a second batch.
+    fine-tuned models (one per target and seed) run as a second batch. A configuration that is
+    chapter 4's loop (:func:`is_chapter4_loop`) is read from chapter 4's batch instead.
     """
     from vexcite.models import stack_models
     from vexcite.mpc.loop import NeuralMPC
@@ -376,15 +408,23 @@ def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict
     plan = beyond_plan(p)
     _, tgt = populations(p)
     loop = p.loop
-    out: dict[str, dict] = {lv.name: {} for lv in p.beyond.levers}
-    configs = lever_configurations(p, progress=progress)
+    levers = levers_named(p, names)
+    out: dict[str, dict] = {lv.name: {} for lv in levers}
+    configs = lever_configurations(p, [lv.name for lv in levers if not lv.finetune], progress=progress)
+    shared = [c for c in configs if is_chapter4_loop(p, c)]
+    if shared:
+        ch4 = neural_loops(p, "mlp", schemes=["ramp"], seeds=sorted({c.seed for c in shared}), progress=progress)
+        for c in shared:
+            out[c.lever.name][c.seed] = ch4[("ramp", c.seed)]
+    own = [c for c in configs if not is_chapter4_loop(p, c)]
     jobs = [CopyJob(loop_path(p, f"beyond-{config_label(c.seed)}", c.lever.settings(), [m.path.name for m in c.members],
                               plan, [c.trust.lo, c.trust.hi] if c.lever.trust else None),
-                    f"{c.lever.name} {config_label(c.seed)}", c) for c in configs]
+                    f"{c.lever.name} {config_label(c.seed)}", c) for c in own]
     runs = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"levers ({len(cs)} configurations)"), tgt,
                          lambda: target_weather(p), loop, progress=progress, what="chapter 10's zero-shot MPCs")
-    for c, r in zip(configs, runs):
+    for c, r in zip(own, runs):
         out[c.lever.name][c.seed] = r
+    out = {lv.name: {c.seed: out[lv.name][c.seed] for c in configs if c.lever is lv} for lv in levers}
     fts: dict = {}
 
     def finetuned_controller(seeds):
@@ -393,7 +433,7 @@ def lever_loops(profile: str | Profile, progress: bool = True) -> dict[str, dict
         return NeuralMPC(stack_models([m for s in seeds for m in fts[s]]), loop.weights, plan.gradient,
                          name="fine-tuned MLPs")
 
-    for lv in p.beyond.levers:
+    for lv in levers:
         if not lv.finetune:
             continue
         seeds = lever_seeds(p, lv)

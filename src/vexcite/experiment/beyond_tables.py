@@ -7,8 +7,9 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
+from vexcite.checks import some_of
 from vexcite.experiment.beyond import (config_label, finetuned_models, lever_loops, lever_models, lever_seeds,
-                                       transformer_levers)
+                                       levers_named, transformer_levers)
 from vexcite.experiment.controllers import BaselineSpec
 from vexcite.experiment.profiles import PAPER_TRAINING, Profile, get_profile
 from vexcite.experiment.stages_loops import closed_loop, loop_signature, neural_loops
@@ -16,7 +17,14 @@ from vexcite.experiment.stages_models import populations
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
 from vexcite.progress import stage
 
-__all__ = ["DiagnosticWindows", "diagnostic_windows", "diagnose", "beyond_evaluation", "architecture_evaluation"]
+__all__ = ["DiagnosticWindows", "diagnostic_windows", "diagnose", "BASELINE_CONFIGS", "control_row_label",
+           "beyond_configurations", "beyond_selection", "beyond_evaluation", "lever_summary", "architecture_evaluation"]
+
+#: the baselines of chapter 10's tables, as their rows are labelled (every selection of rows has them)
+BASELINE_CONFIGS = tuple(BaselineSpec(name).label for name in ("oracle", "linear", "pi"))
+#: the columns of :func:`beyond_evaluation`'s diagnostics table
+DIAGNOSTIC_COLUMNS = ["config", "seed", "acausal_sensitivity", "gain_0", "response_12h", "true_12h", "bias_15min",
+                      "bias_15min_min"]
 
 
 class DiagnosticWindows(NamedTuple):
@@ -68,21 +76,75 @@ def diagnose(m, lb, fw, true_rows, r) -> dict:
             "true_12h": rt["true_12h"], "bias_15min": float(np.mean(bias)), "bias_15min_min": float(np.min(bias))}
 
 
-def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+def control_row_label(profile: str | Profile) -> str:
+    """The label of chapter 10's control row: the paper-faithful MLP-ramp with chapter 4's optimiser."""
+    p = get_profile(profile)
+    return f"MLP - Ramp, {p.mpc.mlp.gradient.iterations} iterations (chapter 4)"
+
+
+def beyond_configurations(profile: str | Profile) -> tuple[str, ...]:
+    """The configurations of chapter 10's tables besides the baselines, in table order: the control
+    row (:func:`control_row_label`), then the profile's levers."""
+    p = get_profile(profile)
+    return (control_row_label(p), *(lv.name for lv in p.beyond.levers))
+
+
+def beyond_selection(profile: str | Profile, configs=None) -> tuple[str, ...]:
+    """``configs`` checked against :func:`beyond_configurations`, in table order (None: all).
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``configs`` is not a sequence of names, or names a configuration the profile lacks (the
+        message lists the profile's).
+    """
+    p = get_profile(profile)
+    allowed = beyond_configurations(p)
+    if configs is None:
+        return allowed
+    given = some_of("configs", configs, allowed, f"profile {p.name!r}'s chapter-10 configurations")
+    return tuple(c for c in allowed if c in given)
+
+
+def beyond_evaluation(profile: str | Profile, progress: bool = True,
+                      configs=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Chapter 10's tables: per (configuration, seed, target) costs, and per configuration the
-    diagnostics (acausal sensitivity, 12-h response against the plant, 15-min bias on its own MPC
-    log). Baselines (oracle, linear, PI) and the chapter-4 MLP-ramp at the full protocol are rows
-    of the cost table too (seed -1: a baseline or an ensemble). Cached as CSV keyed by the loops
-    they read."""
+    diagnostics.
+
+    Parameters
+    ----------
+    profile : str or Profile
+        The profile.
+    progress : bool
+        Show the stages' progress.
+    configs : sequence of str, optional
+        Only these of :func:`beyond_configurations` (the control row, levers by name), e.g. to
+        record the chapter a configuration at a time; the baselines are always there. Default: all.
+
+    Returns
+    -------
+    (costs, diagnostics) : tuple of DataFrame
+        ``costs``: columns ``config``, ``kind`` ("baseline", "paper" for the control row,
+        "zero-shot", "target data" for fine-tuned models), ``seed`` (-1: a baseline or an ensemble),
+        ``target``, the cost columns of :func:`vexcite.evaluation.cost_rows` and the cold and warm
+        comfort violations ``too_cold``/``too_warm`` [K h]. ``diagnostics``: per lever configuration
+        and seed, the acausal sensitivity, the 12-h response against the plant's [K] and the 15-min
+        bias on its own MPC log [K] (:func:`diagnose`). Cached as CSV keyed by the loops they read.
+    """
     from vexcite.evaluation import comfort_violations, cost_rows
     from vexcite.models import EnsembleMLP, stack_models
 
     p = get_profile(profile)
-    loops = lever_loops(p, progress=progress)
+    chosen = beyond_selection(p, configs)
+    levers = [lv.name for lv in p.beyond.levers if lv.name in chosen]
+    loops = lever_loops(p, progress=progress, names=levers) if levers else {}
     base = {c: closed_loop(p, c, progress=progress) for c in ("oracle", "linear", "pi")}
-    ramp200 = neural_loops(p, "mlp", schemes=["ramp"], progress=progress)
+    control = control_row_label(p)
+    ramp200 = neural_loops(p, "mlp", schemes=["ramp"], progress=progress) if control in chosen else {}
     key = artifact_key("v2", sorted([n, config_label(c), *loop_signature(r)] for n, runs in loops.items()
                                     for c, r in runs.items()))
+    if configs is not None:  # a selection: its own files, keyed by all the loops it reads
+        key = artifact_key(key, list(chosen), sorted([s, *loop_signature(r)] for (_, s), r in ramp200.items()))
     w = p.loop.weights
 
     def rows_of(config, kind, seed, r):
@@ -96,16 +158,16 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd
             for name, r in base.items():
                 rows += rows_of(BaselineSpec(name).label, "baseline", -1, r)
             for (_, seed), r in ramp200.items():
-                rows += rows_of(f"MLP - Ramp, {p.mpc.mlp.gradient.iterations} iterations (chapter 4)", "paper", seed, r)
-            for lv in p.beyond.levers:
+                rows += rows_of(control, "paper", seed, r)
+            for lv in levers_named(p, levers) if levers else ():
                 for seed, r in loops[lv.name].items():
                     rows += rows_of(lv.name, "target data" if lv.finetune else "zero-shot",
                                     -1 if seed is None else int(seed), r)
             win = diagnostic_windows(p)
-            models = lever_models(p, progress=progress)
+            models = lever_models(p, progress=progress, names=levers) if levers else {}
             fts: dict = {}
             diag = []
-            for lv in p.beyond.levers:
+            for lv in levers_named(p, levers) if levers else ():
                 for seed, r in loops[lv.name].items():
                     if lv.finetune:
                         if not fts:
@@ -116,12 +178,61 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True) -> tuple[pd
                         m = EnsembleMLP([[per[s].model for s in (lever_seeds(p, lv) if seed is None else [seed])]])
                     diag.append({"config": lv.name, "seed": -1 if seed is None else int(seed),
                                  **diagnose(m, win.lookback, win.future_weather, win.true_response, r)})
-        return {"costs": pd.DataFrame(rows), "diagnostics": pd.DataFrame(diag)}
+        return {"costs": pd.DataFrame(rows), "diagnostics": pd.DataFrame(diag, columns=DIAGNOSTIC_COLUMNS)}
 
     d = artifact_dir(p)
     out = cached_together({"costs": d / f"beyond_costs-{key}.csv", "diagnostics": d / f"beyond_diagnostics-{key}.csv"},
                           compute, write_table, lambda _, path: read_table(path))
     return out["costs"], out["diagnostics"]
+
+
+
+def lever_summary(costs: pd.DataFrame, diagnostics: pd.DataFrame) -> pd.DataFrame:
+    """Chapter 10's levers table: one row per configuration of :func:`beyond_evaluation`'s tables.
+
+    Per configuration: the January cost per target averaged over the seeds (each seed's model runs
+    its own closed loop; an ensemble is one loop), its mean over the targets and the sd of that
+    mean over seeds; the discomfort, split into the cold and warm sides, and the heating; the gap
+    to the oracle [%] with a 95 % bootstrap interval over targets and seeds together
+    (:func:`vexcite.evaluation.bootstrap_ci_seeds`); and the means of the diagnostics over seeds.
+    A configuration's row depends on its own rows and the oracle's only, so a table of some
+    configurations is the full table's rows of them.
+
+    Parameters
+    ----------
+    costs, diagnostics : DataFrame
+        The two tables of :func:`beyond_evaluation` (the costs must hold the oracle's rows).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``configuration``, ``kind``, ``runs``, ``total``, ``total sd (seeds)``,
+        ``discomfort``, ``too cold``, ``too warm``, ``heating``, ``gap [%]``, ``gap lo``,
+        ``gap hi``, ``acausal sensitivity``, ``12-h response / plant``, ``15-min bias [K]``.
+    """
+    from vexcite.evaluation import bootstrap_ci_seeds
+
+    oracle_label = BASELINE_CONFIGS[0]
+    if oracle_label not in set(costs["config"]):
+        raise ValueError(f"costs must hold the oracle's rows (config {oracle_label!r}) to measure the gaps")
+    oracle = costs[costs.config == oracle_label].set_index("target")["total"]
+    rows = []
+    for cfg, d in costs.groupby("config", sort=False):
+        per_t = d.groupby("target", sort=False)[["total", "discomfort", "too_cold", "too_warm", "heating"]].mean()
+        seed_means = d.groupby("seed").total.mean()
+        runs = d.pivot_table(index="target", columns="seed", values="total").loc[per_t.index]  # targets x seeds
+        gap, lo, hi = bootstrap_ci_seeds(oracle.loc[per_t.index].to_numpy(), runs.to_numpy())
+        g = diagnostics[diagnostics.config == cfg]
+        rows.append({"configuration": cfg, "kind": d.kind.iloc[0], "runs": d.seed.nunique(),
+                     "total": per_t.total.mean(),
+                     "total sd (seeds)": seed_means.std() if len(seed_means) > 1 else np.nan,
+                     "discomfort": per_t.discomfort.mean(), "too cold": per_t.too_cold.mean(),
+                     "too warm": per_t.too_warm.mean(), "heating": per_t.heating.mean(),
+                     "gap [%]": -100 * gap, "gap lo": -100 * hi, "gap hi": -100 * lo,
+                     "acausal sensitivity": g.acausal_sensitivity.mean() if len(g) else np.nan,
+                     "12-h response / plant": (g.response_12h / g.true_12h).mean() if len(g) else np.nan,
+                     "15-min bias [K]": g.bias_15min.mean() if len(g) else np.nan})
+    return pd.DataFrame(rows)
 
 
 def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd.DataFrame:

@@ -16,6 +16,7 @@ import dataclasses
 import numpy as np
 import pandas as pd
 
+from vexcite.checks import some_of
 from vexcite.evaluation import cost_rows
 from vexcite.experiment.beyond import lever_geometry, lever_loops
 from vexcite.experiment.controllers import BaselineSpec
@@ -36,12 +37,7 @@ def data_scale_strides(profile: str | Profile, strides=None) -> tuple[int, ...]:
     plan = tuple(p.data_scale.strides)
     if strides is None:
         return plan
-    if isinstance(strides, (str, bytes)) or not hasattr(strides, "__iter__"):
-        raise TypeError(f"strides must be a sequence of the plan's strides {plan}, got {strides!r}")
-    given = list(strides)
-    bad = [s for s in given if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s not in plan]
-    if bad or not given:
-        raise ValueError(f"strides must be some of profile {p.name!r}'s data-scale strides {plan}, got {given!r}")
+    given = some_of("strides", strides, plan, f"profile {p.name!r}'s data-scale strides")
     return tuple(s for s in plan if s in given)
 
 

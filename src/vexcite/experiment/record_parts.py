@@ -1,19 +1,24 @@
-"""Recording a study a part at a time: chapter 10's data-scale study, some strides per run.
+"""Recording chapter 10 a part at a time: some strides of its data-scale study, some of its levers.
 
-At the paper's scale each stride of the study is between half an hour and hours on 2 cores, and a
-machine that does not keep its artifact store from one session to the next cannot resume a run of
-all of them. :func:`record_data_scale` computes some strides (their models, their closed loops and
-the oracle's, as the work items of :mod:`vexcite.experiment.work`) and writes their rows into the
-profile's recorded bundle at once, beside the strides recorded before (possibly on another machine
-and at another commit: the manifest names the commit and date of every stride, and the bundle's
-label says which strides are still missing). ``vexcite record --profile paper-mlp --data-scale 16 8``
-is the command line for it.
+At the paper's scale each stride of the data-scale study, and each lever, is between half an hour and
+hours on 2 cores, and a machine that does not keep its artifact store from one session to the next
+cannot resume a run of all of them. :func:`record_data_scale` computes some strides (their models,
+their closed loops and the oracle's, as the work items of :mod:`vexcite.experiment.work`) and
+:func:`record_levers` some of the levers' configurations (their models, closed loops and
+diagnostics, with the baselines'), and each writes its rows into the profile's recorded bundle at
+once, beside the parts recorded before (possibly on another machine and at another commit: the
+manifest names the commit and date of every part, and the bundle's label says which parts are still
+missing). ``vexcite record --profile paper-mlp --data-scale 16 8`` and ``vexcite record --profile
+paper-mlp --levers NAME ...`` are the command lines for them.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import dataclasses
+
+from vexcite.experiment.beyond_tables import beyond_evaluation, beyond_selection, lever_summary
 from vexcite.experiment.data_scale import data_scale_evaluation, data_scale_strides
 from vexcite.experiment.executors import SequentialExecutor
 from vexcite.experiment.profiles import Profile, get_profile
@@ -24,7 +29,7 @@ from vexcite.experiment.work import data_scale_item, needed_items, work_items
 from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV
 
-__all__ = ["record_data_scale"]
+__all__ = ["record_data_scale", "record_levers"]
 
 
 def record_data_scale(profile: str | Profile, strides, executor=None, root: Path | None = None,
@@ -36,8 +41,9 @@ def record_data_scale(profile: str | Profile, strides, executor=None, root: Path
     profile : str or Profile
         A registered profile with a data-scale plan (e.g. ``"paper-mlp"``).
     strides : sequence of int
-        Some of the plan's strides (every ``stride``-th training window). Stride 1 needs the
-        chapter-10 levers first (the same models), with everything they depend on.
+        Some of the plan's strides (every ``stride``-th training window). Stride 1's models and
+        loops are the chapter-10 levers' own (the same files): recorded after the levers
+        (:func:`record_levers`), it finds them in the store; before, it computes them itself.
     executor : SequentialExecutor or RayExecutor, optional
         Runs the work items (default: one after the other in this process).
     root : path, optional
@@ -57,8 +63,11 @@ def record_data_scale(profile: str | Profile, strides, executor=None, root: Path
     """
     p = get_profile(profile)
     chosen = data_scale_strides(p, strides)
-    items = needed_items(work_items(p.name, with_reference=False),
-                         names=[*(data_scale_item(s) for s in chosen), "closed loop oracle"])
+    # stride 1 waits for the whole "levers" item in a plan of every chapter; here it needs only the
+    # source datasets (what it shares with the levers is computed where the store lacks it)
+    plan = [dataclasses.replace(it, after=("source datasets",)) if it.name == data_scale_item(1) else it
+            for it in work_items(p.name, with_reference=False)]
+    items = needed_items(plan, names=[*(data_scale_item(s) for s in chosen), "closed loop oracle"])
     run_id = log_run(p, work_first=True)["run"]["id"]
     with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
         report = (executor or SequentialExecutor()).run(items, p.name, progress=progress)
@@ -70,4 +79,49 @@ def record_data_scale(profile: str | Profile, strides, executor=None, root: Path
     if progress:
         print(f"[vexcite] recorded chapter 10's data-scale study of profile {p.name} at strides "
               f"{', '.join(map(str, chosen))} in {folder}", flush=True)
+    return folder
+
+
+def record_levers(profile: str | Profile, configs, root: Path | None = None, progress: bool = True) -> Path:
+    """Compute some of chapter 10's configurations and record their rows in the bundle.
+
+    The configurations' models are trained, their closed loops run and their diagnostics computed in
+    this process (:func:`vexcite.experiment.beyond_evaluation` with ``configs``; a neural MPC runs on
+    a GPU where this machine has one), with the baselines' loops; their rows of the tables
+    ``ch10_per_target`` and ``ch10_levers`` go into the profile's bundle beside the configurations
+    recorded before.
+
+    Parameters
+    ----------
+    profile : str or Profile
+        A registered profile (e.g. ``"paper-mlp"``).
+    configs : sequence of str
+        Some of :func:`vexcite.experiment.beyond_configurations`: the control row (the
+        paper-faithful MLP-ramp with chapter 4's optimiser) or levers, by name.
+    root : path, optional
+        The repository root whose ``data/recorded/`` receives the bundle (default: this checkout).
+    progress : bool
+        Show progress.
+
+    Returns
+    -------
+    Path
+        The bundle's folder.
+
+    Raises
+    ------
+    ValueError
+        If a name is not one of the profile's chapter-10 configurations.
+    """
+    p = get_profile(profile)
+    configs = beyond_selection(p, configs)
+    run_id = log_run(p, work_first=True)["run"]["id"]
+    with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id,
+                      CHAPTER_ENV: "10_beyond_the_paper"}):
+        costs, diagnostics = beyond_evaluation(p, progress=progress, configs=configs)
+    tables = {"ch10_per_target": costs, "ch10_levers": lever_summary(costs, diagnostics)}
+    folder = write_bundle(p, tables, stage_seconds(p), run_pieces(p), root=root)
+    if progress:
+        print(f"[vexcite] recorded chapter 10's configurations {', '.join(map(repr, configs))} of profile "
+              f"{p.name} in {folder}", flush=True)
     return folder

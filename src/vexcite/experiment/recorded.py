@@ -12,8 +12,8 @@ longer matches, and :attr:`RecordedBundle.stale_reason` names the settings that 
 
 A bundle can grow in pieces, each recorded on whatever machine ran it: a few chapters at a time
 (the tables of an earlier recording of the same settings are kept), and a table of
-:data:`TABLE_PARTS` a part at a time (chapter 10's data-scale study, one stride at a time: the rows
-of the parts recorded earlier are kept). The manifest keeps the stage times and pieces of every
+:data:`TABLE_PARTS` a part at a time (chapter 10's data-scale study one stride at a time, its levers
+one configuration at a time: the rows of the parts recorded earlier are kept). The manifest keeps the stage times and pieces of every
 recording, and names the commit and date of every table and part.
 """
 
@@ -26,6 +26,7 @@ from typing import Callable
 
 import pandas as pd
 
+from vexcite.experiment.beyond_tables import BASELINE_CONFIGS, beyond_configurations
 from vexcite.experiment.profiles import PROFILES, Profile, get_profile
 from vexcite.experiment.store import artifact_key, repo_root
 from vexcite.experiment.timing import git_commit, machine_facts, now
@@ -62,6 +63,9 @@ class TablePart:
 #: tables a bundle may hold in parts, name -> how
 TABLE_PARTS: dict[str, TablePart] = {
     "ch10_data_scale": TablePart("stride", lambda p: tuple(p.data_scale.strides) if p.data_scale else (), shared=(0,)),
+    # chapter 10's levers a configuration at a time (the baselines' rows in every part)
+    "ch10_per_target": TablePart("config", beyond_configurations, shared=BASELINE_CONFIGS),
+    "ch10_levers": TablePart("configuration", beyond_configurations, shared=BASELINE_CONFIGS),
 }
 
 
@@ -175,6 +179,9 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
     for name in [n for n in tables if n in TABLE_PARTS]:
         part = TABLE_PARTS[name]
         new = tables[name]
+        if part.column not in new.columns:
+            raise ValueError(f"table {name!r} is recorded in parts by its column {part.column!r}; the table given has "
+                             f"columns {list(new.columns)}")
         values = {v for v in new[part.column].tolist() if v not in part.shared}
         old = earlier.get("tables", {}).get(name)
         if old is not None:  # the rows of the parts recorded earlier and not now
