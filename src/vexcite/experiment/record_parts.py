@@ -14,9 +14,8 @@ paper-mlp --levers NAME ...`` are the command lines for them.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import dataclasses
+from pathlib import Path
 
 from vexcite.experiment.beyond_tables import beyond_evaluation, beyond_selection, lever_summary
 from vexcite.experiment.data_scale import data_scale_evaluation, data_scale_strides
