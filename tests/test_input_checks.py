@@ -282,6 +282,8 @@ def test_qp_mpc_row_with_non_finite_model_falls_back_alone(qp_problem):
 
 def test_gradient_mpc_falls_back_on_nan_state_for_any_architecture():
     """The per-row fallback held for the MLP's written-out path only; an LSTM refused the batch."""
+    import itertools
+
     import torch
 
     from vexcite.models import ModelSettings, build_model
@@ -291,8 +293,10 @@ def test_gradient_mpc_falls_back_on_nan_state_for_any_architecture():
     torch.manual_seed(0)
     lb = np.concatenate([np.full((2, 96, 1), 20.0), np.zeros((2, 96, 3)), np.full((2, 96, 1), 0.3)], axis=2)
     lb[0, 5, 1] = np.nan
-    for s in (ModelSettings("lstm", hidden=8, layers=1), ModelSettings("mlp", hidden=8, layers=1)):
-        mpc = GradientMPC(build_model(s, norm), settings=GradientSettings(iterations=2, gradient="autograd"))
+    archs = (ModelSettings("lstm", hidden=8, layers=1), ModelSettings("mlp", hidden=8, layers=1),
+             ModelSettings("transformer", hidden=8, layers=1, heads=2))
+    for s, path in itertools.product(archs, ("auto", "autograd")):  # the written-out paths and autograd
+        mpc = GradientMPC(build_model(s, norm), settings=GradientSettings(iterations=2, gradient=path))
         plan, info = mpc.plan(lb, np.zeros((2, 48, 3)), np.full(48, 20.0), np.full(48, 23.0), np.array([0.3, 0.3]))
         assert info["fallback"].tolist() == [True, False] and np.isfinite(plan).all()
 

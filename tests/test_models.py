@@ -152,9 +152,11 @@ def test_early_stopping_keeps_best_checkpoint(data):
     assert evaluate(r.model, va)["mse"] == pytest.approx(r.best_val, rel=1e-5)
 
 
-@pytest.mark.parametrize("arch", ["mlp", "lstm"])
+@pytest.mark.parametrize("arch", ["mlp", "lstm", "transformer"])
 def test_stacked_models_equal_each_model(arch, batch):
-    from vexcite.models import stack_models
+    """The stack of each architecture (batched networks for MLPs and Transformers, the generic
+    one-call-per-model stack for LSTMs) predicts what each member does."""
+    from vexcite.models import StackedMLP, StackedPredictor, StackedTransformer, stack_models
 
     ds, b = batch
     models = []
@@ -163,6 +165,7 @@ def test_stacked_models_equal_each_model(arch, batch):
         models.append(build_model(ARCH[arch], {k: (v[0] + seed, v[1] * (1 + seed)) for k, v in
                                                ds.normalization.items()}).double().eval())
     st = stack_models(models).double()
+    assert isinstance(st, {"mlp": StackedMLP, "lstm": StackedPredictor, "transformer": StackedTransformer}[arch])
     lb = torch.cat([b["lookback"].double()] * 3)
     fw = torch.cat([b["future_weather"].double()] * 3)
     u = torch.rand(48 * 0 + 48, dtype=torch.float64).expand(48, 48)[:16].clone()

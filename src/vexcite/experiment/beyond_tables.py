@@ -137,6 +137,7 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True,
     p = get_profile(profile)
     chosen = beyond_selection(p, configs)
     levers = [lv.name for lv in p.beyond.levers if lv.name in chosen]
+    specs = levers_named(p, levers) if levers else ()
     loops = lever_loops(p, progress=progress, names=levers) if levers else {}
     base = {c: closed_loop(p, c, progress=progress) for c in ("oracle", "linear", "pi")}
     control = control_row_label(p)
@@ -159,7 +160,7 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True,
                 rows += rows_of(BaselineSpec(name).label, "baseline", -1, r)
             for (_, seed), r in ramp200.items():
                 rows += rows_of(control, "paper", seed, r)
-            for lv in levers_named(p, levers) if levers else ():
+            for lv in specs:
                 for seed, r in loops[lv.name].items():
                     rows += rows_of(lv.name, "target data" if lv.finetune else "zero-shot",
                                     -1 if seed is None else int(seed), r)
@@ -167,7 +168,7 @@ def beyond_evaluation(profile: str | Profile, progress: bool = True,
             models = lever_models(p, progress=progress, names=levers) if levers else {}
             fts: dict = {}
             diag = []
-            for lv in levers_named(p, levers) if levers else ():
+            for lv in specs:
                 for seed, r in loops[lv.name].items():
                     if lv.finetune:
                         if not fts:

@@ -11,10 +11,10 @@ import torch
 from vexcite.models.base import CheckpointError, FEATURES, ModelSettings, Predictor
 from vexcite.models.lstm import LSTMPredictor
 from vexcite.models.mlp import EnsembleMLP, MLPPredictor, StackedMLP, StackedPredictor
-from vexcite.models.transformer import TransformerPredictor
+from vexcite.models.transformer import StackedTransformer, TransformerPredictor
 
 __all__ = ["ModelSettings", "Predictor", "build_model", "save_model", "load_model", "ARCHS",
-           "PAPER_SETTINGS", "CheckpointError", "FEATURES", "stack_models", "StackedMLP", "StackedPredictor",
+           "PAPER_SETTINGS", "CheckpointError", "FEATURES", "stack_models", "StackedMLP", "StackedTransformer", "StackedPredictor",
            "EnsembleMLP"]
 
 ARCHS = ("mlp", "lstm", "transformer")
@@ -91,8 +91,15 @@ def load_model(path, settings: ModelSettings | None = None, map_location="cpu") 
 
 
 def stack_models(models: list):
-    """One predictor for several models (model-major rows): batched kernels for MLPs."""
+    """One predictor for several models (model-major rows): batched kernels for MLPs and for
+    Transformers of one settings, the generic :class:`StackedPredictor` (one call per model) otherwise.
+
+    LSTMs stay one call per model: a stacked LSTM with a written-out backward pass (tested equal to
+    autograd) was measured no faster on a CPU (1.0x for 12 models x 2 targets, 0.76x for 12 x 32),
+    whose LSTM step is bound by the 48 x 3 small recurrent products and the gates' elementwise work."""
     if all(isinstance(m, MLPPredictor) for m in models) and len({dataclasses.replace(m.settings, causal=False)
                                                                  for m in models}) == 1:
         return StackedMLP(models)
+    if all(isinstance(m, TransformerPredictor) for m in models) and len({m.settings for m in models}) == 1:
+        return StackedTransformer(models)
     return StackedPredictor(models)

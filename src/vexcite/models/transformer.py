@@ -18,11 +18,12 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from vexcite.models.base import ModelSettings, Predictor
 
-__all__ = ["TransformerPredictor", "sinusoidal_encoding"]
+__all__ = ["TransformerPredictor", "StackedTransformer", "sinusoidal_encoding"]
 
 
 def sinusoidal_encoding(n: int, d: int) -> torch.Tensor:
@@ -64,6 +65,10 @@ class TransformerPredictor(Predictor):
         base[:, : lb_n.shape[1]] = base[:, : lb_n.shape[1]] + self.embed_u(lb_n[:, :, 4:5])
         return {"base": base}
 
+    def token_embedding(self, lookback, future_weather):
+        """The u-independent part of the tokens' embedding (B, lb + H, d), from physical inputs."""
+        return self._encode(self._norm_lookback(lookback), self._norm_weather(future_weather))["base"]
+
     def _predict(self, ctx, u_n):
         H = self.settings.horizon
         base = ctx["base"]
@@ -71,3 +76,113 @@ class TransformerPredictor(Predictor):
         x = torch.cat([base[:, :-H], fut], dim=1)
         y = self.encoder(x, mask=self.mask)
         return self.decoder(self.norm(y[:, -H:]))[:, :, 0]
+
+
+def _member_layer_norm(x, norm_w, norm_b, eps: float):
+    """LayerNorm of ``x`` (M, ..., d) with each member's affine parameters (M, d)."""
+    shape = (x.shape[0],) + (1,) * (x.dim() - 2) + (x.shape[-1],)
+    return F.layer_norm(x, x.shape[-1:], eps=eps) * norm_w.reshape(shape) + norm_b.reshape(shape)
+
+
+class StackedTransformer(nn.Module):
+    """Several frozen :class:`TransformerPredictor` models evaluated as one batch (the MPC's predictor).
+
+    Rows are model-major: with M models and B rows each, row ``m * B + b`` belongs to model m (as
+    :class:`vexcite.models.StackedMLP`). ``encode`` runs each member's own embedding once; every
+    encoder block then runs for all members together: batched matrix products with the members'
+    weights, one scaled-dot-product attention over the M * B sequences. The predictions equal each
+    model's own to float rounding (tests); the MPC differentiates it with autograd.
+
+    Parameters
+    ----------
+    models : list of TransformerPredictor
+        Models of equal settings (their weights and normalisations may differ).
+    """
+
+    def __init__(self, models: list[TransformerPredictor]):
+        super().__init__()
+        if not isinstance(models, (list, tuple)) or not models or not all(
+                isinstance(m, TransformerPredictor) for m in models):
+            raise TypeError("StackedTransformer needs a non-empty list of TransformerPredictor models")
+        s0 = models[0].settings
+        if any(m.settings != s0 for m in models):
+            raise ValueError("all stacked Transformer models must have the same settings")
+        self.settings = s0
+        self.M = len(models)
+        self.members = nn.ModuleList(models)  # their embeddings run in ``encode``
+        st = lambda f: torch.stack([f(m).detach() for m in models]).contiguous()  # noqa: E731
+        self.register_buffer("mean", st(lambda m: m.mean))
+        self.register_buffer("std", st(lambda m: m.std))
+        self.register_buffer("w_u", st(lambda m: m.embed_u.weight[:, 0]))  # (M, d)
+        self.eps = [(layer.norm1.eps, layer.norm2.eps) for layer in models[0].encoder.layers]
+        self.final_eps = models[0].norm.eps
+        for k in range(s0.layers):
+            lay = lambda m: m.encoder.layers[k]  # noqa: E731
+            self.register_buffer(f"W_in{k}", st(lambda m: lay(m).self_attn.in_proj_weight.T))  # (M, d, 3d)
+            self.register_buffer(f"b_in{k}", st(lambda m: lay(m).self_attn.in_proj_bias[None]))
+            self.register_buffer(f"W_out{k}", st(lambda m: lay(m).self_attn.out_proj.weight.T))
+            self.register_buffer(f"b_out{k}", st(lambda m: lay(m).self_attn.out_proj.bias[None]))
+            self.register_buffer(f"W_ff1{k}", st(lambda m: lay(m).linear1.weight.T))
+            self.register_buffer(f"b_ff1{k}", st(lambda m: lay(m).linear1.bias[None]))
+            self.register_buffer(f"W_ff2{k}", st(lambda m: lay(m).linear2.weight.T))
+            self.register_buffer(f"b_ff2{k}", st(lambda m: lay(m).linear2.bias[None]))
+            for j in (1, 2):
+                self.register_buffer(f"norm{j}_w{k}", st(lambda m: getattr(lay(m), f"norm{j}").weight))
+                self.register_buffer(f"norm{j}_b{k}", st(lambda m: getattr(lay(m), f"norm{j}").bias))
+        self.register_buffer("norm_w", st(lambda m: m.norm.weight))
+        self.register_buffer("norm_b", st(lambda m: m.norm.bias))
+        self.register_buffer("W_dec1", st(lambda m: m.decoder[0].weight.T))
+        self.register_buffer("b_dec1", st(lambda m: m.decoder[0].bias[None]))
+        self.register_buffer("W_dec2", st(lambda m: m.decoder[2].weight.T))
+        self.register_buffer("b_dec2", st(lambda m: m.decoder[2].bias[None]))
+        self.register_buffer("mask", models[0].mask, persistent=False)
+
+    def split_rows(self, x):
+        """Model-major rows (M * B, ...) as (M, B, ...)."""
+        return x.reshape(self.M, -1, *x.shape[1:])
+
+    def encode(self, lookback, future_weather):
+        """Context of the rows (model-major): each member's u-independent token embeddings
+        (M, B, lb + H, d) and the last measured temperature."""
+        lb, fw = self.split_rows(lookback), self.split_rows(future_weather)
+        base = torch.stack([m.token_embedding(a, b) for m, a, b in zip(self.members, lb, fw)])
+        return {"base": base, "T_last": lb[:, :, -1, 0]}
+
+    def _linear(self, x, W, b):
+        """``x @ W + b`` per member: x (M, B, T, i), W (M, i, o), b (M, 1, o)."""
+        M, B, T, _ = x.shape
+        return torch.baddbmm(b, x.reshape(M, B * T, -1), W).reshape(M, B, T, -1)
+
+    def _block(self, x, k: int):
+        s = self.settings
+        M, B, T, d = x.shape
+        e1, e2 = self.eps[k]
+        g = lambda name: getattr(self, f"{name}{k}")  # noqa: E731
+        qkv = self._linear(_member_layer_norm(x, g("norm1_w"), g("norm1_b"), e1), g("W_in"), g("b_in"))
+        q, kk, v = (t.reshape(M * B, T, s.heads, d // s.heads).transpose(1, 2) for t in qkv.chunk(3, dim=-1))
+        a = F.scaled_dot_product_attention(q, kk, v, attn_mask=self.mask)
+        a = a.transpose(1, 2).reshape(M, B, T, d)
+        x = x + self._linear(a, g("W_out"), g("b_out"))
+        y = _member_layer_norm(x, g("norm2_w"), g("norm2_b"), e2)
+        return x + self._linear(torch.relu(self._linear(y, g("W_ff1"), g("b_ff1"))), g("W_ff2"), g("b_ff2"))
+
+    def predict(self, ctx, u):
+        """T_hat (M * B, H) [degC] for the heating signals ``u`` (M * B, H), model-major rows."""
+        H = self.settings.horizon
+        base = ctx["base"]
+        u_n = (self.split_rows(u) - self.mean[:, None, 4:5]) / self.std[:, None, 4:5]
+        fut = base[:, :, -H:] + u_n[..., None] * self.w_u[:, None, None, :]
+        x = torch.cat([base[:, :, :-H], fut], dim=2)
+        for k in range(self.settings.layers):
+            x = self._block(x, k)
+        y = _member_layer_norm(x[:, :, -H:], self.norm_w, self.norm_b, self.final_eps)
+        y = self._linear(torch.relu(self._linear(y, self.W_dec1, self.b_dec1)), self.W_dec2, self.b_dec2)[..., 0]
+        s_T = self.std[:, None, 0:1]
+        if self.settings.output == "absolute":
+            out = y * s_T + self.mean[:, None, 0:1]
+        else:
+            out = ctx["T_last"][:, :, None] + y * s_T
+        return out.reshape(-1, H)
+
+    def forward(self, lookback, future_weather, u):
+        return self.predict(self.encode(lookback, future_weather), u)
