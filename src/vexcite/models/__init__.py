@@ -14,8 +14,8 @@ from vexcite.models.mlp import EnsembleMLP, MLPPredictor, StackedMLP, StackedPre
 from vexcite.models.transformer import StackedTransformer, TransformerPredictor
 
 __all__ = ["ModelSettings", "Predictor", "build_model", "save_model", "load_model", "ARCHS",
-           "PAPER_SETTINGS", "CheckpointError", "FEATURES", "stack_models", "StackedMLP", "StackedTransformer", "StackedPredictor",
-           "EnsembleMLP"]
+           "PAPER_SETTINGS", "CheckpointError", "FEATURES", "stack_models", "StackedMLP", "StackedTransformer",
+           "StackedPredictor", "EnsembleMLP"]
 
 ARCHS = ("mlp", "lstm", "transformer")
 _CLASSES = {"mlp": MLPPredictor, "lstm": LSTMPredictor, "transformer": TransformerPredictor}

@@ -91,7 +91,9 @@ class StackedTransformer(nn.Module):
     :class:`vexcite.models.StackedMLP`). ``encode`` runs each member's own embedding once; every
     encoder block then runs for all members together: batched matrix products with the members'
     weights, one scaled-dot-product attention over the M * B sequences. The predictions equal each
-    model's own to float rounding (tests); the MPC differentiates it with autograd.
+    model's own to float rounding (tests); the MPC differentiates it with autograd. On 2 CPU cores
+    it is 2.6x faster than one call per model for 12 models x 2 targets and about 10 % slower for
+    3 x 32 (``benchmarks/mpc.py``); on a GPU it is one set of kernels for all members.
 
     Parameters
     ----------
