@@ -91,12 +91,12 @@ def main() -> None:
             torch.manual_seed(seed)
             members.append(build_model(ms, norm))
         n = a.steps if arch != "mlp" else 10
+        rows = [np.concatenate([x] * a.members) for x in (lb, fw)]  # every member sees the same 32 targets
+        ups = np.concatenate([up] * a.members)
         for label, predictor, gradient in (
                 ("before: models one by one, autograd", StackedPredictor(members), "autograd"),
                 ("after: one stacked batch, fastest path", stack_models(members), "auto")):
             mpc = GradientMPC(predictor, settings=GradientSettings(iterations=a.iterations, gradient=gradient))
-            rows = [np.concatenate([x] * a.members) for x in (lb, fw)]
-            ups = np.concatenate([up] * a.members)
             mpc.plan(*rows, lo, hi, ups, iterations=2)  # warm-up
             t = time.perf_counter()
             for _ in range(n):
