@@ -6,8 +6,10 @@ An epoch over 537,664 windows is long for the LSTM and Transformer on a CPU, so 
 epoch is extrapolated from a timed run of ``--steps`` optimiser steps (default 30); the MLP runs a
 full epoch. Then the stacked training of the paper-scale MLPs (20 members: 4 schemes x 5 seeds, as
 ``vexcite record --profile paper-mlp`` trains them) per optimiser step, with Adam's per-tensor loop
-and with its fused kernel (the default), in one run. Run:
-``.venv/bin/python benchmarks/training.py [--steps N] [--full] [--stacked-only]``
+and with its fused kernel (the default), in one run; and the cost per step against the number of
+members of one stack (``--members``), which says how much a recording saves by training several
+configurations' models as one stack. Run:
+``.venv/bin/python benchmarks/training.py [--steps N] [--full] [--stacked-only] [--members 1 3 5 10 20]``
 """
 
 from __future__ import annotations
@@ -31,7 +33,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--full", action="store_true", help="time full epochs for every architecture")
     ap.add_argument("--stacked-only", action="store_true", help="only the stacked MLP training")
+    ap.add_argument("--members", type=int, nargs="+", default=[1, 3, 5, 10, 20],
+                    help="stack sizes of the cost-per-member sweep (fused Adam)")
     a = ap.parse_args()
+    if any(m < 1 for m in a.members):
+        ap.error(f"--members must be integers >= 1, got {a.members}")
     data = ex.source_datasets("quick", schemes=["ramp"], progress=False)["ramp"]
     ds = WindowDataset(data, "A", stride=1)
     dev = "cuda" if torch.cuda.is_available() else "cpu"
@@ -40,6 +46,7 @@ def main() -> None:
     if not a.stacked_only:
         single(ds, dev, a)
     stacked(data, len(ds))
+    members_sweep(data, len(ds), a.members)
 
 
 def stacked(data, n_full: int, members: int = 20, steps: int = 300) -> None:
@@ -57,6 +64,19 @@ def stacked(data, n_full: int, members: int = 20, steps: int = 300) -> None:
         print(f"{members} stacked MLPs, batch {bs}, {how}: {per_step[fused] * 1e3:6.1f} ms/step, "
               f"{per_step[fused] * -(-n_full // bs):5.0f} s/epoch of {n_full:,} windows")
     print(f"fused / per-tensor: {per_step[True] / per_step[False]:.2f} (same algorithm, other rounding)")
+
+
+def members_sweep(data, n_full: int, sizes: list[int], steps: int = 300) -> None:
+    """Seconds per step of one stack of paper MLPs against its number of members (fused Adam)."""
+    s, bs, lr = PAPER_SETTINGS["mlp"]
+    tr = WindowDataset(data, "A", stride=1, n_windows=bs * steps)
+    va = WindowDataset(data, "B", stride=1, n_windows=2048)
+    for m in sizes:
+        res = train_stacked(s, [(tr, va, TrainSettings(batch_size=bs, lr=lr, epochs=1, seed=i)) for i in range(m)],
+                            progress=False)
+        per_step = res[0].seconds * m / steps
+        print(f"stack of {m:2d} MLPs: {per_step * 1e3:6.2f} ms/step, {per_step / m * 1e3:5.2f} ms per member-step, "
+              f"{per_step * -(-n_full // bs):5.0f} s/epoch of {n_full:,} windows")
 
 
 def single(ds, dev, a) -> None:
