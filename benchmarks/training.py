@@ -45,15 +45,18 @@ def main() -> None:
           f"training windows: {len(ds):,}")
     if not a.stacked_only:
         single(ds, dev, a)
-    stacked(data, len(ds))
-    members_sweep(data, len(ds), a.members)
-
-
-def stacked(data, n_full: int, members: int = 20, steps: int = 300) -> None:
-    """Seconds per step of ``members`` stacked paper MLPs (batch 64), per-tensor vs fused Adam."""
-    s, bs, lr = PAPER_SETTINGS["mlp"]
+    s, bs, _ = PAPER_SETTINGS["mlp"]
+    steps = 300
     tr = WindowDataset(data, "A", stride=1, n_windows=bs * steps)
     va = WindowDataset(data, "B", stride=1, n_windows=2048)
+    stacked(tr, va, steps, len(ds))
+    members_sweep(tr, va, steps, len(ds), a.members)
+
+
+def stacked(tr, va, steps: int, n_full: int, members: int = 20) -> None:
+    """Seconds per step of ``members`` stacked paper MLPs (batch 64) over the ``steps`` batches of
+    ``tr``, per-tensor vs fused Adam."""
+    s, bs, lr = PAPER_SETTINGS["mlp"]
     per_step = {}
     for fused in (False, True):
         group = [(tr, va, TrainSettings(batch_size=bs, lr=lr, epochs=1, seed=i, fused_adam=fused))
@@ -66,11 +69,9 @@ def stacked(data, n_full: int, members: int = 20, steps: int = 300) -> None:
     print(f"fused / per-tensor: {per_step[True] / per_step[False]:.2f} (same algorithm, other rounding)")
 
 
-def members_sweep(data, n_full: int, sizes: list[int], steps: int = 300) -> None:
+def members_sweep(tr, va, steps: int, n_full: int, sizes: list[int]) -> None:
     """Seconds per step of one stack of paper MLPs against its number of members (fused Adam)."""
     s, bs, lr = PAPER_SETTINGS["mlp"]
-    tr = WindowDataset(data, "A", stride=1, n_windows=bs * steps)
-    va = WindowDataset(data, "B", stride=1, n_windows=2048)
     for m in sizes:
         res = train_stacked(s, [(tr, va, TrainSettings(batch_size=bs, lr=lr, epochs=1, seed=i)) for i in range(m)],
                             progress=False)
