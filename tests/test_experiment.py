@@ -14,7 +14,7 @@ def store(tmp_path, monkeypatch):
 
 
 def test_profiles_and_errors(monkeypatch):
-    assert set(ex.PROFILES) == {"smoke", "quick", "paper-mlp", "paper"}
+    assert set(ex.PROFILES) == {"smoke", "quick", "paper-mlp", "paper", "paper-mlp-typical"}
     assert ex.get_profile("paper").reductions == ()
     assert all(ex.get_profile(n).reductions for n in ("smoke", "quick", "paper-mlp"))
     # paper-mlp: the paper's protocol for the MLPs, quick's for the rest
@@ -24,6 +24,14 @@ def test_profiles_and_errors(monkeypatch):
     assert [lv.seeds for lv in pm.beyond.levers] == [None] * 4 and not pm.beyond.transformer
     with pytest.raises(ValueError, match="unknown profile"):
         ex.get_profile("fast")
+    # paper-mlp-typical: paper-mlp on the typical-year files, which it refuses to run without
+    monkeypatch.delenv("VEXCITE_BUILDA", raising=False)
+    monkeypatch.delenv(ex.WEATHER_DIR_ENV, raising=False)
+    typical = ex.get_profile("paper-mlp-typical")
+    assert typical.training == pm.training and typical.mpc == pm.mpc and typical.weather_dir is None
+    with pytest.raises(ex.WeatherFilesMissing, match="--weather-dir"):
+        typical.settings()
+    assert "weather_files" not in typical.settings(weather_files=False)
     with pytest.raises(TypeError, match="profile must be a string"):
         ex.get_profile(3)
     # the key of a stage changes exactly when a setting it depends on changes

@@ -145,3 +145,34 @@ def test_a_table_recorded_in_parts_keeps_the_other_parts_stages_and_pieces(store
     t = recorded.load_bundle("smoke", root=store).tables["ch10_data_scale"]
     assert t[t.stride == 48].total.tolist() == [21.0, 22.0] and t[t.stride == 96].total.tolist() == [11.5, 12.5]
     assert (folder / "manifest.json").is_file()
+
+
+def test_a_typical_year_bundle_names_its_files_and_is_checked_with_or_without_them(store, monkeypatch):
+    """The paper's own setting is recorded on the typical-year files: the manifest names every file by its
+    sha256; where the files are named the bundle is checked against them (another file: stale), where they
+    are not (a user's clone without BuilDa) its other settings are compared and the label says so."""
+    import hashlib
+
+    folder = store / "weather"
+    folder.mkdir()
+    from vexcite.buildings import SOURCE_GRID, TARGET_GRID
+
+    cities = sorted(set(SOURCE_GRID["city"]) | set(TARGET_GRID["city"]))
+    for c in cities:
+        (folder / f"{c}.mos").write_text(f"#1\n# typical year of {c}\n")
+    monkeypatch.delenv("VEXCITE_BUILDA", raising=False)
+    monkeypatch.setenv(ex.WEATHER_DIR_ENV, str(folder))
+    typical = ex.get_profile("paper-mlp-typical")
+    table = pd.DataFrame({"controller": ["PI controller"], "cost": [1.0]})
+    written = recorded.write_bundle(typical, {"table4_benchmarks": table}, [], root=store)
+    manifest = json.loads((written / "manifest.json").read_text())
+    assert manifest["weather_files"]["Berlin"] == {
+        "file": "Berlin.mos", "sha256": hashlib.sha256((folder / "Berlin.mos").read_bytes()).hexdigest()}
+    b = recorded.load_bundle("paper-mlp-typical", root=store)
+    assert not b.stale and b.files_checked and "typical-year files of 8 cities" in b.label()
+    (folder / "Berlin.mos").write_text("#1\n# another year\n")
+    b = recorded.load_bundle("paper-mlp-typical", root=store)
+    assert b.stale and "weather_files.Berlin" in b.stale_reason
+    monkeypatch.delenv(ex.WEATHER_DIR_ENV)
+    b = recorded.load_bundle("paper-mlp-typical", root=store)
+    assert not b.stale and not b.files_checked and "not checked here" in b.label()

@@ -398,7 +398,7 @@ def main(argv: list[str] | None = None) -> int:
                                    "data/evidence/<profile>/"),
                       ("timings", "print the last build's chapter times; --save keeps them as reference times")):
         s = sub.add_parser(name, help=hlp)
-        s.add_argument("--profile", default="quick", help="smoke, quick (default), paper-mlp or paper")
+        s.add_argument("--profile", default="quick", help="smoke, quick (default), paper-mlp, paper-mlp-typical (the typical-year files) or paper")
         s.add_argument("--build-dir", type=Path, default=None, help="default: <repo>/_build")
         s.add_argument("--weather-dir", type=Path, default=None,
                        help="a folder of typical-year weather files <City>.mos or <City>.epw (e.g. a BuilDa "
@@ -427,14 +427,12 @@ def main(argv: list[str] | None = None) -> int:
         else:
             s.add_argument("--no-execute", action="store_true", help="reuse executed notebooks")
     a = ap.parse_args(argv)
-    from vexcite.experiment import WEATHER_DIR_ENV, get_profile, weather_fingerprint
+    from vexcite.experiment import WEATHER_DIR_ENV, get_profile
 
     if a.weather_dir is not None:  # the notebooks' kernels inherit it
         os.environ[WEATHER_DIR_ENV] = str(a.weather_dir.expanduser().resolve())
     try:
-        p = get_profile(a.profile)
-        if p.weather_dir is not None:
-            weather_fingerprint(p.weather_dir)  # every city's file is there
+        get_profile(a.profile).settings()  # every city's file is there; a typical-year profile has its folder
     except (ValueError, TypeError, FileNotFoundError) as e:
         ap.error(str(e))
     executor = None

@@ -29,7 +29,7 @@ from vexcite.training import TrainSettings
 
 __all__ = ["ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "LEVER_DATA", "TrainingConfig",
            "PAPER_TRAINING", "Lever", "default_levers", "paper_scale_levers", "BeyondPlan", "ReferencePlan", "DataScalePlan", "InhabitedPlan", "Profile", "PROFILES",
-           "WEATHER_DIR_ENV", "get_profile", "banner"]
+           "WEATHER_DIR_ENV", "WeatherFilesMissing", "get_profile", "banner"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -439,18 +439,30 @@ class Profile:
     data_scale: DataScalePlan | None = optional_field(None)
     #: chapter 12, inhabited houses and imperfect information
     inhabited: InhabitedPlan = optional_field(InhabitedPlan())
+    #: the profile is defined on the typical-year files (the paper's own setting): it needs
+    #: ``weather_dir``, which :func:`get_profile` takes from the run option ``--weather-dir`` or else
+    #: from the BuilDa folder (``VEXCITE_BUILDA``); its settings refuse to be computed without it, so
+    #: such a profile never runs on generated weather
+    typical_year: bool = optional_field(False)
 
     def to_dict(self) -> dict:
         """Every setting, as a plain dict."""
         return dataclasses.asdict(self)
 
-    def settings(self, *fields: str) -> dict:
+    def settings(self, *fields: str, weather_files: bool = True) -> dict:
         """The named settings (all but ``name`` if none, the optional ones only where set) as a plain
         dict: what a stage depends on.
 
         With ``weather_dir`` set, the dict also holds the content hashes of its weather files
         (``weather_files``), so results on real weather never mix with those on generated
         weather, nor with other files. Hash it with :func:`vexcite.experiment.store.artifact_key`.
+        ``weather_files=False`` leaves the hashes out (to compare a recorded run's other settings
+        on a machine without the files).
+
+        Raises
+        ------
+        WeatherFilesMissing
+            A ``typical_year`` profile without ``weather_dir`` (and ``weather_files`` true).
         """
         unknown = [f for f in fields if f not in {g.name for g in dataclasses.fields(self)}]
         if unknown:
@@ -460,9 +472,19 @@ class Profile:
         names = fields or sorted(f.name for f in dataclasses.fields(self)
                                  if not (f.metadata.get("omit_default") and getattr(self, f.name) == f.default))
         d = {k: settings_dict(getattr(self, k)) for k in names if k not in ("name", "weather_dir")}
+        if not weather_files:
+            return d
         if self.weather_dir is not None:
             d["weather_files"] = weather_fingerprint(self.weather_dir)
+        elif self.typical_year:
+            raise WeatherFilesMissing(
+                f"profile {self.name!r} runs on the typical-year weather files: name a folder of them with "
+                f"--weather-dir (or {WEATHER_DIR_ENV}), or a BuilDa folder with VEXCITE_BUILDA")
         return d
+
+
+class WeatherFilesMissing(ValueError):
+    """A profile defined on the typical-year files was asked for its settings without them."""
 
 
 PROFILES: dict[str, Profile] = {
@@ -527,7 +549,15 @@ PROFILES: dict[str, Profile] = {
                     "chapter 10: the paper-faithful MLP-ramp and quick's three best configurations only, "
                     "no causal Transformer")),
 }
-
+#: the paper's own setting: ``paper-mlp`` on each city's typical-year file (sources on one typical year for
+#: both winters, targets on their city's file), chapter 10 with the paper-faithful MLP-ramp and the best
+#: configuration only, no data-scale study
+PROFILES["paper-mlp-typical"] = dataclasses.replace(
+    PROFILES["paper-mlp"], name="paper-mlp-typical", typical_year=True, data_scale=None,
+    beyond=BeyondPlan(levers=paper_scale_levers()[:2], transformer=False),
+    reductions=PROFILES["paper-mlp"].reductions[:-1] + (
+        "chapter 10: the paper-faithful MLP-ramp and quick's best configuration only, no causal Transformer, "
+        "no data-scale study",))
 
 #: environment variable of the run option ``--weather-dir`` (see ``Profile.weather_dir``)
 WEATHER_DIR_ENV = "VEXCITE_WEATHER_DIR"
@@ -547,6 +577,11 @@ def get_profile(profile: str | Profile) -> Profile:
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; choose one of {sorted(PROFILES)}")
     folder = os.environ.get(WEATHER_DIR_ENV, "").strip()
+    if not folder and PROFILES[profile].typical_year:
+        from vexcite.builda import WEATHER_DIR, builda_folder
+
+        root = builda_folder(required=False)
+        folder = str(root / WEATHER_DIR) if root is not None else ""
     if folder:
         return dataclasses.replace(PROFILES[profile], weather_dir=str(Path(folder).expanduser().resolve()))
     return PROFILES[profile]

@@ -27,9 +27,10 @@ from typing import Callable
 import pandas as pd
 
 from vexcite.experiment.beyond_tables import BASELINE_CONFIGS, beyond_configurations
-from vexcite.experiment.profiles import PROFILES, Profile, get_profile
+from vexcite.experiment.profiles import PROFILES, Profile, WeatherFilesMissing, get_profile
 from vexcite.experiment.store import artifact_key, repo_root
 from vexcite.experiment.timing import git_commit, machine_facts, now
+from vexcite.experiment.weather_files import weather_file_hashes
 from vexcite.io import atomic_write
 
 __all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "TablePart", "TABLE_PARTS", "RecordedBundle",
@@ -83,6 +84,9 @@ class RecordedBundle:
     stale_reason: str | None = None
     #: table name -> table
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    #: whether the run's weather files were compared with the manifest's hashes (False: a run on the
+    #: typical-year files read where no folder of them is named; its other settings were compared)
+    files_checked: bool = True
 
     @property
     def stale(self) -> bool:
@@ -127,6 +131,10 @@ class RecordedBundle:
             missing = self.missing_parts(name)
             if missing:
                 text += f" ({col} {', '.join(map(str, missing))} not recorded yet)"
+        files = m.get("profile_settings", {}).get("weather_files")
+        if files:
+            text += (f"; on the typical-year files of {len(files)} cities (sha256 in the manifest"
+                     + ("" if self.files_checked else "; not checked here: no weather folder named") + ")")
         if self.stale:
             text += f" — **stale**: {self.stale_reason}"
         return text
@@ -207,6 +215,8 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
                 "commit": commit, "date": date, "machine": machine_facts(), "stages": all_stages,
                 "pieces": all_pieces + list(pieces or []), "tables": sorted(set(tables) | set(records)),
                 "table_records": dict(sorted({**records, **written}.items()))}
+    if p.weather_dir is not None:  # every weather file by name and content
+        manifest["weather_files"] = weather_file_hashes(p.weather_dir)
     if part_records:
         manifest["part_records"] = {n: r for n, r in sorted(part_records.items()) if n in manifest["tables"]}
     atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
@@ -250,6 +260,11 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def _stale_reason(diff: list[str]) -> str:
+    return ("the profile's settings changed since the run: " + ", ".join(diff[:6])
+            + (f" and {len(diff) - 6} more" if len(diff) > 6 else ""))
+
+
 def load_bundle(profile: str | Profile, root: Path | None = None) -> RecordedBundle | None:
     """The recorded bundle of ``profile`` (None where there is none), checked against the profile's
     current settings."""
@@ -260,11 +275,17 @@ def load_bundle(profile: str | Profile, root: Path | None = None) -> RecordedBun
         return None
     manifest, tables = read
     stale = None
-    if manifest.get("profile_key") != artifact_key(p.settings()):
-        now = json.loads(json.dumps(p.settings(), default=str))
-        diff = _differences(manifest.get("profile_settings", {}), now)
-        stale = ("the profile's settings changed since the run: " + ", ".join(diff[:6])
-                 + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")) if diff else \
+    try:
+        settings = p.settings()
+    except WeatherFilesMissing:  # a typical-year run read without its files: its other settings are compared
+        recorded = {k: v for k, v in manifest.get("profile_settings", {}).items() if k != "weather_files"}
+        diff = _differences(recorded, json.loads(json.dumps(p.settings(weather_files=False), default=str)))
+        if diff:
+            stale = _stale_reason(diff)
+        return RecordedBundle(p.name, folder, manifest, stale, tables, files_checked=False)
+    if manifest.get("profile_key") != artifact_key(settings):
+        diff = _differences(manifest.get("profile_settings", {}), json.loads(json.dumps(settings, default=str)))
+        stale = _stale_reason(diff) if diff else \
             "the profile's key changed since the run (a new physics revision or key rule)"
     return RecordedBundle(p.name, folder, manifest, stale, tables)
 

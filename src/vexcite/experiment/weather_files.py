@@ -15,7 +15,7 @@ import pandas as pd
 
 from vexcite.weather import read_epw, read_mos
 
-__all__ = ["weather_file", "weather_fingerprint", "typical_year_weather", "EPW_READER_REVISION"]
+__all__ = ["weather_file", "weather_fingerprint", "weather_file_hashes", "typical_year_weather", "EPW_READER_REVISION"]
 
 
 def weather_file(folder: str, city: str) -> Path:
@@ -53,6 +53,19 @@ def weather_fingerprint(folder: str) -> dict[str, str]:
         f = weather_file(folder, c)
         digest = hashlib.sha256(f.read_bytes()).hexdigest()[:16]
         out[c] = digest if f.suffix == ".mos" else f"{digest}-epw{EPW_READER_REVISION}"
+    return out
+
+
+def weather_file_hashes(folder: str) -> dict[str, dict[str, str]]:
+    """``{city: {"file": its file's name, "sha256": the whole sha256 of its content}}`` for every city of
+    the source and target grids in ``folder``: what a recorded run's manifest names its weather by."""
+    from vexcite.buildings import SOURCE_GRID, TARGET_GRID
+
+    cities = sorted(set(SOURCE_GRID["city"]) | set(TARGET_GRID["city"]))
+    out = {}
+    for c in cities:
+        f = weather_file(folder, c)
+        out[c] = {"file": f.name, "sha256": hashlib.sha256(f.read_bytes()).hexdigest()}
     return out
 
 
