@@ -22,7 +22,7 @@ from vexcite.progress import stage
 from vexcite.training import TrainSettings
 from vexcite.weather import synthetic_weather
 
-__all__ = ["DATA_SETTINGS", "TARGET_SETTINGS", "populations", "source_weather", "target_weather",
+__all__ = ["DATA_SETTINGS", "TARGET_SETTINGS", "populations", "source_weather", "target_weather", "weather_realism",
            "stored_dataset", "source_datasets", "TrainedModel", "TrainJob", "training_record", "train_models",
            "generalized_models", "validation_metrics"]
 
@@ -63,6 +63,31 @@ def target_weather(profile: str | Profile) -> dict[str, pd.DataFrame]:
     if p.weather_dir is not None:
         return typical_year_weather(p.weather_dir, TARGET_GRID["city"])
     return {c: synthetic_weather(c, p.target_weather_year, p.weather_seed) for c in TARGET_GRID["city"]}
+
+
+def weather_realism(profile: str | Profile) -> pd.DataFrame:
+    """Chapter 1: the profile's generated years against each city's typical-year file, on the winter
+    statistics of :data:`vexcite.weather.realism.STATISTICS`.
+
+    The generated side is years ``0 .. weather_check_years - 1`` of the profile's weather seed; the
+    typical-year side is read from the profile's ``weather_dir``, else from the BuilDa folder
+    (``VEXCITE_BUILDA``), else the committed statistics of the files. Returns
+    :func:`vexcite.weather.realism.realism_table`'s table with ``attrs["source"]`` naming the
+    typical-year side.
+    """
+    from vexcite.builda import WEATHER_DIR, builda_folder
+    from vexcite.weather import CITIES
+    from vexcite.weather.realism import realism_table, typical_year_statistics, winter_statistics
+
+    p = get_profile(profile)
+    root = builda_folder(required=False)
+    folder = p.weather_dir or (root / WEATHER_DIR if root is not None else None)
+    reference = typical_year_statistics(folder)
+    generated = pd.DataFrame([{"city": c, "year": y, **winter_statistics(synthetic_weather(c, y, p.weather_seed))}
+                              for c in CITIES for y in range(p.weather_check_years)])
+    out = realism_table(reference, generated)
+    out.attrs["source"] = reference.attrs["source"]
+    return out
 
 
 def stored_dataset(path: Path, scheme: str, settings: DatasetSettings) -> pd.DataFrame:

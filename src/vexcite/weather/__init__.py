@@ -16,6 +16,7 @@ The package, by job (as pvlib splits ``iotools`` / ``solarposition`` / ``irradia
 - :mod:`vexcite.weather.epw`: the EPW reader (by the file's calendar; leap days dropped, short
   gaps of missing values filled) and writer;
 - :mod:`vexcite.weather.generator`: weather years generated from a city's monthly figures;
+- :mod:`vexcite.weather.realism`: winter statistics that hold generated years to the typical-year files;
 - :mod:`vexcite.weather.solar`: solar position, the Perez sky model, facade irradiance, CorG.
 
 Everything listed in ``__all__`` here can be imported from :mod:`vexcite.weather` directly.
