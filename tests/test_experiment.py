@@ -191,3 +191,30 @@ def test_banner_is_one_line_with_the_reductions_behind_a_toggle():
     assert "Profile `quick`" in first and f"{len(p.reductions)} reductions" in first and "<" not in first
     assert rest.strip().startswith("<details>") and rest.strip().endswith("</details>")
     assert all(html.escape(r) in rest for r in p.reductions)
+
+
+def test_every_profile_keeps_its_artifact_keys():
+    """Options added later (the weather generator's revision, the typical-year flag) leave the keys of the
+    profiles that do not use them as they were, so stored artifacts and recorded bundles stay valid: the
+    keys below are those of commit 3876b24, before the weather revision existed."""
+    from vexcite.experiment.stages_models import DATA_SETTINGS, TARGET_SETTINGS
+
+    before = {"smoke": ("e2ea477ec96e", "715e3a8bf40c", "0840272cfcee", "50f54d79df56"),
+              "quick": ("e55714e0ecd1", "d523588c3420", "dca6017ceb91", "e8c9fc46acca"),
+              "paper-mlp": ("06c0ffcbf5c3", "d523588c3420", "dca6017ceb91", "e8c9fc46acca"),
+              "paper": ("ea87cc388634", "d523588c3420", "dca6017ceb91", "e8c9fc46acca")}
+    for name, keys in before.items():
+        p = ex.get_profile(name)
+        assert p.weather_revision == 1
+        now = (ex.artifact_key(p.settings()), ex.artifact_key(p.settings(*DATA_SETTINGS)),
+               ex.artifact_key(p.settings(*TARGET_SETTINGS)),
+               ex.artifact_key(p.settings("n_sources", "source_seed", "weather_seed", "weather_revision", "dataset")))
+        assert now == keys, name
+    # revision 2 is another key, and a revision that does not exist is refused by name
+    import dataclasses
+
+    smoke = ex.get_profile("smoke")
+    r2 = dataclasses.replace(smoke, weather_revision=2)
+    assert ex.artifact_key(r2.settings(*DATA_SETTINGS)) != before["smoke"][1]
+    with pytest.raises(ValueError, match="revision must be one of"):
+        dataclasses.replace(smoke, weather_revision=3)

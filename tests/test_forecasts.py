@@ -31,7 +31,8 @@ def test_errors_grow_with_lead_time_as_documented():
 def test_the_inputs_forecast_is_the_simulators_chain_on_the_forecast_weather(bldg_A, bldg_C, weather_AC):
     """A constant error of +2 K and -30 % irradiance, mapped onto the model's inputs, matches the
     simulator's own inputs from a weather year with that error applied: exactly for the temperatures
-    and the roof, within 5 % for the facades' daily gains (the Perez sky model is not linear)."""
+    and the roof, within 5 % for the facades' daily gains and the wall's solar part (the Perez sky model
+    is not linear)."""
     sim = Simulator([bldg_A, bldg_C], weather_AC, "2025-01-10", "2025-01-11")
     shifted = {}
     for c, w in weather_AC.items():
@@ -44,7 +45,9 @@ def test_the_inputs_forecast_is_the_simulators_chain_on_the_forecast_weather(bld
     got = perturb_inputs(sim.w, np.full((2, H), 2.0), np.full((2, H), -0.3))
     exact = [0, 2, 3, 8, 10, 11]  # T_out, T_eq_roof, T_ground: means and linear parts
     np.testing.assert_allclose(got[:, :, exact], sim2.w[:, :, exact], rtol=1e-9, atol=1e-9)
-    assert np.abs(got[:, :, [1, 9]] - sim2.w[:, :, [1, 9]]).max() < 0.05  # T_eq_wall [K]
+    # T_eq_wall [K]: within 5 % of its solar part (T_eq_wall - T_out), which the Perez model makes not linear
+    solar_part = np.abs(sim2.w[:, :, 1] - sim2.w[:, :, 0]).max()
+    assert np.abs(got[:, :, [1, 9]] - sim2.w[:, :, [1, 9]]).max() < 0.05 * solar_part
     gains = list(range(4, 8)) + list(range(12, 16))
     np.testing.assert_allclose(got[:, :, 4:8].sum(axis=1), sim2.w[:, :, 4:8].sum(axis=1), rtol=0.05)
     assert np.abs(got[:, :, gains] - sim2.w[:, :, gains]).max() < 0.08 * np.abs(sim2.w[:, :, 4:8]).max()

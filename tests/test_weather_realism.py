@@ -87,3 +87,44 @@ def test_the_committed_statistics_are_the_files():
     files = typical_year_statistics(builda_folder() / WEATHER_DIR)
     committed = typical_year_statistics()
     pd.testing.assert_frame_equal(files, committed, rtol=1e-5, check_dtype=False)
+
+
+def test_the_current_revision_misses_only_statistics_with_a_named_reason():
+    """Revision 2 against the typical-year files (the committed statistics; 10 years, the quick profile's
+    check): every city-statistic outside its tolerance belongs to a statistic whose reason is named, and
+    revision 2 misses fewer than half as many as revision 1."""
+    from vexcite.weather import WEATHER_REVISION
+    from vexcite.weather.realism import NAMED_EXCEPTIONS
+
+    reference = typical_year_statistics()
+    tables = {}
+    for rev in (1, WEATHER_REVISION):
+        gen = pd.DataFrame([{"city": c, "year": y, **winter_statistics(synthetic_weather(c, y, 0, revision=rev))}
+                            for c in CITIES for y in range(10)])
+        tables[rev] = realism_table(reference, gen)
+    now = tables[WEATHER_REVISION]
+    assert set(now.statistic[~now.within]) <= set(NAMED_EXCEPTIONS)
+    assert (~now.within).sum() <= 12 < 0.5 * (~tables[1].within).sum()
+
+
+@pytest.mark.skipif(builda_folder() is None, reason="VEXCITE_BUILDA is not set: no typical-year files to read")
+def test_the_joint_figures_are_the_files():
+    """Revision 2's joint figures (monthly_joint.csv) are those of the typical-year files (regenerate them with
+    ``python -m vexcite.weather.joint_figures <BuilDa>/resources/weatherFiles``)."""
+    from vexcite.weather.joint_figures import JOINT_FIGURES, joint_figures
+
+    pd.testing.assert_frame_equal(joint_figures(builda_folder() / WEATHER_DIR), pd.read_csv(JOINT_FIGURES),
+                                  atol=1e-4, check_dtype=False)
+
+
+def test_revisions_are_checked_and_revision_1_is_kept():
+    from vexcite.weather import WEATHER_REVISIONS, synthetic_hourly
+
+    assert WEATHER_REVISIONS == (1, 2)
+    for bad in (0, 3, "2", True, 2.0):
+        with pytest.raises(ValueError, match="revision must be one of"):
+            synthetic_weather("Munich", 0, 0, revision=bad)
+    one, two = synthetic_hourly("Munich", 0, 0, 1), synthetic_hourly("Munich", 0, 0, 2)
+    assert not one.equals(two) and one.equals(synthetic_hourly("Munich", 0, 0, revision=1))
+    assert "revision=2" in synthetic_weather("Munich", 0, 0).attrs["source"]
+    assert "revision" not in synthetic_weather("Munich", 0, 0, revision=1).attrs["source"]

@@ -65,7 +65,7 @@ def grid_dataset(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
                                         source_weather(p, "B"), schemes=["ramp"], settings=p.dataset,
                                         progress=progress)["ramp"]
 
-    key = artifact_key(p.settings("source_seed", "weather_seed", "source_weather_years", "dataset"))
+    key = artifact_key(p.settings("source_seed", "weather_seed", "weather_revision", "source_weather_years", "dataset"))
     return _ramp_dataset(p, f"grid{n}-ramp", key, make, p.dataset)
 
 
@@ -85,11 +85,12 @@ def extra_winters_dataset(profile: str | Profile, progress: bool = True) -> pd.D
             if p.weather_dir is not None:  # the typical year is the only year there is
                 w = [typical_year_weather(p.weather_dir, SOURCE_GRID["city"])] * 2
             else:
-                w = [{c: synthetic_weather(c, y, p.weather_seed) for c in SOURCE_GRID["city"]} for y in years]
+                w = [{c: synthetic_weather(c, y, p.weather_seed, revision=p.weather_revision) for c in SOURCE_GRID["city"]}
+                     for y in years]
             return generate_source_data(src, w[0], w[1], schemes=["ramp"], settings=settings,
                                         progress=progress)["ramp"]
 
-    key = artifact_key(p.settings("n_sources", "source_seed", "weather_seed", "dataset"), list(years))
+    key = artifact_key(p.settings("n_sources", "source_seed", "weather_seed", "weather_revision", "dataset"), list(years))
     return _ramp_dataset(p, "extra-winters-ramp", key, make, settings)
 
 

@@ -411,6 +411,10 @@ class Profile:
     weather_seed: int = 0
     source_weather_years: tuple[int, int] = (0, 1)
     target_weather_year: int = 2
+    #: the weather generator's revision (:data:`vexcite.weather.WEATHER_REVISIONS`; 2 is the library's
+    #: default, held to the typical-year files in chapter 1); the profiles stay on revision 1 until their
+    #: recorded runs are made again under revision 2 (left out of the keys at 1, so their artifacts stay)
+    weather_revision: int = optional_field(1)
     #: source-data generation (paper §2.3.1-§2.3.2; the book's Methods page, *Excitation signals*
     #: and *Source data*)
     dataset: DatasetSettings = DatasetSettings()
@@ -445,6 +449,11 @@ class Profile:
     #: such a profile never runs on generated weather
     typical_year: bool = optional_field(False)
 
+    def __post_init__(self):
+        from vexcite.weather import check_revision
+
+        check_revision(self.weather_revision)
+
     def to_dict(self) -> dict:
         """Every setting, as a plain dict."""
         return dataclasses.asdict(self)
@@ -467,10 +476,11 @@ class Profile:
         unknown = [f for f in fields if f not in {g.name for g in dataclasses.fields(self)}]
         if unknown:
             raise ValueError(f"Profile has no settings {unknown}")
-        # all settings: the optional ones (options added after results existed) only where they are set,
-        # so adding an option does not change the key of a profile that does not use it
-        names = fields or sorted(f.name for f in dataclasses.fields(self)
-                                 if not (f.metadata.get("omit_default") and getattr(self, f.name) == f.default))
+        # the optional ones (options added after results existed) only where they are set, named or not, so
+        # adding an option does not change the key of a profile that does not use it
+        optional_at_default = {f.name for f in dataclasses.fields(self)
+                               if f.metadata.get("omit_default") and getattr(self, f.name) == f.default}
+        names = [n for n in (fields or sorted(f.name for f in dataclasses.fields(self))) if n not in optional_at_default]
         d = {k: settings_dict(getattr(self, k)) for k in names if k not in ("name", "weather_dir")}
         if not weather_files:
             return d

@@ -27,9 +27,9 @@ __all__ = ["DATA_SETTINGS", "TARGET_SETTINGS", "populations", "source_weather", 
            "generalized_models", "validation_metrics"]
 
 #: the profile settings the source datasets depend on (population, weather, dataset settings)
-DATA_SETTINGS = ("n_sources", "source_seed", "weather_seed", "source_weather_years", "dataset")
+DATA_SETTINGS = ("n_sources", "source_seed", "weather_seed", "weather_revision", "source_weather_years", "dataset")
 #: the profile settings a closed loop on the targets depends on (targets, their weather, the loop)
-TARGET_SETTINGS = ("n_targets", "target_seed", "weather_seed", "target_weather_year", "loop")
+TARGET_SETTINGS = ("n_targets", "target_seed", "weather_seed", "weather_revision", "target_weather_year", "loop")
 
 
 def populations(profile: str | Profile) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -52,7 +52,7 @@ def source_weather(profile: str | Profile, winter: str) -> dict[str, pd.DataFram
     if p.weather_dir is not None:  # one typical year for both winters, as in the paper
         return typical_year_weather(p.weather_dir, SOURCE_GRID["city"])
     year = p.source_weather_years[0 if winter == "A" else 1]
-    return {c: synthetic_weather(c, year, p.weather_seed) for c in SOURCE_GRID["city"]}
+    return {c: synthetic_weather(c, year, p.weather_seed, revision=p.weather_revision) for c in SOURCE_GRID["city"]}
 
 
 def target_weather(profile: str | Profile) -> dict[str, pd.DataFrame]:
@@ -62,29 +62,41 @@ def target_weather(profile: str | Profile) -> dict[str, pd.DataFrame]:
     p = get_profile(profile)
     if p.weather_dir is not None:
         return typical_year_weather(p.weather_dir, TARGET_GRID["city"])
-    return {c: synthetic_weather(c, p.target_weather_year, p.weather_seed) for c in TARGET_GRID["city"]}
+    return {c: synthetic_weather(c, p.target_weather_year, p.weather_seed, revision=p.weather_revision)
+            for c in TARGET_GRID["city"]}
 
 
-def weather_realism(profile: str | Profile) -> pd.DataFrame:
-    """Chapter 1: the profile's generated years against each city's typical-year file, on the winter
-    statistics of :data:`vexcite.weather.realism.STATISTICS`.
+def weather_realism(profile: str | Profile, revision: int | None = None) -> pd.DataFrame:
+    """Chapter 1: generated years against each city's typical-year file, on the winter statistics of
+    :data:`vexcite.weather.realism.STATISTICS`.
 
-    The generated side is years ``0 .. weather_check_years - 1`` of the profile's weather seed; the
-    typical-year side is read from the profile's ``weather_dir``, else from the BuilDa folder
-    (``VEXCITE_BUILDA``), else the committed statistics of the files. Returns
-    :func:`vexcite.weather.realism.realism_table`'s table with ``attrs["source"]`` naming the
-    typical-year side.
+    The generated side is years ``0 .. weather_check_years - 1`` of the profile's weather seed, drawn by
+    the generator's ``revision`` (None: the library's default, :data:`vexcite.weather.WEATHER_REVISION`),
+    its statistics stored in the artifact store; the typical-year side is read from the profile's
+    ``weather_dir``, else from the BuilDa folder (``VEXCITE_BUILDA``), else the committed statistics of
+    the files. Returns :func:`vexcite.weather.realism.realism_table`'s table with ``attrs["source"]``
+    naming the typical-year side.
     """
     from vexcite.builda import WEATHER_DIR, builda_folder
-    from vexcite.weather import CITIES
-    from vexcite.weather.realism import realism_table, typical_year_statistics, winter_statistics
+    from vexcite.weather import CITIES, WEATHER_REVISION, check_revision
+    from vexcite.weather.realism import STATISTICS, realism_table, typical_year_statistics, winter_statistics
 
     p = get_profile(profile)
+    revision = WEATHER_REVISION if revision is None else check_revision(revision)
     root = builda_folder(required=False)
     folder = p.weather_dir or (root / WEATHER_DIR if root is not None else None)
     reference = typical_year_statistics(folder)
-    generated = pd.DataFrame([{"city": c, "year": y, **winter_statistics(synthetic_weather(c, y, p.weather_seed))}
-                              for c in CITIES for y in range(p.weather_check_years)])
+    key = artifact_key(p.settings("weather_seed", "weather_check_years"), revision, [s.key for s in STATISTICS])
+    path = artifact_dir(p) / "weather" / f"realism-r{revision}-{key}.csv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+    def compute() -> pd.DataFrame:
+        with stage(f"winter statistics of {p.weather_check_years} generated years per city (revision {revision})"):
+            return pd.DataFrame([{"city": c, "year": y,
+                                  **winter_statistics(synthetic_weather(c, y, p.weather_seed, revision=revision))}
+                                 for c in CITIES for y in range(p.weather_check_years)])
+
+    generated = cached(path, compute, write_table, read_table)
     out = realism_table(reference, generated)
     out.attrs["source"] = reference.attrs["source"]
     return out

@@ -13,27 +13,21 @@ from pathlib import Path
 
 import pandas as pd
 
-from vexcite.weather import read_epw, read_mos
+from vexcite.weather.folders import read_typical_year, typical_year_file
 
 __all__ = ["weather_file", "weather_fingerprint", "weather_file_hashes", "typical_year_weather", "EPW_READER_REVISION"]
 
 
 def weather_file(folder: str, city: str) -> Path:
-    """The typical-year file of ``city`` in ``folder`` (``.mos`` preferred over ``.epw``).
+    """The typical-year file of ``city`` in ``folder`` (``.mos`` preferred over ``.epw``; see
+    :func:`vexcite.weather.folders.typical_year_file`).
 
     Raises
     ------
     FileNotFoundError
         ``folder`` is not a folder, or it holds no file for ``city``.
     """
-    d = Path(folder)
-    if not d.is_dir():
-        raise FileNotFoundError(f"weather_dir={folder!r} is not a folder (it must hold <City>.mos or <City>.epw "
-                                "typical-year files)")
-    for suffix in (".mos", ".epw"):
-        if (d / f"{city}{suffix}").is_file():
-            return d / f"{city}{suffix}"
-    raise FileNotFoundError(f"weather_dir={folder!r} has no weather file for {city} ({city}.mos or {city}.epw)")
+    return typical_year_file(folder, city)
 
 
 #: Revision of the EPW reader, part of an EPW file's fingerprint: 2 places rows by their own calendar
@@ -71,8 +65,4 @@ def weather_file_hashes(folder: str) -> dict[str, dict[str, str]]:
 
 def typical_year_weather(folder: str, cities) -> dict[str, pd.DataFrame]:
     """``{city: weather frame}`` read from the typical-year files in ``folder`` (.mos or .epw)."""
-    out = {}
-    for c in cities:
-        f = weather_file(folder, c)
-        out[c] = (read_mos if f.suffix == ".mos" else read_epw)(f, city=c)
-    return out
+    return {c: read_typical_year(folder, c) for c in cities}

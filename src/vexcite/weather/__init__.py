@@ -26,8 +26,8 @@ from vexcite.weather.cities import CITIES, city_info, city_table, monthly_climat
 from vexcite.weather.frames import (IRRADIANCE_MAX, REFERENCE_YEAR, SECONDS_PER_YEAR, STEP_S, STEPS_PER_YEAR,
                                     T_OUT_RANGE, WEATHER_COLUMNS, check_period, check_timestamp, check_timestamps,
                                     check_weather_frame, interval_slopes, slice_weather, year_index, year_positions)
-from vexcite.weather.generator import (clear_synthetic_cache, lag1_autocorr, synthetic_hourly,
-                                       synthetic_weather)
+from vexcite.weather.generator import (WEATHER_REVISION, WEATHER_REVISIONS, check_revision, clear_synthetic_cache,
+                                       lag1_autocorr, synthetic_hourly, synthetic_weather)
 from vexcite.weather.epw import MAX_FILLED_GAP_H, WeatherFileWarning, read_epw, write_epw
 from vexcite.weather.io import WeatherFileError, check_hourly_table, read_mos, weather_from_hourly, write_mos
 from vexcite.weather.solar import cor_g, cor_g_coefficients, facade_irradiance, solar_position
@@ -65,6 +65,9 @@ __all__ = [
     "write_mos",
     "write_epw",
     # generator
+    "WEATHER_REVISION",
+    "WEATHER_REVISIONS",
+    "check_revision",
     "synthetic_weather",
     "synthetic_hourly",
     "lag1_autocorr",

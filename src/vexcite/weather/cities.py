@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["CLIMATE_DIR", "CITIES", "city_table", "city_info", "check_city", "monthly_climate"]
+__all__ = ["CLIMATE_DIR", "CITIES", "city_table", "city_info", "check_city", "monthly_climate", "joint_climate"]
 
 #: Folder of the climate figures inside the installed package.
 CLIMATE_DIR = Path(__file__).resolve().parent.parent / "data" / "climate"
@@ -93,6 +93,39 @@ def monthly_climate(city: str) -> pd.DataFrame:
     ValueError
         If ``city`` is not one of :data:`CITIES`.
     """
+    return _rows_of(_monthly(), city)
+
+
+@functools.lru_cache(maxsize=None)
+def _joint() -> pd.DataFrame:
+    return pd.read_csv(CLIMATE_DIR / "monthly_joint.csv")
+
+
+def joint_climate(city: str) -> pd.DataFrame:
+    """How temperature and irradiance move together in one city, month by month (``monthly_joint.csv``,
+    see :mod:`vexcite.weather.joint_figures`).
+
+    Parameters
+    ----------
+    city : str
+        One of :data:`CITIES`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        12 rows, index ``month`` 1..12; columns ``T_kd_daily_anom_corr`` [-] (correlation of daily
+        temperature and daily clearness anomalies) and ``kd_daily_anom_lag1_autocorr`` [-], each within
+        the month.
+
+    Raises
+    ------
+    ValueError
+        If ``city`` is not one of :data:`CITIES`.
+    """
+    return _rows_of(_joint(), city)
+
+
+def _rows_of(table: pd.DataFrame, city: str) -> pd.DataFrame:
+    """The 12 monthly rows of ``city`` in a per-city-and-month table, indexed by month."""
     check_city(city)
-    m = _monthly()
-    return m[m.city == city].set_index("month").drop(columns="city")
+    return table[table.city == city].set_index("month").drop(columns="city")

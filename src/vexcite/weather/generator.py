@@ -16,12 +16,32 @@ import zlib
 import numpy as np
 import pandas as pd
 
-from vexcite.weather.cities import check_city, city_info, monthly_climate
+from vexcite.weather.cities import check_city, city_info, joint_climate, monthly_climate
 from vexcite.weather.frames import DAYS_IN_MONTH, MONTH_OF_DAY, REFERENCE_YEAR, SECONDS_PER_YEAR
 from vexcite.weather.io import weather_from_hourly
+from vexcite.weather.joint_draws import (DAILY_CLEARNESS_CONCENTRATION, DAILY_CLEARNESS_FLOOR, DIURNAL_CLEARNESS_GAIN,
+                                         clearness_noise, daily_clearness_scores,
+                                         temperature_noise)
 from vexcite.weather.solar import extraterrestrial_dni, solar_position
 
-__all__ = ["lag1_autocorr", "synthetic_hourly", "synthetic_weather", "clear_synthetic_cache"]
+__all__ = ["WEATHER_REVISION", "WEATHER_REVISIONS", "check_revision", "lag1_autocorr", "synthetic_hourly",
+           "synthetic_weather", "clear_synthetic_cache"]
+
+#: the generator's revisions: 1 draws temperature and clearness independently, every hour of a day with
+#: the day's clearness; 2 draws the day's clearness jointly with its temperature and the day before,
+#: and adds weather within the day (temperature noise, hour-to-hour clearness), with no hour brighter
+#: than 1.1 times clear sky (see :mod:`vexcite.weather.joint_draws`)
+WEATHER_REVISIONS = (1, 2)
+#: the revision a caller gets by default (a profile names its own, so its results keep their weather)
+WEATHER_REVISION = 2
+
+
+def check_revision(revision) -> int:
+    """``revision`` if it is one of :data:`WEATHER_REVISIONS`, else a ValueError naming them."""
+    if isinstance(revision, bool) or not isinstance(revision, (int, np.integer)) or revision not in WEATHER_REVISIONS:
+        raise ValueError(f"revision must be one of the weather generator's revisions {list(WEATHER_REVISIONS)}, "
+                         f"got {revision!r}")
+    return int(revision)
 
 
 def lag1_autocorr(x: np.ndarray) -> float:
@@ -132,6 +152,18 @@ def _erbs_dhi(ghi: np.ndarray, zen: np.ndarray, ext: np.ndarray) -> np.ndarray:
 
 _KAPPA = 4.0
 _CMAX = 1.05
+#: revision 2: no hour brighter than this times its clear-sky GHI (Ineichen, Linke turbidity 3)
+_CLEAR_SKY_CAP = 1.1
+
+
+def _capped_to_mean(g, g_cs, t_ghi):
+    """``g`` scaled to the mean ``t_ghi`` with no hour above ``_CLEAR_SKY_CAP * g_cs`` (the capped hours'
+    shortfall moved to the others by a few fixed-point steps)."""
+    cap = _CLEAR_SKY_CAP * g_cs
+    out = g
+    for _ in range(6):
+        out = np.minimum(out * (t_ghi / max(out.mean(), 1e-12)), cap)
+    return out
 
 
 def _split(ghi, zen, ext, s):
@@ -142,6 +174,57 @@ def _split(ghi, zen, ext, s):
     return dhi, dni
 
 
+def _diffuse_scale(g, d_erbs, t_dhi):
+    """The scale ``s`` on the Erbs diffuse part (capped at GHI) whose mean is ``t_dhi`` (bisection)."""
+    lo, hi = 0.05, 5.0
+    for _ in range(30):
+        sm = 0.5 * (lo + hi)
+        if np.minimum(sm * d_erbs, g).mean() < t_dhi:
+            lo = sm
+        else:
+            hi = sm
+    return 0.5 * (lo + hi)
+
+
+def _fit_month_joint(u_day, dsel, g_cs, zen, ext, e_h, t_ghi, t_dhi, t_dni):
+    """Revision 2: hourly GHI, DHI, DNI of one month that reproduce its GHI, DHI and DNI figures.
+
+    The days' clearness is ``u_day`` (uniform scores) through a Beta law of the month's mean clearness
+    and concentration :data:`~vexcite.weather.joint_draws.DAILY_CLEARNESS_CONCENTRATION`; each hour
+    adds ``w q(c) e_h`` (``e_h``: the hourly noise, zero mean over each day's daylight; ``q(c) =
+    4 c (1 - c)``, so very clear and very overcast days stay even), clipped to [0.02, 1.1]; the month is
+    scaled to the GHI figure with no hour above :data:`_CLEAR_SKY_CAP` times clear sky, the Erbs diffuse
+    part scaled to the DHI figure, and ``w`` solved in [0, 1] so that the DNI figure holds (or the
+    closest end is taken). Sunny spells within a day, not a wider spread of whole days, carry the
+    month's direct light.
+    """
+    from scipy.stats import beta
+
+    lo_c, hi_c = DAILY_CLEARNESS_FLOOR, _CLEAR_SKY_CAP
+    mu = float(np.clip((t_ghi / max(g_cs.mean(), 1e-9) - lo_c) / (hi_c - lo_c), 0.03, 0.9))
+    k = DAILY_CLEARNESS_CONCENTRATION
+    c_h = (lo_c + (hi_c - lo_c) * beta.ppf(u_day, mu * k, (1.0 - mu) * k))[dsel]
+    q = np.clip(4.0 * c_h * (1.0 - c_h), 0.0, 1.0)
+
+    def split_for(w):
+        g = _capped_to_mean(np.clip(c_h + w * q * e_h, 0.02, _CLEAR_SKY_CAP) * g_cs, g_cs, t_ghi)
+        dhi, dni = _split(g, zen, ext, _diffuse_scale(g, _erbs_dhi(g, zen, ext), t_dhi))
+        return g, dhi, dni
+
+    lo, hi = 0.0, 1.0
+    f_lo, f_hi = split_for(lo)[2].mean() - t_dni, split_for(hi)[2].mean() - t_dni
+    if f_lo * f_hi > 0:
+        return split_for(lo if abs(f_lo) < abs(f_hi) else hi)
+    for _ in range(25):
+        mid = 0.5 * (lo + hi)
+        f = split_for(mid)[2].mean() - t_dni
+        if (f < 0) == (f_lo < 0):
+            lo, f_lo = mid, f
+        else:
+            hi = mid
+    return split_for(0.5 * (lo + hi))
+
+
 def _fit_month(c_day, dsel, g_cs, zen, ext, t_ghi, t_dhi, t_dni):
     """Hourly GHI, DHI, DNI of one month that reproduce the monthly GHI, DHI and DNI figures.
 
@@ -149,7 +232,7 @@ def _fit_month(c_day, dsel, g_cs, zen, ext, t_ghi, t_dhi, t_dni):
     scaled by ``lam`` (clipped to [0.02, 1.05]) and the month rescaled to the GHI figure; the Erbs
     diffuse part is scaled by ``s`` (capped at GHI). For each ``lam``, ``s`` is solved so that the
     DHI figure holds; ``lam`` is solved so that the DNI figure holds (or the closest end of
-    [0, 3] is taken). Both solves are bisections.
+    [0, 3] is taken). Both solves are bisections (revision 1).
     """
     cm = c_day.mean()
 
@@ -158,19 +241,9 @@ def _fit_month(c_day, dsel, g_cs, zen, ext, t_ghi, t_dhi, t_dni):
         g = c[dsel] * g_cs
         return g * (t_ghi / max(g.mean(), 1e-12))
 
-    def solve_s(g, d_erbs):
-        lo, hi = 0.05, 5.0
-        for _ in range(30):
-            sm = 0.5 * (lo + hi)
-            if np.minimum(sm * d_erbs, g).mean() < t_dhi:
-                lo = sm
-            else:
-                hi = sm
-        return 0.5 * (lo + hi)
-
     def dni_for(lam):
         g = ghi_for(lam)
-        sm = solve_s(g, _erbs_dhi(g, zen, ext))
+        sm = _diffuse_scale(g, _erbs_dhi(g, zen, ext), t_dhi)
         dhi, dni = _split(g, zen, ext, sm)
         return g, dhi, dni
 
@@ -217,6 +290,47 @@ def _diurnal_shape(h_min: int = 6, h_max: int = 14) -> tuple[np.ndarray, np.ndar
     return np.maximum(f, 0.0), np.minimum(f, 0.0)
 
 
+def _hourly_temperature(daily: np.ndarray, clim: pd.DataFrame, noise, amplitude) -> np.ndarray:
+    """Hourly temperature (8760,) through the daily means ``daily`` with the diurnal cycle matching the
+    figures' mean daily minimum and maximum, ``noise`` ((365, 24) or None) included in that match and
+    each day's cycle scaled by ``amplitude`` ((365,) of mean about 1, or None)."""
+    base = _mean_preserving_curve(daily).reshape(365, 24)
+    pos, neg = _diurnal_shape()
+    P, Q = pos.mean(), neg.mean()
+    up_t = (clim["T_daily_max_mean_C"] - clim["T_mean_C"]).to_numpy()
+    dn_t = (clim["T_mean_C"] - clim["T_daily_min_mean_C"]).to_numpy()
+    up, dn = up_t.copy(), dn_t.copy()
+    for _ in range(3):
+        # alpha - (alpha P + beta Q) = up ; -beta - (alpha P + beta Q) = -dn
+        A = np.array([[1 - P, -Q], [-P, -1 - Q]])
+        ab = np.array([np.linalg.solve(A, [u_, -d_]) for u_, d_ in zip(up, dn)])
+        al, be = ab[:, 0][MONTH_OF_DAY], ab[:, 1][MONTH_OF_DAY]
+        diurnal = al[:, None] * pos[None, :] + be[:, None] * neg[None, :]
+        if amplitude is not None:
+            diurnal = diurnal * amplitude[:, None]
+        diurnal -= diurnal.mean(axis=1, keepdims=True)
+        T = base + diurnal if noise is None else base + diurnal + noise
+        got_up = np.array([(T.max(1) - daily)[MONTH_OF_DAY == m].mean() for m in range(12)])
+        got_dn = np.array([(daily - T.min(1))[MONTH_OF_DAY == m].mean() for m in range(12)])
+        up = np.maximum(up + (up_t - got_up), 0.1)
+        dn = np.maximum(dn + (dn_t - got_dn), 0.1)
+    return T.ravel()
+
+
+def _joint_daily_scores(city: str, clim: pd.DataFrame, daily: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Revision 2: the days' clearness as uniform scores (365,), drawn through normal scores correlated
+    with the days' temperature anomalies and with the day before (the city's joint figures)."""
+    from scipy.stats import norm
+
+    joint = joint_climate(city)
+    mean = clim["T_mean_C"].to_numpy()[MONTH_OF_DAY]
+    sd = clim["T_dailymean_std_K"].to_numpy()[MONTH_OF_DAY]
+    z = daily_clearness_scores(rng, (daily - mean) / sd, joint["T_kd_daily_anom_corr"].to_numpy()[MONTH_OF_DAY],
+                               joint["kd_daily_anom_lag1_autocorr"].to_numpy()[MONTH_OF_DAY],
+                               clim["T_dailymean_anom_lag1_autocorr"].to_numpy()[MONTH_OF_DAY])
+    return norm.cdf(z)
+
+
 def _rng_for(city: str, year: int, seed: int) -> np.random.Generator:
     if not isinstance(year, (int, np.integer)) or year < 0:
         raise ValueError(f"year must be a non-negative integer (weather-year index), got {year!r}")
@@ -225,7 +339,7 @@ def _rng_for(city: str, year: int, seed: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(city.encode()), int(year)])
 
 
-def synthetic_hourly(city: str, year: int = 0, seed: int = 0) -> pd.DataFrame:
+def synthetic_hourly(city: str, year: int = 0, seed: int = 0, revision: int = WEATHER_REVISION) -> pd.DataFrame:
     """Hourly weather table (8760 rows, the reference reader's layout) generated for ``city``.
 
     Weather year ``year`` of city ``city`` is a pure function of ``(city, year, seed)``. The
@@ -239,8 +353,13 @@ def synthetic_hourly(city: str, year: int = 0, seed: int = 0) -> pd.DataFrame:
     - A continuous hourly curve through the daily means (mean-preserving, piecewise linear) plus a
       skewed diurnal cycle (minimum 06:00, maximum 14:00) whose amplitudes are set so that the mean
       daily minimum and maximum match the figures (fixed-point corrections for the day-to-day drift).
+    - Revision 2 (the default) adds within-day weather, an hourly AR(1) temperature noise whose daily
+      means are removed (:func:`~vexcite.weather.joint_draws.temperature_noise`); revision 1 has none.
     - Irradiance: Ineichen clear-sky GHI (Linke turbidity 3) times a daily clearness index drawn
-      from a Beta(2, 2) law; per month, the clearness spread and a scale on the Erbs (1982) diffuse
+      from a Beta(2, 2) law (revision 1: independently day by day; revision 2: through scores
+      correlated with the day's temperature anomaly and with the day before, as the city's joint
+      figures say, and varying from hour to hour within the day, no hour above 1.1 times clear sky,
+      see :mod:`~vexcite.weather.joint_draws`); per month, the clearness spread and a scale on the Erbs (1982) diffuse
       fraction are solved so that the month's mean GHI, DHI and DNI equal the figures (see
       :func:`_fit_month`); DNI = (GHI - DHI) / cos z. Each generated month therefore has the
       figures' irradiance means; the day-to-day sequence of clear and overcast days is random.
@@ -253,6 +372,9 @@ def synthetic_hourly(city: str, year: int = 0, seed: int = 0) -> pd.DataFrame:
         Index of the weather year (non-negative).
     seed : int, default 0
         Base seed of the generator (non-negative).
+    revision : int, default :data:`WEATHER_REVISION`
+        The generator's revision (:data:`WEATHER_REVISIONS`): a results' weather is a pure function
+        of ``(city, year, seed, revision)``.
 
     Returns
     -------
@@ -265,9 +387,11 @@ def synthetic_hourly(city: str, year: int = 0, seed: int = 0) -> pd.DataFrame:
     Raises
     ------
     ValueError
-        If ``city`` is unknown, or ``year`` or ``seed`` is not a non-negative integer.
+        If ``city`` is unknown, ``year`` or ``seed`` is not a non-negative integer, or ``revision``
+        is not one of :data:`WEATHER_REVISIONS`.
     """
     check_city(city)
+    check_revision(revision)
     rng = _rng_for(city, year, seed)
     clim = monthly_climate(city)
     # --- daily mean temperature: one persistent segment per month, exact mean and std
@@ -280,57 +404,56 @@ def synthetic_hourly(city: str, year: int = 0, seed: int = 0) -> pd.DataFrame:
         a = a - a.mean()
         a = a / a.std(ddof=1) * row["T_dailymean_std_K"]
         daily[sel] = row["T_mean_C"] + a
-    base = _mean_preserving_curve(daily).reshape(365, 24)
-    pos, neg = _diurnal_shape()
-    P, Q = pos.mean(), neg.mean()
-    up_t = (clim["T_daily_max_mean_C"] - clim["T_mean_C"]).to_numpy()
-    dn_t = (clim["T_mean_C"] - clim["T_daily_min_mean_C"]).to_numpy()
-    up, dn = up_t.copy(), dn_t.copy()
-    for _ in range(3):
-        # alpha - (alpha P + beta Q) = up ; -beta - (alpha P + beta Q) = -dn
-        A = np.array([[1 - P, -Q], [-P, -1 - Q]])
-        ab = np.array([np.linalg.solve(A, [u_, -d_]) for u_, d_ in zip(up, dn)])
-        al, be = ab[:, 0][MONTH_OF_DAY], ab[:, 1][MONTH_OF_DAY]
-        diurnal = al[:, None] * pos[None, :] + be[:, None] * neg[None, :]
-        diurnal -= diurnal.mean(axis=1, keepdims=True)
-        T = base + diurnal
-        got_up = np.array([(T.max(1) - daily)[MONTH_OF_DAY == m].mean() for m in range(12)])
-        got_dn = np.array([(daily - T.min(1))[MONTH_OF_DAY == m].mean() for m in range(12)])
-        up = np.maximum(up + (up_t - got_up), 0.1)
-        dn = np.maximum(dn + (dn_t - got_dn), 0.1)
-    T = T.ravel()
+    noise, amplitude = None, None
+    if revision >= 2:  # clearness drawn with the day's temperature and the day before; weather within the day
+        u = _joint_daily_scores(city, clim, daily, rng)
+        noise = temperature_noise(rng, _mean_preserving_curve)
+        amplitude = 1.0 + DIURNAL_CLEARNESS_GAIN * (2.0 * u - 1.0)
+        eps = clearness_noise(rng)
+    T = _hourly_temperature(daily, clim, noise, amplitude)
     # --- irradiance
     ghi_cs, zen, doy, ext = _hourly_solar(city)
-    c = _CMAX * rng.beta(_KAPPA * 0.5, _KAPPA * 0.5, size=365)  # spread shape; mean set per month
     hour_day = np.clip(doy - 1, 0, 364)
     hour_month = MONTH_OF_DAY[hour_day]
+    if revision < 2:
+        c = _CMAX * rng.beta(_KAPPA * 0.5, _KAPPA * 0.5, size=365)  # spread shape; mean set per month
     ghi, dhi, dni = (np.zeros(8760) for _ in range(3))
     for m in range(12):
         sel = hour_month == m
         days = hour_day[sel]
         row = clim.loc[m + 1]
-        g, d, n = _fit_month(c[days.min():days.max() + 1], days - days.min(), ghi_cs[sel], zen[sel],
-                             ext[sel], row["GHI_mean_Wm2"], row["DHI_mean_Wm2"], row["DNI_mean_Wm2"])
+        figures = (row["GHI_mean_Wm2"], row["DHI_mean_Wm2"], row["DNI_mean_Wm2"])
+        d_m = days - days.min()
+        if revision >= 2:  # the noise moves light within a day, not between days: zero mean over its daylight
+            lit = ghi_cs[sel] > 0
+            n_lit = np.maximum(np.bincount(d_m, lit), 1)
+            e_m = np.where(lit, eps[sel] - (np.bincount(d_m, eps[sel] * lit) / n_lit)[d_m], 0.0)
+            g, d, n = _fit_month_joint(u[days.min():days.max() + 1], d_m, ghi_cs[sel], zen[sel], ext[sel], e_m,
+                                       *figures)
+        else:
+            g, d, n = _fit_month(c[days.min():days.max() + 1], d_m, ghi_cs[sel], zen[sel], ext[sel], *figures)
         ghi[sel], dhi[sel], dni[sel] = g, d, n
     return pd.DataFrame({"time": 3600.0 * np.arange(8760), "T_out": T, "Q_glo": ghi,
                          "Q_dir": dni, "Q_dif": dhi})
 
 
 @functools.lru_cache(maxsize=64)
-def _synthetic_cached(city: str, year: int, seed: int, ref_year: int) -> pd.DataFrame:
+def _synthetic_cached(city: str, year: int, seed: int, ref_year: int, revision: int) -> pd.DataFrame:
     info = city_info(city)
-    table = synthetic_hourly(city, year, seed)
+    table = synthetic_hourly(city, year, seed, revision)
+    tag = "" if revision == 1 else f", revision={revision}"
     return weather_from_hourly(table, city=city, lat=info["lat"], lon=info["lon"],
                                utc_offset=info["utc_offset_h"], altitude=info["alt_m"],
-                               year=ref_year, source=f"synthetic(city={city}, year={year}, seed={seed})")
+                               year=ref_year, source=f"synthetic(city={city}, year={year}, seed={seed}{tag})")
 
 
-def synthetic_weather(city: str, year: int = 0, seed: int = 0, *, ref_year: int = REFERENCE_YEAR) -> pd.DataFrame:
+def synthetic_weather(city: str, year: int = 0, seed: int = 0, *, ref_year: int = REFERENCE_YEAR,
+                      revision: int = WEATHER_REVISION) -> pd.DataFrame:
     """A generated 15-min weather year for ``city``.
 
     The hourly table of :func:`synthetic_hourly`, read as the reference FMU reads a weather table
     (:func:`~vexcite.weather.io.weather_from_hourly`). Results are cached per
-    ``(city, year, seed, ref_year)``; every call returns a fresh copy.
+    ``(city, year, seed, ref_year, revision)``; every call returns a fresh copy.
 
     Parameters
     ----------
@@ -344,6 +467,8 @@ def synthetic_weather(city: str, year: int = 0, seed: int = 0, *, ref_year: int 
         ``(city, year, seed)``.
     ref_year : int, default :data:`~vexcite.weather.frames.REFERENCE_YEAR`
         Calendar year of the timestamps (non-leap; default 2025).
+    revision : int, default :data:`WEATHER_REVISION`
+        The generator's revision (:data:`WEATHER_REVISIONS`); see :func:`synthetic_hourly`.
 
     Returns
     -------
@@ -367,8 +492,9 @@ def synthetic_weather(city: str, year: int = 0, seed: int = 0, *, ref_year: int 
     """
     check_city(city)
     _rng_for(city, year, seed)  # validates year and seed
-    out = _synthetic_cached(city, int(year), int(seed), int(ref_year)).copy()
-    out.attrs = dict(_synthetic_cached(city, int(year), int(seed), int(ref_year)).attrs)
+    key = (city, int(year), int(seed), int(ref_year), check_revision(revision))
+    out = _synthetic_cached(*key).copy()
+    out.attrs = dict(_synthetic_cached(*key).attrs)
     return out
 
 

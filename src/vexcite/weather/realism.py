@@ -32,7 +32,7 @@ import pandas as pd
 from vexcite.weather.cities import CITIES
 from vexcite.weather.frames import check_weather_frame
 
-__all__ = ["WINTER_MONTHS", "RealismStatistic", "STATISTICS", "winter_statistics", "realism_table",
+__all__ = ["WINTER_MONTHS", "RealismStatistic", "STATISTICS", "NAMED_EXCEPTIONS", "hourly_sky", "winter_statistics", "realism_table",
            "typical_year_statistics", "COMMITTED_STATISTICS"]
 
 #: the months of the heating season the statistics are computed over
@@ -103,6 +103,29 @@ STATISTICS: tuple[RealismStatistic, ...] = (
 )
 
 
+#: why the generator's current revision may miss a statistic in some cities (statistic key -> reason): a
+#: miss outside these statistics has no named reason, and a test refuses it
+NAMED_EXCEPTIONS: dict[str, str] = {
+    "acf_24h": "The generator is fitted to each month's lag-1 persistence of the daily mean; the persistence at "
+               "longer lags follows from its model, while a typical-year file may lose it faster or keep it "
+               "longer with the same lag-1.",
+    "acf_72h": "As at 24 h: only the lag-1 persistence of the daily mean is a figure of the generator.",
+    "cold_spell_days": "A typical-year winter holds a handful of cold spells; the generator, matched to the monthly "
+                       "means, spreads and persistence, does not know how the frost days of a city group into "
+                       "spells.",
+    "kd_p10": "One law of daily clearness serves every city (a Beta law on [0.12, 1.1] around the month's mean); "
+              "a city's overcast and clear days can sit further apart or closer together than it puts them.",
+    "kd_p50": "As for the 10th percentile: one law of daily clearness for every city.",
+    "kd_p90": "As for the 10th percentile: one law of daily clearness for every city.",
+    "above_clear_pct": "The share of hours above the clear sky depends on each station's winter turbidity; the "
+                       "clear sky here has one Linke turbidity (3) everywhere, and no figure of the generator "
+                       "carries a station's.",
+    "corr_T_ghi": "The generator draws each month with that month's own correlation; where a typical year's winter "
+                  "months disagree (Munich: -0.10 in January, -0.60 in February), the pooled winter weighs the "
+                  "month with the larger spread.",
+}
+
+
 @functools.lru_cache(maxsize=32)
 def _sky(lat: float, lon: float, utc_offset: float, altitude: float, year: int) -> tuple[np.ndarray, np.ndarray]:
     """Hour means of the clear-sky GHI (Ineichen, Linke turbidity 3) and of the extraterrestrial
@@ -117,6 +140,15 @@ def _sky(lat: float, lon: float, utc_offset: float, altitude: float, year: int) 
     ext = pvlib.irradiance.get_extra_radiation(times).to_numpy() * np.maximum(np.cos(np.radians(zen)), 0.0)
     ghi_cs = np.nan_to_num(cs["ghi"].to_numpy(), nan=0.0)
     return ghi_cs.reshape(8760, 4).mean(1), ext.reshape(8760, 4).mean(1)
+
+
+def hourly_sky(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Hour means of the clear-sky GHI (Ineichen, Linke turbidity 3) and of the extraterrestrial horizontal
+    irradiance [W/m2], (8760,) each, at the place of the weather frame ``frame`` (its ``attrs`` ``lat``,
+    ``lon``, ``utc_offset`` and, optionally, ``altitude``) in its year, local standard time."""
+    a = frame.attrs
+    return _sky(float(a["lat"]), float(a["lon"]), float(a["utc_offset"]), float(a.get("altitude", 0.0)),
+                int(frame.index[0].year))
 
 
 def _blocks(months: np.ndarray, wanted: tuple[int, ...]) -> list[np.ndarray]:
@@ -177,8 +209,7 @@ def winter_statistics(frame: pd.DataFrame, months: tuple[int, ...] = WINTER_MONT
     a = frame.attrs
     hourly = frame[["T_out", "Q_glo", "Q_dif"]].to_numpy(float).reshape(8760, 4, 3).mean(1)
     T, ghi, dhi = hourly[:, 0], hourly[:, 1], hourly[:, 2]
-    ghi_cs, ext = _sky(float(a["lat"]), float(a["lon"]), float(a["utc_offset"]), float(a.get("altitude", 0.0)),
-                       int(frame.index[0].year))
+    ghi_cs, ext = hourly_sky(frame)
     month_h = frame.index.month.to_numpy()[::4]
     month_d = month_h[::24]
     h_blocks, d_blocks = _blocks(month_h, months), _blocks(month_d, months)
@@ -280,24 +311,14 @@ def typical_year_statistics(folder: str | Path | None = None) -> pd.DataFrame:
     FileNotFoundError
         ``folder`` is not a folder or lacks a city's file.
     """
-    from vexcite.weather.epw import read_epw
-    from vexcite.weather.io import read_mos
+    from vexcite.weather.folders import read_typical_year
 
     if folder is None:
         out = pd.read_csv(COMMITTED_STATISTICS)
         out.attrs["source"] = f"the committed statistics of the typical-year files ({COMMITTED_STATISTICS.name})"
         return out
     d = Path(folder)
-    if not d.is_dir():
-        raise FileNotFoundError(f"folder={str(folder)!r} is not a folder of typical-year files")
-    rows = []
-    for city in CITIES:
-        files = [d / f"{city}{suffix}" for suffix in (".mos", ".epw") if (d / f"{city}{suffix}").is_file()]
-        if not files:
-            raise FileNotFoundError(f"folder={str(folder)!r} has no typical-year file for {city} "
-                                    f"({city}.mos or {city}.epw)")
-        frame = (read_mos if files[0].suffix == ".mos" else read_epw)(files[0], city=city)
-        rows.append({"city": city, **winter_statistics(frame)})
+    rows = [{"city": city, **winter_statistics(read_typical_year(d, city))} for city in CITIES]
     out = pd.DataFrame(rows)
     out.attrs["source"] = f"the typical-year files in {d}"
     return out
