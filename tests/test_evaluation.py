@@ -62,3 +62,24 @@ def test_boptest_kpis_of_a_closed_loop(bldg_A, bldg_C, weather_AC):
     assert kpis(part, [bldg_A, bldg_C]).time_rat.iloc[0] == pytest.approx(twice.seconds.mean() / 4 / 900)
     with pytest.raises(ValueError, match="the run's 2 buildings"):
         kpis(res, [bldg_A])
+
+
+def test_a_comparison_states_the_median_the_worst_target_and_the_wins():
+    """Two controllers on 5 targets where one target fails: the mean is pulled by it, the median is not,
+    the worst target is named, and the wins count targets (seed means)."""
+    from vexcite.evaluation import compare
+
+    bench = np.array([100.0, 100.0, 100.0, 100.0, 100.0])
+    model = np.array([90.0, 95.0, 92.0, 98.0, 300.0])  # T4's closed loop fails
+    c = compare(bench, model, ids=["T0", "T1", "T2", "T3", "T4"])
+    assert c.improvement == pytest.approx((500 - 675) / 500)
+    assert c.median == pytest.approx(0.05) and c.worst_target == "T4" and c.worst == pytest.approx(-2.0)
+    assert (c.wins, c.targets, c.seeds) == (4, 5, 1) and c.low <= c.improvement <= c.high
+    seeds = np.stack([model, model - 2.0], axis=1)
+    cs = compare(bench, seeds)
+    assert cs.seeds == 2 and cs.worst_target == 4 and cs.median == pytest.approx(0.06)
+    assert "cheaper on 4 of 5 targets (2 seeds)" in cs.text("MLP", "PI")
+    with pytest.raises(ValueError, match="ids must name the 5 targets"):
+        compare(bench, model, ids=["T0"])
+    with pytest.raises(ValueError, match="bench must be a cost > 0"):
+        compare(np.zeros(5), model)

@@ -12,6 +12,8 @@ Cost accounting (checked against the paper's baselines):
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import pandas as pd
 
@@ -19,6 +21,7 @@ from vexcite.checks import finite_array, integer, real_number
 from vexcite.mpc.objective import Weights
 
 __all__ = ["costs", "COST_COLUMNS", "cost_rows", "comfort_violations", "relative_improvement", "bootstrap_ci", "bootstrap_ci_seeds",
+           "Comparison", "compare",
            "prediction_mae", "prediction_bias", "prediction_errors", "torch_predict_fn"]
 
 #: the cost columns of the per-target rows (:func:`cost_rows`), in the tables' order
@@ -201,6 +204,73 @@ def bootstrap_ci_seeds(bench: np.ndarray, model: np.ndarray, n: int = 2000, seed
     r = (b - m) / b
     q = (1 - level) / 2
     return relative_improvement(bench.mean(), model.mean()), float(np.quantile(r, q)), float(np.quantile(r, 1 - q))
+
+
+class Comparison(NamedTuple):
+    """Two controllers compared on the same targets, so that a few failed closed loops cannot decide it
+    (:func:`compare`). Improvements are ``(bench - model) / bench``: positive where ``model`` is cheaper."""
+
+    #: the relative improvement of the means over targets (and seeds) [-], and its bootstrap interval
+    improvement: float
+    low: float
+    high: float
+    #: the median over targets of each target's relative improvement [-]
+    median: float
+    #: the target where ``model`` does worst against ``bench``, and its relative improvement [-]
+    worst_target: object
+    worst: float
+    #: targets where ``model`` costs less than ``bench`` (its mean over seeds), of ``targets``
+    wins: int
+    targets: int
+    #: seeds of ``model`` (1 for one closed loop per target)
+    seeds: int
+
+    def text(self, model: str = "the model", bench: str = "the benchmark") -> str:
+        """The comparison in one sentence, e.g. for a chapter's verdicts."""
+        return (f"{model} against {bench}: {100 * self.improvement:+.1f} % (95 % interval {100 * self.low:+.1f} to "
+                f"{100 * self.high:+.1f} %), median target {100 * self.median:+.1f} %, worst target "
+                f"{self.worst_target} at {100 * self.worst:+.1f} %, cheaper on {self.wins} of {self.targets} targets"
+                + (f" ({self.seeds} seeds)" if self.seeds > 1 else ""))
+
+
+def compare(bench, model, ids=None, n: int = 2000, seed: int = 0, level: float = 0.95) -> Comparison:
+    """Compare ``model`` with ``bench`` on the same targets: mean with its interval, median, worst, wins.
+
+    Parameters
+    ----------
+    bench, model : array (targets,) or (targets, seeds)
+        Cost per target [-] (and per seed), the same targets in the same rows (paired).
+    ids : sequence, optional
+        The targets' names (default: their row numbers), for :attr:`Comparison.worst_target`.
+    n, seed, level
+        As for :func:`bootstrap_ci_seeds` (the interval resamples targets and seeds together).
+
+    Returns
+    -------
+    Comparison
+        The relative improvement ``(bench - model) / bench`` of the means with its interval; per target
+        (each side's mean over its seeds): the median and the worst relative improvement, and how many
+        targets ``model`` wins.
+
+    Raises
+    ------
+    ValueError
+        Costs of other shapes, not finite, or a benchmark cost <= 0 on some target; ``ids`` of another
+        length.
+    """
+    b, m = _check_bootstrap(bench, model, n, seed, level)
+    b_t = b.mean(axis=1) if b.ndim == 2 else b
+    m_t = m.mean(axis=1) if m.ndim == 2 else m
+    if np.any(b_t <= 0):
+        raise ValueError("bench must be a cost > 0 on every target (a relative improvement divides by it)")
+    est, lo, hi = bootstrap_ci_seeds(b, m, n=n, seed=seed, level=level)
+    ids = list(range(len(b_t))) if ids is None else list(ids)
+    if len(ids) != len(b_t):
+        raise ValueError(f"ids must name the {len(b_t)} targets, got {len(ids)}")
+    per = (b_t - m_t) / b_t
+    k = int(np.argmin(per))
+    return Comparison(est, lo, hi, float(np.median(per)), ids[k], float(per[k]), int((m_t < b_t).sum()), len(b_t),
+                      int(m.shape[1]) if m.ndim == 2 else 1)
 
 
 def prediction_mae(predict_fn, history: dict, k_from: int, k_to: int, lookback: int = 96,
