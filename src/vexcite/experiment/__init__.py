@@ -3,7 +3,8 @@
 This is the only part of the library that knows about profiles and files on disk. Its modules, in
 the order of the data flow:
 
-- :mod:`~vexcite.experiment.profiles`: the profiles (``smoke``, ``quick``, ``paper-mlp``, ``paper``) and their
+- :mod:`~vexcite.experiment.profiles`: the profiles (``smoke``, ``quick``, ``paper-mlp``, ``paper-mlp-typical``,
+  ``paper``) and their
   frozen settings: training and MPC plans, the appendix runs, chapter 10's levers, chapter 11;
 - :mod:`~vexcite.experiment.weather_files`: typical-year weather files of a profile's ``weather_dir``;
 - :mod:`~vexcite.experiment.store`: the artifact folder, :func:`artifact_key` (the one key rule)
@@ -15,6 +16,8 @@ the order of the data flow:
   the appendix runs);
 - :mod:`~vexcite.experiment.beyond` and :mod:`~vexcite.experiment.beyond_tables`: chapter 10;
 - :mod:`~vexcite.experiment.data_scale`: chapter 10's cost against the amount of training data;
+- :mod:`~vexcite.experiment.across_weather`: chapter 10's configurations trained in one weather and run in
+  another (the 2 x 2 table of generated and typical-year weather);
 - :mod:`~vexcite.experiment.evidence`: the measured evidence for a profile's reductions
   (``data/evidence/``, ``vexcite evidence``);
 - :mod:`~vexcite.experiment.recorded`: recorded runs of larger profiles (``data/recorded/``),
@@ -26,8 +29,9 @@ Every public name of these modules is available here: ``from vexcite import expe
 then ``ex.closed_loop(P, "pi")``.
 """
 
-from vexcite.experiment import (beyond, beyond_tables, controllers, data_scale, evidence, profiles, recorded,
-                                stages_loops, stages_models, store, timing, weather_files)
+from vexcite.experiment import (across_weather, beyond, beyond_tables, controllers, data_scale, evidence, profiles,
+                                recorded, stages_loops, stages_models, store, timing, weather_files)
+from vexcite.experiment.across_weather import *  # noqa: F401,F403
 from vexcite.experiment.beyond import *  # noqa: F401,F403
 from vexcite.experiment.beyond_tables import *  # noqa: F401,F403
 from vexcite.experiment.controllers import *  # noqa: F401,F403
@@ -42,5 +46,6 @@ from vexcite.experiment.timing import *  # noqa: F401,F403
 from vexcite.experiment.weather_files import *  # noqa: F401,F403
 
 __all__ = [*profiles.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
-           *stages_loops.__all__, *beyond.__all__, *beyond_tables.__all__, *data_scale.__all__,
+           *stages_loops.__all__, *beyond.__all__, *across_weather.__all__, *beyond_tables.__all__,
+           *data_scale.__all__,
            *recorded.__all__, *evidence.__all__, *timing.__all__]

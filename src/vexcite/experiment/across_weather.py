@@ -1,0 +1,127 @@
+"""Across weathers: zero-shot configurations trained in one weather and run on targets in another.
+
+The paper trains and evaluates on each city's typical-year file; the book's central numbers come from
+generated weather. Whether a model carries over is a question of its own: chapter 10's configurations
+(the paper-faithful MLP-ramp per seed, the best configuration's ensemble) trained on profile ``A``'s
+sources, run on profile ``B``'s targets in ``B``'s weather, beside ``B``'s own baselines. With two
+profiles that differ only in their weather this gives a 2 x 2 table (trained on each, run in each):
+:func:`across_weather_table`.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from vexcite.evaluation import compare, costs
+from vexcite.experiment.beyond import beyond_plan, config_label, lever_configurations, lever_controller, lever_loops
+from vexcite.experiment.controllers import controller_spec
+from vexcite.experiment.profiles import Profile, get_profile
+from vexcite.experiment.stages_loops import CopyJob, batched_loops, closed_loop, loop_path
+from vexcite.experiment.stages_models import DATA_SETTINGS, populations, target_weather
+
+__all__ = ["across_weather_loops", "across_weather_table", "BASELINES_ACROSS"]
+
+#: the baselines each run weather is compared with (names of :func:`vexcite.experiment.closed_loop`)
+BASELINES_ACROSS = ("oracle", "linear", "pi")
+
+
+def _weather_of(p: Profile) -> str:
+    return "typical-year files" if p.weather_dir is not None else f"generated (revision {p.weather_revision})"
+
+
+def _check_pair(trained: Profile, run: Profile, names) -> None:
+    """The two profiles must share the targets, the loop, chapter 10's optimiser and the levers named."""
+    differ = [k for k in ("n_targets", "target_seed", "loop") if getattr(trained, k) != getattr(run, k)]
+    if beyond_plan(trained) != beyond_plan(run):
+        differ.append("chapter 10's MPC plan")
+    if names is not None:
+        ours = {lv.name: lv for lv in run.beyond.levers}
+        theirs = {lv.name: lv for lv in trained.beyond.levers}
+        differ += [f"lever {n!r}" for n in names if n not in ours or n not in theirs or ours[n] != theirs[n]]
+    if differ:
+        raise ValueError(f"profiles {trained.name!r} and {run.name!r} must share their targets, loop, chapter 10 "
+                         f"optimiser and the levers compared to be compared across weathers; they differ in {differ}")
+
+
+def across_weather_loops(trained_on: str | Profile, run_on: str | Profile, names=None,
+                         progress: bool = True) -> dict[str, dict]:
+    """Closed loops of chapter 10's zero-shot configurations trained on ``trained_on``'s sources, run on
+    ``run_on``'s targets in its weather.
+
+    Parameters
+    ----------
+    trained_on, run_on : str or Profile
+        The profiles whose models and whose targets are used (the same profile: chapter 10's own loops,
+        run again under this stage's keys). They must share targets, loop and chapter 10 plan.
+    names : sequence of str, optional
+        Lever names of the profiles' chapter 10 (default: all zero-shot levers).
+
+    Returns
+    -------
+    dict
+        ``{lever name: {seed, or None for an ensemble: LoopResult}}``; the loops are stored under
+        ``run_on``'s artifacts, keyed by the models' files and the training profile's data settings,
+        and run in one batch.
+    """
+    pt, pr = get_profile(trained_on), get_profile(run_on)
+    _check_pair(pt, pr, names)
+    configs = lever_configurations(pt, names, progress=progress)
+    plan = beyond_plan(pr)
+    _, tgt = populations(pr)
+    jobs = [CopyJob(loop_path(pr, f"across-{config_label(c.seed)}", c.lever.settings(),
+                              [m.path.name for m in c.members], pt.settings(*DATA_SETTINGS), plan),
+                    f"{c.lever.name} {config_label(c.seed)}", c) for c in configs]
+    runs = batched_loops(jobs, lambda cs: lever_controller(pr, cs, name=f"trained on {pt.name}"), tgt,
+                         lambda: target_weather(pr), pr.loop, progress=progress,
+                         what=f"zero-shot MPCs trained on {pt.name}, run on {pr.name}")
+    out: dict[str, dict] = {}
+    for c, r in zip(configs, runs):
+        out.setdefault(c.lever.name, {})[c.seed] = r
+    return out
+
+
+def across_weather_table(first: str | Profile, second: str | Profile, names=None,
+                         progress: bool = True) -> pd.DataFrame:
+    """The 2 x 2 table: each configuration trained in each profile's weather and run in each, beside the
+    run weather's oracle, linear MPC and PI. A configuration run in its own weather is chapter 10's loop
+    (:func:`~vexcite.experiment.beyond.lever_loops`, stored already where chapter 10 ran); the crossed
+    cells are :func:`across_weather_loops`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (trained in, run in, configuration): ``trained_in``, ``run_in`` (the weathers, as text),
+        ``configuration`` (lever name; baselines by their label with ``trained_in`` "-"), ``runs`` (seeds,
+        or 1 for an ensemble or a baseline), ``cost`` (per target, mean over runs), and against the run
+        weather's oracle: ``above_oracle_pct`` with ``low``/``high`` (95 % interval over targets and seeds),
+        ``median_pct``, ``worst_target``, ``worst_pct``; against its PI: ``vs_pi_pct`` (positive: cheaper)
+        and ``wins_vs_pi`` (targets).
+    """
+    a, b = get_profile(first), get_profile(second)
+    rows = []
+    for run in (a, b):
+        base = {k: closed_loop(run, k, progress=progress) for k in BASELINES_ACROSS}
+        per = {k: costs(r.T, r.u2, r.T_low, r.T_up, run.loop.weights, ids=r.ids)["total"].to_numpy()
+               for k, r in base.items()}
+        ids = list(base["oracle"].ids)
+        for k in BASELINES_ACROSS:
+            rows.append(_row("-", _weather_of(run), controller_spec(k).label, per[k][:, None], per, ids))
+        for trained in (a, b):  # a model in its own weather: chapter 10's loops (the same models, targets, weather)
+            loops = (lever_loops(run, progress=progress, names=names) if trained is run
+                     else across_weather_loops(trained, run, names, progress=progress))
+            for lever, by_seed in loops.items():
+                tot = pd.DataFrame({s: costs(r.T, r.u2, r.T_low, r.T_up, run.loop.weights, ids=r.ids)["total"].to_numpy()
+                                    for s, r in by_seed.items()}).to_numpy()
+                rows.append(_row(_weather_of(trained), _weather_of(run), lever, tot, per, ids))
+    return pd.DataFrame(rows)
+
+
+def _row(trained: str, run: str, name: str, tot, per: dict, ids: list) -> dict:
+    """One row of :func:`across_weather_table`: ``tot`` (targets, runs) against the run weather's baselines."""
+    vs_oracle = compare(per["oracle"], tot, ids=ids)
+    vs_pi = compare(per["pi"], tot, ids=ids)
+    return {"trained_in": trained, "run_in": run, "configuration": name, "runs": int(tot.shape[1]),
+            "cost": float(tot.mean()), "above_oracle_pct": -100 * vs_oracle.improvement,
+            "low": -100 * vs_oracle.high, "high": -100 * vs_oracle.low, "median_pct": -100 * vs_oracle.median,
+            "worst_target": vs_oracle.worst_target, "worst_pct": -100 * vs_oracle.worst,
+            "vs_pi_pct": 100 * vs_pi.improvement, "wins_vs_pi": vs_pi.wins}
