@@ -25,7 +25,9 @@ def two_weathers(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("VEXCITE_ARTIFACTS", str(root / "store"))
     smoke = ex.get_profile("smoke")
-    typical = dataclasses.replace(smoke, name="smoke-typical", weather_dir=str(folder), typical_year=True)
+    levers = tuple(lv for lv in smoke.beyond.levers if lv.name in LEVERS)  # as paper-mlp-typical: two levers
+    typical = dataclasses.replace(smoke, name="smoke-typical", weather_dir=str(folder), typical_year=True,
+                                  beyond=dataclasses.replace(smoke.beyond, levers=levers))
     yield smoke, typical
     mp.undo()
 
@@ -54,3 +56,34 @@ def test_profiles_that_differ_in_more_than_their_weather_are_refused(two_weather
     other = dataclasses.replace(typical, n_targets=3)
     with pytest.raises(ValueError, match=r"differ in \['n_targets'\]"):
         across_weather_loops(smoke, other, names=LEVERS[:1], progress=False)
+
+
+def test_the_table_is_recorded_in_the_typical_year_bundle(two_weathers, tmp_path):
+    """``vexcite record --across-weathers``: the table goes into the typical-year profile's bundle, whose
+    manifest names the weather files, beside the counterpart's name."""
+    import json
+
+    from vexcite.experiment.record_parts import ACROSS_TABLE, record_across_weathers
+
+    smoke, typical = two_weathers
+    folder = record_across_weathers(typical, smoke, root=tmp_path, progress=False)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["tables"] == [ACROSS_TABLE] and set(manifest["weather_files"]) >= {"Munich", "Berlin"}
+    import pandas as pd
+
+    tab = pd.read_csv(folder / f"{ACROSS_TABLE}.csv")
+    assert len(tab) == 2 * 3 + 2 * 2 * len(LEVERS) and set(tab.counterpart) == {"smoke"}
+    with pytest.raises(ValueError, match="another profile"):
+        record_across_weathers(typical, typical, root=tmp_path, progress=False)
+
+
+def test_the_command_refuses_what_it_cannot_record(capsys):
+    from vexcite import cli
+
+    for argv, says in ((["record", "--profile", "smoke", "--across-weathers", "smoke"], "another profile"),
+                       (["record", "--profile", "smoke", "--across-weathers", "quick", "--chapters", "10"],
+                        "a recording of its own"),
+                       (["record", "--profile", "smoke", "--across-weathers", "nowhere"], "unknown profile")):
+        with pytest.raises(SystemExit) as e:
+            cli.main(argv)
+        assert e.value.code == 2 and says in capsys.readouterr().err

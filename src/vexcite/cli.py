@@ -418,6 +418,10 @@ def main(argv: list[str] | None = None) -> int:
             s.add_argument("--data-scale", nargs="+", type=int, default=None, metavar="STRIDE",
                            help="record only these strides of chapter 10's data-scale study (e.g. 16 8), "
                                 "beside the strides recorded before; the chapters are not run")
+            s.add_argument("--across-weathers", default=None, metavar="PROFILE",
+                           help="record the 2 x 2 table of chapter 10's levers trained and run in this profile's "
+                                "weather and in PROFILE's (e.g. --profile paper-mlp-typical --across-weathers "
+                                "paper-mlp); both stores under one VEXCITE_ARTIFACTS; the chapters are not run")
             s.add_argument("--levers", nargs="+", default=None, metavar="NAME",
                            help="record only these of chapter 10's configurations (lever names as in its table, "
                                 "or the control row's), beside those recorded before; the chapters are not run")
@@ -450,6 +454,17 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--address names a Ray cluster: use it with --executor ray")
     if a.cmd == "run":
         run_notebooks(a.profile, a.build_dir, a.only, executor=executor)
+    elif a.cmd == "record" and a.across_weathers is not None:
+        from vexcite.experiment.record_parts import record_across_weathers
+
+        if a.chapters or a.data_scale is not None or a.levers is not None or a.executor == "ray":
+            ap.error("--across-weathers is a recording of its own: leave out --chapters, --data-scale, --levers "
+                     "and --executor ray")
+        try:
+            get_profile(a.across_weathers).settings()
+            record_across_weathers(a.profile, a.across_weathers)
+        except ValueError as e:
+            ap.error(str(e))
     elif a.cmd == "record" and (a.data_scale is not None or a.levers is not None):
         from vexcite.experiment.record_parts import record_data_scale, record_levers
 

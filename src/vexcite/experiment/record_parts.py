@@ -9,7 +9,9 @@ diagnostics, with the baselines'), and each writes its rows into the profile's r
 once, beside the parts recorded before (possibly on another machine and at another commit: the
 manifest names the commit and date of every part, and the bundle's label says which parts are still
 missing). ``vexcite record --profile paper-mlp --data-scale 16 8`` and ``vexcite record --profile
-paper-mlp --levers NAME ...`` are the command lines for them.
+paper-mlp --levers NAME ...`` are the command lines for them. :func:`record_across_weathers` records
+the 2 x 2 table of a typical-year profile and its generated-weather counterpart (``vexcite record
+--profile paper-mlp-typical --across-weathers paper-mlp``) into the typical-year profile's bundle.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from vexcite.experiment.across_weather import across_weather_table
 from vexcite.experiment.beyond_tables import beyond_evaluation, beyond_selection, lever_summary
 from vexcite.experiment.data_scale import data_scale_evaluation, data_scale_strides
 from vexcite.experiment.executors import SequentialExecutor
@@ -28,7 +31,10 @@ from vexcite.experiment.work import data_scale_item, needed_items, work_items
 from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV
 
-__all__ = ["record_data_scale", "record_levers"]
+__all__ = ["record_data_scale", "record_levers", "record_across_weathers", "ACROSS_TABLE"]
+
+#: the bundle table of the 2 x 2 study across weathers (:func:`record_across_weathers`)
+ACROSS_TABLE = "ch10_across_weathers"
 
 
 def record_data_scale(profile: str | Profile, strides, executor=None, root: Path | None = None,
@@ -123,4 +129,50 @@ def record_levers(profile: str | Profile, configs, root: Path | None = None, pro
     if progress:
         print(f"[vexcite] recorded chapter 10's configurations {', '.join(map(repr, configs))} of profile "
               f"{p.name} in {folder}", flush=True)
+    return folder
+
+
+def record_across_weathers(profile: str | Profile, counterpart: str | Profile, root: Path | None = None,
+                           progress: bool = True) -> Path:
+    """Compute the 2 x 2 table across weathers and record it in ``profile``'s bundle.
+
+    ``profile``'s chapter 10 levers, trained on its sources and on ``counterpart``'s, run on both
+    profiles' targets (:func:`vexcite.experiment.across_weather.across_weather_table`), with both
+    profiles' stores under one artifact root (``VEXCITE_ARTIFACTS``): the models and loops either
+    chapter 10 stored are read, the rest computed.
+
+    Parameters
+    ----------
+    profile : str or Profile
+        The bundle's profile, e.g. ``"paper-mlp-typical"``.
+    counterpart : str or Profile
+        The profile in the other weather, e.g. ``"paper-mlp"``; it must share targets, loop, chapter
+        10's optimiser and ``profile``'s levers.
+    root : path, optional
+        The repository root whose ``data/recorded/`` receives the bundle (default: this checkout).
+    progress : bool
+        Show progress.
+
+    Returns
+    -------
+    Path
+        The bundle's folder.
+
+    Raises
+    ------
+    ValueError
+        If the two profiles differ in more than their weather (or are the same profile).
+    """
+    p, q = get_profile(profile), get_profile(counterpart)
+    if p.name == q.name:
+        raise ValueError(f"counterpart must be another profile than {p.name!r} (the other weather)")
+    names = [lv.name for lv in p.beyond.levers if not lv.finetune]
+    run_id = log_run(p, work_first=True)["run"]["id"]
+    with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id,
+                      CHAPTER_ENV: "10_beyond_the_paper"}):
+        table = across_weather_table(p, q, names=names, progress=progress)
+    folder = write_bundle(p, {ACROSS_TABLE: table.assign(counterpart=q.name)}, stage_seconds(p), run_pieces(p),
+                          root=root)
+    if progress:
+        print(f"[vexcite] recorded the table across weathers of {p.name} and {q.name} in {folder}", flush=True)
     return folder

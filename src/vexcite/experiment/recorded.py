@@ -43,10 +43,11 @@ RECORDED_TABLES: dict[str, tuple[str, ...]] = {
     "03_pretraining": ("ch03_training_summary", "ch03_training_per_seed", "ch03_response_test"),
     "05_zero_shot_mpc": ("table3_generalized_models", "ch05_per_target"),
     "07_benchmarks": ("table4_benchmarks", "ch07_improvements", "ch07_per_target"),
-    "10_beyond_the_paper": ("ch10_levers", "ch10_per_target", "ch10_data_scale"),
+    "10_beyond_the_paper": ("ch10_levers", "ch10_per_target", "ch10_data_scale", "ch10_across_weathers"),
 }
-#: tables only some profiles compute: name -> whether a profile computes it
-OPTIONAL_TABLES = {"ch10_data_scale": lambda p: p.data_scale is not None}
+#: tables only some profiles compute: name -> whether a profile computes it when its chapter runs (the
+#: table across weathers is written by ``vexcite record --across-weathers`` only)
+OPTIONAL_TABLES = {"ch10_data_scale": lambda p: p.data_scale is not None, "ch10_across_weathers": lambda p: False}
 
 
 @dataclass(frozen=True)
