@@ -73,6 +73,11 @@ def test_the_table_is_recorded_in_the_typical_year_bundle(two_weathers, tmp_path
 
     tab = pd.read_csv(folder / f"{ACROSS_TABLE}.csv")
     assert len(tab) == 2 * 3 + 2 * 2 * len(LEVERS) and set(tab.counterpart) == {"smoke"}
+    from vexcite.experiment.across_weather import across_weather_sentences
+
+    said = across_weather_sentences(tab)
+    assert len(said) == 2 * 2 * len(LEVERS) and all("above the oracle (95 % interval" in t for t in said)
+    assert sum("so the other weather's training costs" in t for t in said) == 2 * len(LEVERS)
     with pytest.raises(ValueError, match="another profile"):
         record_across_weathers(typical, typical, root=tmp_path, progress=False)
 

@@ -19,7 +19,7 @@ from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages_loops import CopyJob, batched_loops, closed_loop, loop_path
 from vexcite.experiment.stages_models import DATA_SETTINGS, populations, target_weather
 
-__all__ = ["across_weather_loops", "across_weather_table", "BASELINES_ACROSS"]
+__all__ = ["across_weather_loops", "across_weather_table", "across_weather_sentences", "BASELINES_ACROSS"]
 
 #: the baselines each run weather is compared with (names of :func:`vexcite.experiment.closed_loop`)
 BASELINES_ACROSS = ("oracle", "linear", "pi")
@@ -125,3 +125,23 @@ def _row(trained: str, run: str, name: str, tot, per: dict, ids: list) -> dict:
             "low": -100 * vs_oracle.high, "high": -100 * vs_oracle.low, "median_pct": -100 * vs_oracle.median,
             "worst_target": vs_oracle.worst_target, "worst_pct": -100 * vs_oracle.worst,
             "vs_pi_pct": 100 * vs_pi.improvement, "wins_vs_pi": vs_pi.wins}
+
+
+def across_weather_sentences(table: pd.DataFrame) -> list[str]:
+    """One sentence per cell of :func:`across_weather_table`'s table (a configuration trained in one weather
+    and run in one): its gap to the run weather's oracle with the interval, the median and worst target,
+    against PI, and what changes from the model's own weather (the diagonal) to the other."""
+    cells = table[table.trained_in != "-"]
+    own = {(r.configuration, r.run_in): r for r in cells.itertuples() if r.trained_in == r.run_in}
+    out = []
+    for r in cells.itertuples():
+        text = (f"{r.configuration}, trained on {r.trained_in} and run on {r.run_in} ({r.runs} run"
+                f"{'s' if r.runs > 1 else ''}): {r.above_oracle_pct:+.1f} % above the oracle (95 % interval "
+                f"{r.low:+.1f} to {r.high:+.1f} %), median target {r.median_pct:+.1f} %, worst {r.worst_target} "
+                f"at {r.worst_pct:+.1f} %; {r.vs_pi_pct:+.1f} % against PI, cheaper on {r.wins_vs_pi} targets")
+        home = own.get((r.configuration, r.run_in))
+        if home is not None and r.trained_in != r.run_in:
+            text += (f"; a model trained in the run weather itself is {home.above_oracle_pct:+.1f} % above the oracle, "
+                     f"so the other weather's training costs {r.above_oracle_pct - home.above_oracle_pct:+.1f} points")
+        out.append(text + ".")
+    return out
