@@ -21,8 +21,9 @@ pytestmark = pytest.mark.slow  # the smoke book: minutes; `pytest -m "not slow"`
 ROOT = Path(__file__).resolve().parents[2]
 #: figures (PNG outputs) and tables each chapter must show at least
 EXPECTED = {
-    "01_simulation_environment": {"figures": 5, "tables": 6,
-                                  "artifacts": ["ch01_reference_check.csv", "table1_buildings.csv",
+    "01_simulation_environment": {"figures": 5, "tables": 7,
+                                  "says": "City-statistics within their tolerance",
+                                  "artifacts": ["ch01_reference_check.csv", "table1_buildings.csv", "ch01_weather_realism.csv",
                                                 "ch01_fmu_parity.csv", "ch01_fmu_parity.png", "fmu/building_A.fmu",
                                                 "ch01_weather_deviation.csv", "ch01_step_response.png",
                                                 "ch01_nominal_power.png", "ch01_weather_check.png",
@@ -50,7 +51,7 @@ EXPECTED = {
                                   "appendixE_weekly.csv", "appendixD_mae.png", "appendixE_weekly.png"]},
     "09_performance": {"figures": 0, "tables": 3,
                        "artifacts": ["ch09_simulation.csv", "ch09_training.csv", "ch09_mpc_time.csv"]},
-    "10_beyond_the_paper": {"figures": 2, "tables": 3,
+    "10_beyond_the_paper": {"figures": 2, "tables": 3, "says": "trained in one, run in the other",
                             "artifacts": ["ch10_levers.csv", "ch10_gap_to_oracle.png", "ch10_per_target.csv",
                                           "ch10_architectures.csv", "ch10_data_scale.csv", "ch10_data_scale.png"]},
     "12_inhabited_house": {"figures": 3, "tables": 2,
