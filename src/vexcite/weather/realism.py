@@ -60,6 +60,8 @@ class RealismStatistic:
     tolerance: float
     #: whether ``tolerance`` is a fraction of the typical-year value (else in the statistic's unit)
     relative: bool = False
+    #: a short name for a table's row (default: ``label``)
+    short: str = ""
 
     def allowed(self, reference: float) -> float:
         """The allowed absolute difference from the typical-year value ``reference``."""
@@ -68,6 +70,11 @@ class RealismStatistic:
     def within(self, generated: float, reference: float) -> bool:
         """Whether ``generated`` (the generated years' mean) is within the tolerance of ``reference``."""
         return bool(abs(generated - reference) <= self.allowed(reference) + 1e-12)
+
+    @property
+    def row_name(self) -> str:
+        """The short name with its unit and tolerance, e.g. "hourly change sd [K] ± 15 %"."""
+        return f"{self.short or self.label}{f' [{self.unit}]' if self.unit and self.unit != '%' else ''} {self.tolerance_text}"
 
     @property
     def tolerance_text(self) -> str:
@@ -82,24 +89,26 @@ class RealismStatistic:
 #: the statistics and their tolerances: wide enough for one typical year's sampling spread, narrow enough
 #: that a generator off by a factor in a property that drives heating or its control fails
 STATISTICS: tuple[RealismStatistic, ...] = (
-    RealismStatistic("T_mean", "mean outdoor temperature", "degC", 0.5),
-    RealismStatistic("T_sd", "sd of the hourly temperature", "K", 0.15, relative=True),
-    RealismStatistic("dT_hour_sd", "sd of the hour-to-hour change", "K", 0.15, relative=True),
-    RealismStatistic("dT_day_sd", "sd of the day-to-day change of the daily mean", "K", 0.2, relative=True),
+    RealismStatistic("T_mean", "mean outdoor temperature", "degC", 0.5, short="T mean"),
+    RealismStatistic("T_sd", "sd of the hourly temperature", "K", 0.15, relative=True, short="T sd"),
+    RealismStatistic("dT_hour_sd", "sd of the hour-to-hour change", "K", 0.15, relative=True, short="hourly change sd"),
+    RealismStatistic("dT_day_sd", "sd of the day-to-day change of the daily mean", "K", 0.2, relative=True,
+                     short="daily change sd"),
     *(RealismStatistic(f"acf_{lag}h", f"autocorrelation of the hourly temperature at {lag} h", "",
-                       {1: 0.02, 24: 0.1, 72: 0.15}[lag]) for lag in ACF_LAGS_H),
+                       {1: 0.02, 24: 0.1, 72: 0.15}[lag], short=f"T autocorr. {lag} h") for lag in ACF_LAGS_H),
     RealismStatistic("cold_spell_days", "mean length of a cold spell (days with a daily mean below 0 degC)",
-                     "days", 1.0),
+                     "days", 1.0, short="cold spell"),
     RealismStatistic("ghi_day_change", "sd of the day-to-day change of daily irradiance / its mean", "",
-                     0.25, relative=True),
-    RealismStatistic("kd_p10", "daily clearness index, 10th percentile", "", 0.05),
-    RealismStatistic("kd_p50", "daily clearness index, median", "", 0.05),
-    RealismStatistic("kd_p90", "daily clearness index, 90th percentile", "", 0.05),
-    RealismStatistic("above_clear_pct", "daylight hours with GHI above clear sky", "%", 3.0),
-    RealismStatistic("ghi_max", "the brightest hour's GHI", "W/m2", 0.15, relative=True),
-    RealismStatistic("diffuse_fraction", "diffuse share of the global irradiance (DHI / GHI)", "", 0.05),
+                     0.25, relative=True, short="daily GHI change / mean"),
+    RealismStatistic("kd_p10", "daily clearness index, 10th percentile", "", 0.05, short="clearness p10"),
+    RealismStatistic("kd_p50", "daily clearness index, median", "", 0.05, short="clearness p50"),
+    RealismStatistic("kd_p90", "daily clearness index, 90th percentile", "", 0.05, short="clearness p90"),
+    RealismStatistic("above_clear_pct", "daylight hours with GHI above clear sky", "%", 3.0, short="above clear sky"),
+    RealismStatistic("ghi_max", "the brightest hour's GHI", "W/m2", 0.15, relative=True, short="brightest hour"),
+    RealismStatistic("diffuse_fraction", "diffuse share of the global irradiance (DHI / GHI)", "", 0.05,
+                     short="diffuse share"),
     RealismStatistic("corr_T_ghi", "correlation of daily temperature and daily irradiance (anomalies)", "",
-                     0.15),
+                     0.15, short="corr(T, GHI)"),
 )
 
 
@@ -261,7 +270,8 @@ def realism_table(reference: pd.DataFrame, generated: pd.DataFrame) -> pd.DataFr
     Returns
     -------
     pandas.DataFrame
-        One row per city and statistic: ``city``, ``statistic`` (its key), ``label``, ``unit``,
+        One row per city and statistic: ``city``, ``statistic`` (its key), ``label``, ``row`` (its
+        :attr:`RealismStatistic.row_name`), ``unit``,
         ``typical_year``, ``generated_mean``, ``generated_min``, ``generated_max``, ``tolerance``
         (as text), ``allowed`` (the allowed absolute difference) and ``within`` (bool).
 
@@ -283,7 +293,8 @@ def realism_table(reference: pd.DataFrame, generated: pd.DataFrame) -> pd.DataFr
     for city, g in generated.groupby("city", sort=False):
         for s in STATISTICS:
             r, v = float(ref.loc[city, s.key]), g[s.key].to_numpy(float)
-            rows.append({"city": city, "statistic": s.key, "label": s.label, "unit": s.unit, "typical_year": r,
+            rows.append({"city": city, "statistic": s.key, "label": s.label, "row": s.row_name, "unit": s.unit,
+                         "typical_year": r,
                          "generated_mean": float(v.mean()), "generated_min": float(v.min()),
                          "generated_max": float(v.max()), "tolerance": s.tolerance_text,
                          "allowed": s.allowed(r), "within": s.within(float(v.mean()), r)})
