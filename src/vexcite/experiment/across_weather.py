@@ -87,6 +87,16 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
     (:func:`~vexcite.experiment.beyond.lever_loops`, stored already where chapter 10 ran); the crossed
     cells are :func:`across_weather_loops`.
 
+    Parameters
+    ----------
+    first, second : str or Profile
+        Two profiles that differ only in their weather (e.g. ``paper-mlp-typical`` and ``paper-mlp``).
+    names : sequence of str, optional
+        The levers compared (default: every zero-shot lever of ``first``; a fine-tuned one uses the
+        target's data and is no zero-shot cell).
+    progress : bool
+        Show progress.
+
     Returns
     -------
     pandas.DataFrame
@@ -98,6 +108,8 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
         and ``wins_vs_pi`` (targets).
     """
     a, b = get_profile(first), get_profile(second)
+    if names is None:  # every zero-shot lever (fine-tuning uses the target's data: not a zero-shot cell)
+        names = [lv.name for lv in a.beyond.levers if not lv.finetune]
     rows = []
     for run in (a, b):
         base = {k: closed_loop(run, k, progress=progress) for k in BASELINES_ACROSS}
