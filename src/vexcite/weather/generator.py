@@ -5,7 +5,8 @@
 means, daily spread and persistence, irradiance means); :func:`synthetic_weather` reads it into a
 15-min weather frame through :func:`~vexcite.weather.io.weather_from_hourly`, so generated and
 real weather are handled identically downstream. Weather year ``year`` of ``city`` is a pure
-function of ``(city, year, seed)``. See the book's Methods page, *Weather*.
+function of ``(city, year, seed, revision)``; revision 2 (the default) adds the draws of
+:mod:`vexcite.weather.joint_draws` to revision 1. See the book's Methods page, *Weather*.
 """
 
 from __future__ import annotations
