@@ -29,11 +29,12 @@ Every public name of these modules is available here: ``from vexcite import expe
 then ``ex.closed_loop(P, "pi")``.
 """
 
-from vexcite.experiment import (across_weather, beyond, beyond_tables, controllers, data_scale, evidence, profiles,
-                                recorded, stages_loops, stages_models, store, timing, weather_files)
+from vexcite.experiment import (across_weather, beyond, beyond_tables, chapter_banner, controllers, data_scale, evidence,
+                                profiles, recorded, stages_loops, stages_models, store, timing, weather_files)
 from vexcite.experiment.across_weather import *  # noqa: F401,F403
 from vexcite.experiment.beyond import *  # noqa: F401,F403
 from vexcite.experiment.beyond_tables import *  # noqa: F401,F403
+from vexcite.experiment.chapter_banner import *  # noqa: F401,F403
 from vexcite.experiment.controllers import *  # noqa: F401,F403
 from vexcite.experiment.data_scale import *  # noqa: F401,F403
 from vexcite.experiment.evidence import *  # noqa: F401,F403
@@ -45,7 +46,7 @@ from vexcite.experiment.store import *  # noqa: F401,F403
 from vexcite.experiment.timing import *  # noqa: F401,F403
 from vexcite.experiment.weather_files import *  # noqa: F401,F403
 
-__all__ = [*profiles.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
+__all__ = [*profiles.__all__, *chapter_banner.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
            *stages_loops.__all__, *beyond.__all__, *across_weather.__all__, *beyond_tables.__all__,
            *data_scale.__all__,
            *recorded.__all__, *evidence.__all__, *timing.__all__]

@@ -29,7 +29,7 @@ from vexcite.training import TrainSettings
 
 __all__ = ["ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "LEVER_DATA", "TrainingConfig",
            "PAPER_TRAINING", "Lever", "default_levers", "paper_scale_levers", "BeyondPlan", "ReferencePlan", "DataScalePlan", "InhabitedPlan", "Profile", "PROFILES",
-           "WEATHER_DIR_ENV", "WeatherFilesMissing", "get_profile", "banner"]
+           "WEATHER_DIR_ENV", "WeatherFilesMissing", "get_profile"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -595,18 +595,3 @@ def get_profile(profile: str | Profile) -> Profile:
     if folder:
         return dataclasses.replace(PROFILES[profile], weather_dir=str(Path(folder).expanduser().resolve()))
     return PROFILES[profile]
-
-
-def banner(profile: str | Profile) -> str:
-    """The top of every chapter: one short Markdown line naming the profile and its weather, with
-    the profile's reductions against the paper's protocol behind a toggle (an HTML ``<details>``)."""
-    import html
-
-    p = get_profile(profile)
-    weather = (f"typical-year weather files from `{p.weather_dir}`" if p.weather_dir else "generated weather")
-    line = f"**Profile `{p.name}`** · {weather}"
-    if not p.reductions:
-        return line + " · the paper's protocol, no reductions"
-    items = "".join(f"<li>{html.escape(r)}</li>" for r in p.reductions)
-    return (f"{line} · {len(p.reductions)} reductions against the paper's protocol\n\n"
-            f"<details><summary>the reductions of profile {p.name}</summary><ul>{items}</ul></details>")
