@@ -396,6 +396,8 @@ def main(argv: list[str] | None = None) -> int:
                       ("record", "run the chapters with recorded tables and write data/recorded/<profile>/"),
                       ("evidence", "measure the profile's reductions against the unreduced stages and write "
                                    "data/evidence/<profile>/"),
+                      ("machine-check", "compute this machine's costs of the profile's MLP MPCs and baselines and write "
+                                        "data/machines/<profile>/ (the spread between CPUs)"),
                       ("timings", "print the last build's chapter times; --save keeps them as reference times")):
         s = sub.add_parser(name, help=hlp)
         s.add_argument("--profile", default="quick", help="smoke, quick (default), paper-mlp, paper-mlp-typical (the typical-year files) or paper")
@@ -489,6 +491,11 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             ap.error(str(e))
         print(f"[vexcite] evidence of profile {a.profile}'s reductions in {folder}", flush=True)
+    elif a.cmd == "machine-check":
+        from vexcite.experiment.machines import record_machine
+
+        path = record_machine(a.profile)
+        print(f"[vexcite] this machine's record of profile {a.profile} in {path}", flush=True)
     elif a.cmd == "timings":
         try:
             timings(a.profile, a.save)

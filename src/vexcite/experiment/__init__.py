@@ -20,6 +20,8 @@ the order of the data flow:
   another (the 2 x 2 table of generated and typical-year weather);
 - :mod:`~vexcite.experiment.evidence`: the measured evidence for a profile's reductions
   (``data/evidence/``, ``vexcite evidence``);
+- :mod:`~vexcite.experiment.machines`: the same profile's costs on different CPUs (``data/machines/``,
+  ``vexcite machine-check``);
 - :mod:`~vexcite.experiment.recorded`: recorded runs of larger profiles (``data/recorded/``),
   shown beside the live tables;
 - :mod:`~vexcite.experiment.timing`: the stage log of every run (chapter and stage times, the
@@ -30,7 +32,7 @@ then ``ex.closed_loop(P, "pi")``.
 """
 
 from vexcite.experiment import (across_weather, beyond, beyond_tables, chapter_banner, controllers, data_scale, evidence,
-                                profiles, recorded, stages_loops, stages_models, store, timing, weather_files)
+                                machines, profiles, recorded, stages_loops, stages_models, store, timing, weather_files)
 from vexcite.experiment.across_weather import *  # noqa: F401,F403
 from vexcite.experiment.beyond import *  # noqa: F401,F403
 from vexcite.experiment.beyond_tables import *  # noqa: F401,F403
@@ -38,6 +40,7 @@ from vexcite.experiment.chapter_banner import *  # noqa: F401,F403
 from vexcite.experiment.controllers import *  # noqa: F401,F403
 from vexcite.experiment.data_scale import *  # noqa: F401,F403
 from vexcite.experiment.evidence import *  # noqa: F401,F403
+from vexcite.experiment.machines import *  # noqa: F401,F403
 from vexcite.experiment.profiles import *  # noqa: F401,F403
 from vexcite.experiment.recorded import *  # noqa: F401,F403
 from vexcite.experiment.stages_loops import *  # noqa: F401,F403
@@ -49,4 +52,4 @@ from vexcite.experiment.weather_files import *  # noqa: F401,F403
 __all__ = [*profiles.__all__, *chapter_banner.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__, *stages_models.__all__,
            *stages_loops.__all__, *beyond.__all__, *across_weather.__all__, *beyond_tables.__all__,
            *data_scale.__all__,
-           *recorded.__all__, *evidence.__all__, *timing.__all__]
+           *recorded.__all__, *evidence.__all__, *machines.__all__, *timing.__all__]
