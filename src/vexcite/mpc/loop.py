@@ -32,7 +32,7 @@ from vexcite.mpc.objective import Weights
 from vexcite.checks import check_memory, integer
 from vexcite.mpc.results import LoopResult, load_loop, save_loop, split_copies
 from vexcite.sim.checks import as_buildings
-from vexcite.sim.plant import BuiltInPlant, FMUPlant
+from vexcite.sim.plant import BuiltInPlant, Plant
 from vexcite.weather import STEP_S, check_period
 
 __all__ = ["LoopSettings", "run_closed_loop",
@@ -89,7 +89,7 @@ class LoopSettings:
 
 def run_closed_loop(targets, weather, controller: LoopController, settings: LoopSettings = LoopSettings(),
                     progress: bool = False, copies: int = 1,
-                    plant: BuiltInPlant | FMUPlant | None = None, occupants=None,
+                    plant: Plant | None = None, occupants=None,
                     information=None) -> LoopResult:
     """Run ``controller`` in closed loop on all ``targets`` (paper §2.4).
 
@@ -117,9 +117,10 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
         Simulate ``copies`` independent copies of the targets in one batch (row ``c * n + i`` is
         copy c of target i, with target i's schedule and weather), e.g. one copy per model of a
         stacked predictor; :func:`split_copies` separates the result.
-    plant : BuiltInPlant, FMUPlant or None
-        The plant: the built-in simulator (None, the default) or a building FMU, e.g. the paper's
-        reference FMU (:class:`vexcite.sim.plant.FMUPlant`). Every controller runs on either; on an
+    plant : Plant or None
+        The plant: the built-in simulator (None, the default), a building FMU, e.g. the paper's
+        reference FMU (:class:`vexcite.sim.plant.FMUPlant`), or any object of the
+        :class:`vexcite.sim.plant.Plant` protocol. Every controller runs on each; on an
         FMU plant the oracle MPC predicts with the built-in model of the same buildings, from the
         FMU's state (see :class:`vexcite.sim.plant.CoupledFMU`). ``extra["plant"]`` of the result
         names it.
@@ -159,8 +160,9 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
     *Evaluation*).
     """
     plant = BuiltInPlant() if plant is None else plant
-    if not isinstance(plant, (BuiltInPlant, FMUPlant)):
-        raise TypeError(f"plant must be a BuiltInPlant or an FMUPlant, got {type(plant).__name__}")
+    if not isinstance(plant, Plant):
+        raise TypeError(f"plant must be a Plant (a name and open(buildings, weather, start, end, *, substeps, "
+                        f"occupants), as BuiltInPlant and FMUPlant have them), got {type(plant).__name__}")
     if isinstance(controller, type):
         raise TypeError(f"controller must be an instance, e.g. {controller.__name__}(), got the class")
     if not isinstance(getattr(controller, "kind", None), ControllerKind):

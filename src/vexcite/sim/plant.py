@@ -13,6 +13,10 @@ object with the interface of :class:`vexcite.sim.Simulator`:
   discrete model of the built-in simulator), ``w`` (its exogenous inputs (N, K, 16): interval means and linear parts) and ``x``
   (the current state (N, 11) in the model's order).
 
+:class:`Plant` and :class:`PlantSession` state that interface as protocols (``typing.Protocol``): a
+closed loop accepts any object with a ``name`` and such an ``open``, so a plant of one's own (a
+building of another simulator, a test rig's driver) needs no change of :mod:`vexcite.mpc`.
+
 :class:`BuiltInPlant` opens a :class:`~vexcite.sim.Simulator`. :class:`FMUPlant` opens a
 :class:`CoupledFMU`: one FMU instance per building (:class:`~vexcite.sim.fmu.FMUBuilding`) with the
 built-in model of the same buildings and weather beside it. The FMU is the plant; the built-in
@@ -27,6 +31,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ContextManager, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
@@ -35,7 +40,54 @@ from vexcite.sim.fmu_mapping import BUILDA, FMUMapping
 from vexcite.sim.fmu_workers import worker_count
 from vexcite.sim.simulator import Simulator, resolve_weather
 
-__all__ = ["BuiltInPlant", "FMUPlant", "CoupledFMU"]
+__all__ = ["Plant", "PlantSession", "BuiltInPlant", "FMUPlant", "CoupledFMU"]
+
+
+@runtime_checkable
+class PlantSession(Protocol):
+    """An opened plant, as a closed loop drives it (what :meth:`Plant.open` yields).
+
+    A session of a plant that an oracle MPC runs on also has ``disc`` (a
+    :class:`~vexcite.sim.model.Discrete` model of its buildings), ``w`` (its exogenous inputs (N, K, 16)),
+    ``x`` (the current state (N, 11)) and ``held_gains`` (the internal gains held over the current
+    step (N,) [W]), as :class:`~vexcite.sim.Simulator` has them; other controllers need none of these.
+    """
+
+    #: buildings (rows) and 15-min steps of the period
+    n: int
+    n_steps: int
+    #: the start of every step, and the start of the current one
+    index: pd.DatetimeIndex
+    time: pd.Timestamp
+    #: the 15-min interval means ``T_out`` [degC], ``Q_dir`` and ``Q_dif`` [W/m2], each (N, K)
+    weather: dict
+
+    def step_index(self, time) -> int:
+        """The step that starts at ``time``."""
+
+    def step(self, u) -> np.ndarray:
+        """Hold the heating signals ``u`` (N,) in [0, 1] for one step; the air temperatures (N,) [degC]
+        at its end."""
+
+    def step_controller(self, controller) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step with ``controller(T, t) -> u`` acting every sub-step: the air temperatures at its
+        end, the mean u and the mean u^2 over the step, each (N,)."""
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """The plant of a closed loop (:func:`vexcite.mpc.loop.run_closed_loop`): a name for the logs and
+    a way to open it for buildings, weather and a period."""
+
+    @property
+    def name(self) -> str:
+        """What the loop's results call the plant."""
+
+    def open(self, buildings, weather, start, end, *, substeps: int = 10,
+             occupants=None) -> ContextManager[PlantSession]:
+        """A context manager that yields the opened plant of ``buildings`` (a list of
+        :class:`~vexcite.buildings.Building`) in ``weather`` ({city: frame}) over [start, end), the
+        controllers acting every ``substeps``-th of a step, with ``occupants`` (None: an empty house)."""
 
 
 @dataclass(frozen=True)
