@@ -162,3 +162,17 @@ def test_cli_refuses_a_part_of_chapter_10_it_cannot_record(capsys):
         with pytest.raises(SystemExit):
             cli.main(["record", "--profile", "paper-mlp", *argv])
         assert msg in capsys.readouterr().err
+
+
+def test_cli_refuses_a_selection_of_no_chapter(capsys, tmp_path, monkeypatch):
+    """``--only`` and ``--chapters`` that name no chapter stop with a message and a non-zero exit
+    before anything runs, never a silent success."""
+    from vexcite import cli
+
+    monkeypatch.setenv("VEXCITE_ARTIFACTS", str(tmp_path / "artifacts"))
+    for argv, msg in ((["run", "--profile", "smoke", "--only", "no-such-chapter"], "selects no chapter"),
+                      (["record", "--profile", "smoke", "--chapters", "42"], "name none of the recorded chapters")):
+        with pytest.raises(SystemExit) as stop:
+            cli.main([*argv, "--build-dir", str(tmp_path / "build")])
+        assert stop.value.code != 0 and msg in capsys.readouterr().err
+    assert not (tmp_path / "artifacts").exists()  # nothing ran

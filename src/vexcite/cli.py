@@ -127,6 +127,10 @@ def _fmt_s(seconds: float) -> str:
     return f"{m} min {s:02d} s" if m else f"{s} s"
 
 
+class NothingSelected(ValueError):
+    """A selection of chapters (``--only``, ``--chapters``) that names none of them."""
+
+
 def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] | None = None,
                   progress: bool = True, executor=None) -> list[Path]:
     """Execute the chapters with papermill; returns the executed notebooks' paths.
@@ -149,6 +153,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
 
     from vexcite.experiment import artifact_dir, get_profile
     from vexcite.experiment.timing import STAGE_LOG, latest_build, log_chapter, log_run
+    from vexcite.io import remove_dead_temporaries
 
     p = get_profile(profile)
     root = _root()
@@ -156,6 +161,13 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     out_dir = build_dir / "src" / "notebooks"
     out_dir.mkdir(parents=True, exist_ok=True)
     chapters = [c for c in chapter_sources(root) if not only or any(o in c.name for o in only)]
+    if not chapters:
+        raise NothingSelected(f"--only {' '.join(only or [])} selects no chapter; the chapters are "
+                         f"{', '.join(c.stem for c in chapter_sources(root))}")
+    removed = remove_dead_temporaries(artifact_dir(p))
+    if removed:
+        print(f"[vexcite] removed {len(removed)} temporary file(s) that killed runs left in {artifact_dir(p)}",
+              flush=True)
     last = latest_build(p).seconds()
     expected, basis = _expected_times(p, [c.stem for c in chapters], last) if progress else ({}, "")
     run_id = log_run(p, work_first=executor is not None)["run"]["id"]
@@ -372,7 +384,7 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     p = get_profile(profile)
     chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
     if not chosen:
-        raise ValueError(f"chapters {chapters!r} name none of the recorded chapters {list(RECORDED_TABLES)}")
+        raise NothingSelected(f"chapters {chapters!r} name none of the recorded chapters {list(RECORDED_TABLES)}")
     run_notebooks(p.name, build_dir, only=chosen, executor=executor)
     tables = {}
     for chapter in chosen:
@@ -455,7 +467,10 @@ def main(argv: list[str] | None = None) -> int:
     elif getattr(a, "address", None) is not None:
         ap.error("--address names a Ray cluster: use it with --executor ray")
     if a.cmd == "run":
-        run_notebooks(a.profile, a.build_dir, a.only, executor=executor)
+        try:
+            run_notebooks(a.profile, a.build_dir, a.only, executor=executor)
+        except NothingSelected as e:
+            ap.error(str(e))
     elif a.cmd == "record" and a.across_weathers is not None:
         from vexcite.experiment.record_parts import record_across_weathers
 
@@ -482,7 +497,10 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             ap.error(str(e))
     elif a.cmd == "record":
-        record(a.profile, a.build_dir, a.chapters, executor=executor)
+        try:
+            record(a.profile, a.build_dir, a.chapters, executor=executor)
+        except NothingSelected as e:
+            ap.error(str(e))
     elif a.cmd == "evidence":
         from vexcite.experiment.evidence import record_evidence
 

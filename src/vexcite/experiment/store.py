@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.io import atomic_write, settings_dict
+from vexcite.io import atomic_write, remove_dead_temporaries, settings_dict
 from vexcite.sim import PHYSICS_REVISION
 
 __all__ = ["ARTIFACTS_ENV", "repo_root", "artifact_dir", "artifact_key", "check_artifact_name", "cached", "cached_together",
@@ -106,10 +106,13 @@ def cached(path: Path, compute: Callable[[], V], save: Callable[[V, Path], Any],
     """The artifact at ``path``: ``load(path)`` if the file exists; else ``compute()``, written by
     ``save(value, tmp)`` to a temporary file renamed to ``path``, then ``load(path)``.
 
-    ``load`` must raise on a corrupt or foreign file (it is never overwritten).
+    ``load`` must raise on a corrupt or foreign file (it is never overwritten). On a miss, the temporary
+    files of ``path`` that a killed earlier run left are removed first
+    (:func:`vexcite.io.remove_dead_temporaries`).
     """
     path = Path(path)
     if not path.is_file():
+        remove_dead_temporaries(path.parent, path.name)  # what a killed earlier try of it left
         value = compute()
         atomic_write(path, lambda tmp: save(value, tmp))
     return load(path)
