@@ -1,4 +1,4 @@
-"""Zero-shot configurations trained in one weather and run in another (vexcite.experiment.across_weather)."""
+"""Zero-shot configurations trained in one weather and run in another (vexcite.experiment.stages.across_weather)."""
 
 import dataclasses
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vexcite import experiment as ex
-from vexcite.experiment.across_weather import across_weather_loops, across_weather_table
+from vexcite.experiment.stages.across_weather import across_weather_loops, across_weather_table
 
 LEVERS = ["MLP - Ramp (paper-faithful)", "causal, mixed schemes: ensemble, spread in the objective"]
 
@@ -63,7 +63,7 @@ def test_the_table_is_recorded_in_the_typical_year_bundle(two_weathers, tmp_path
     manifest names the weather files, beside the counterpart's name."""
     import json
 
-    from vexcite.experiment.record_parts import ACROSS_TABLE, record_across_weathers
+    from vexcite.experiment.runs.record_parts import ACROSS_TABLE, record_across_weathers
 
     smoke, typical = two_weathers
     folder = record_across_weathers(typical, smoke, root=tmp_path, progress=False)
@@ -73,7 +73,7 @@ def test_the_table_is_recorded_in_the_typical_year_bundle(two_weathers, tmp_path
 
     tab = pd.read_csv(folder / f"{ACROSS_TABLE}.csv")
     assert len(tab) == 2 * 3 + 2 * 2 * len(LEVERS) and set(tab.counterpart) == {"smoke"}
-    from vexcite.experiment.across_weather import across_weather_sentences
+    from vexcite.experiment.stages.across_weather import across_weather_sentences
 
     said = across_weather_sentences(tab)
     assert len(said) == 2 * 2 * len(LEVERS) and all("above the oracle (95 % interval" in t for t in said)

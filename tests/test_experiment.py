@@ -197,7 +197,7 @@ def test_every_profile_keeps_its_artifact_keys():
     """Options added later (the weather generator's revision, the typical-year flag) leave the keys of the
     profiles that do not use them as they were, so stored artifacts and recorded bundles stay valid: the
     keys below are those of commit 3876b24, before the weather revision existed."""
-    from vexcite.experiment.stages_models import DATA_SETTINGS, TARGET_SETTINGS
+    from vexcite.experiment.stages.models import DATA_SETTINGS, TARGET_SETTINGS
 
     before = {"smoke": ("e2ea477ec96e", "715e3a8bf40c", "0840272cfcee", "50f54d79df56"),
               "quick": ("e55714e0ecd1", "d523588c3420", "dca6017ceb91", "e8c9fc46acca"),

@@ -201,7 +201,7 @@ def test_a_short_profile_table_is_left_to_repeat(tmp_path):
 
 def test_airing_intervals_are_those_with_a_window_open():
     """Chapter 12 leaves the airing's discomfort out on the intervals with a window open at some time."""
-    from vexcite.inhabited import airing_intervals, gaps_to_oracle
+    from vexcite.experiment.stages.inhabited import airing_intervals, gaps_to_oracle
 
     index = pd.date_range("2025-01-01", "2025-01-03", freq="15min", inclusive="left")
     occ = household(window_hours=(8,))

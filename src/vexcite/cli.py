@@ -6,7 +6,7 @@
 - ``vexcite book --profile quick``: the same, then stages the book sources beside the executed
   notebooks and renders them with Jupyter Book into ``_build/<profile>/html`` (open ``index.html``);
 - ``--executor ray [--address ADDR]`` (run, book, record): the profile's expensive work runs first as
-  tasks on a Ray cluster (:mod:`vexcite.experiment.executors`), then the chapters;
+  tasks on a Ray cluster (:mod:`vexcite.experiment.runs.executors`), then the chapters;
 - ``vexcite record --profile paper-mlp``: runs the chapters whose tables a recorded bundle keeps and
   writes ``data/recorded/<profile>/``;
 - ``vexcite record --profile paper-mlp --data-scale 16 8``: computes and records those strides of
@@ -136,14 +136,14 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     """Execute the chapters with papermill; returns the executed notebooks' paths.
 
     ``executor``: None (default) lets every chapter compute what it shows as it runs; an executor
-    of :mod:`vexcite.experiment.executors` (e.g. a :class:`~vexcite.experiment.executors.RayExecutor`)
-    first runs the profile's expensive work (:func:`vexcite.experiment.work.work_items`, only the
+    of :mod:`vexcite.experiment.runs.executors` (e.g. a :class:`~vexcite.experiment.runs.executors.RayExecutor`)
+    first runs the profile's expensive work (:func:`vexcite.experiment.runs.work.work_items`, only the
     chosen chapters' items and what they depend on), and the chapters then find it in the store.
 
     Each chapter's MyST source is converted to a notebook (jupytext), executed with the profile
     injected, and written to ``<build_dir>/<profile>/src/notebooks/NN_*.ipynb`` atomically. The run,
     each chapter's time and each of its stages' times are logged in the profile's stage log
-    (:mod:`vexcite.experiment.timing`). With ``progress``, the terminal shows each chapter's named
+    (:mod:`vexcite.experiment.runs.timing`). With ``progress``, the terminal shows each chapter's named
     stages and progress bars while it runs (the executed notebook carries none of them); before each
     chapter, the time the last build took for it and an estimate of the time left from those times;
     after it, its wall time; and a table of the chapters' times when all are done.
@@ -152,7 +152,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
     import papermill as pm
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.timing import STAGE_LOG, latest_build, log_chapter, log_run
+    from vexcite.experiment.runs.timing import STAGE_LOG, latest_build, log_chapter, log_run
     from vexcite.io import remove_dead_temporaries
 
     p = get_profile(profile)
@@ -240,8 +240,8 @@ def _run_work_items(p, executor, chapters: list[str], run_id: str, progress: boo
     """Run the chosen chapters' work items (and the items they depend on) with ``executor``; their
     stages go to the profile's stage log under this run, attributed to their chapters."""
     from vexcite.experiment import artifact_dir
-    from vexcite.experiment.timing import STAGE_LOG
-    from vexcite.experiment.work import needed_items, work_items
+    from vexcite.experiment.runs.timing import STAGE_LOG
+    from vexcite.experiment.runs.work import needed_items, work_items
 
     items = needed_items(work_items(p), chapters)
     print(f"[vexcite] {len(items)} work items of profile {p.name} on {type(executor).__name__}", flush=True)
@@ -264,7 +264,7 @@ def _cells_ran(notebook: str | Path) -> bool:
 def _expected_times(p, chapters: list[str], last: dict[str, float]) -> tuple[dict[str, float], str]:
     """The chapter times to estimate from, and what they are: the last build's where the stage log
     has any of ``chapters``, else a committed fresh build's scaled by this machine's calibration."""
-    from vexcite.experiment.timing import calibrate, reference_times
+    from vexcite.experiment.runs.timing import calibrate, reference_times
 
     if any(c in last for c in chapters):
         return last, "by the last build's times"
@@ -279,7 +279,7 @@ def _expected_times(p, chapters: list[str], last: dict[str, float]) -> tuple[dic
 
 def _estimate_text(chapters: list[str], expected: dict[str, float], basis: str) -> str:
     """"about N min left ..." for ``chapters`` (or why there is no estimate)."""
-    from vexcite.experiment.timing import estimate
+    from vexcite.experiment.runs.timing import estimate
 
     seconds, unknown = estimate(chapters, expected)
     if len(unknown) == len(chapters):
@@ -294,7 +294,7 @@ def timings(profile: str, save: bool = False) -> None:
     """Print the last build's chapter times (and, with ``save``, write them with this machine's
     calibration as the profile's reference times, ``data/timings/<profile>.json``)."""
     from vexcite.experiment import get_profile
-    from vexcite.experiment.timing import latest_build, save_reference_times
+    from vexcite.experiment.runs.timing import latest_build, save_reference_times
 
     p = get_profile(profile)
     bt = latest_build(p)
@@ -378,8 +378,8 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     import pandas as pd
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.recorded import OPTIONAL_TABLES, RECORDED_TABLES, write_bundle
-    from vexcite.experiment.timing import run_pieces, stage_seconds
+    from vexcite.experiment.runs.recorded import OPTIONAL_TABLES, RECORDED_TABLES, write_bundle
+    from vexcite.experiment.runs.timing import run_pieces, stage_seconds
 
     p = get_profile(profile)
     chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
@@ -457,7 +457,7 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(a, "levers", None) is not None and a.executor == "ray":
         ap.error("--levers computes in this process: leave out --executor ray")
     if getattr(a, "executor", "sequential") == "ray":
-        from vexcite.experiment.executors import RayExecutor
+        from vexcite.experiment.runs.executors import RayExecutor
 
         import torch
 
@@ -472,7 +472,7 @@ def main(argv: list[str] | None = None) -> int:
         except NothingSelected as e:
             ap.error(str(e))
     elif a.cmd == "record" and a.across_weathers is not None:
-        from vexcite.experiment.record_parts import record_across_weathers
+        from vexcite.experiment.runs.record_parts import record_across_weathers
 
         if a.chapters or a.data_scale is not None or a.levers is not None or a.executor == "ray":
             ap.error("--across-weathers is a recording of its own: leave out --chapters, --data-scale, --levers "
@@ -483,7 +483,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             ap.error(str(e))
     elif a.cmd == "record" and (a.data_scale is not None or a.levers is not None):
-        from vexcite.experiment.record_parts import record_data_scale, record_levers
+        from vexcite.experiment.runs.record_parts import record_data_scale, record_levers
 
         if a.chapters:
             ap.error("--data-scale and --levers record a part of chapter 10 only: leave out --chapters")
@@ -502,7 +502,7 @@ def main(argv: list[str] | None = None) -> int:
         except NothingSelected as e:
             ap.error(str(e))
     elif a.cmd == "evidence":
-        from vexcite.experiment.evidence import record_evidence
+        from vexcite.experiment.runs.evidence import record_evidence
 
         try:
             folder = record_evidence(a.profile)
@@ -510,7 +510,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(str(e))
         print(f"[vexcite] evidence of profile {a.profile}'s reductions in {folder}", flush=True)
     elif a.cmd == "machine-check":
-        from vexcite.experiment.machines import record_machine
+        from vexcite.experiment.runs.machines import record_machine
 
         path = record_machine(a.profile)
         print(f"[vexcite] this machine's record of profile {a.profile} in {path}", flush=True)

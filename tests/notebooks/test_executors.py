@@ -18,8 +18,8 @@ import torch
 pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'vexcite[ray]')")
 
 from store_compare import artifacts, differences  # noqa: E402
-from vexcite.experiment.executors import RayExecutor  # noqa: E402
-from vexcite.experiment.work import work_items  # noqa: E402
+from vexcite.experiment.runs.executors import RayExecutor  # noqa: E402
+from vexcite.experiment.runs.work import work_items  # noqa: E402
 
 pytestmark = pytest.mark.slow  # the smoke plan on Ray: minutes
 

@@ -11,8 +11,8 @@ import pytest
 
 from vexcite.experiment import (BASELINE_CONFIGS, beyond_configurations, get_profile, lever_loops, load_bundle,
                                 neural_loops)
-from vexcite.experiment.record_parts import record_data_scale, record_levers
-from vexcite.experiment.timing import STAGE_LOG
+from vexcite.experiment.runs.record_parts import record_data_scale, record_levers
+from vexcite.experiment.runs.timing import STAGE_LOG
 
 
 @pytest.fixture

@@ -50,7 +50,7 @@ def export_fmu(building: Building, weather: pd.DataFrame, path, *, validate: boo
         if validate:
             from fmpy.validation import validate_fmu
 
-            from vexcite.sim.fmu import FMUError
+            from vexcite.sim.fmu_description import FMUError
 
             problems = validate_fmu(str(out))
             if problems:

@@ -6,7 +6,7 @@ machines), and the instances of different buildings share nothing, so N building
 blocks (every k-th building), each block an :class:`~vexcite.sim.fmu.FMUBuilding` of its own in a worker
 process, give the same numbers as one process, bit for bit, in about 1/workers of the time where
 the FMU is the cost. :class:`FMUWorkers` is the parent's side: it starts one fresh Python process
-per block (:func:`serve`, over a socket pair; fresh, so a parent that has started torch's threads
+per block (:func:`vexcite.sim.fmu_serve.serve`, over a socket pair; fresh, so a parent that has started torch's threads
 is safe and a script needs no ``if __name__ == "__main__"`` guard), sends every block the same
 command (advance one step or sub-step with these u, read the states, read the weather, close),
 lets them work at the same time and gathers the answers in the buildings' order.
@@ -22,18 +22,16 @@ a process gets a core of its own with no shared state to race on.
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import subprocess
 import sys
-import traceback
 from multiprocessing.connection import Connection
 
 import numpy as np
 
 from vexcite.checks import integer
 
-__all__ = ["FMUWorkers", "worker_count", "serve", "BUILDINGS_PER_WORKER"]
+__all__ = ["FMUWorkers", "worker_count", "BUILDINGS_PER_WORKER"]
 
 #: fewest buildings per worker that ``workers=None`` gives a worker of their own (below it, starting
 #: a process, about a second, costs more than it saves)
@@ -74,45 +72,6 @@ def _blocks(n: int, workers: int) -> list[np.ndarray]:
     return [np.arange(j, n, workers) for j in range(workers)]
 
 
-def serve(fd: int) -> None:
-    """A worker's life (run in the worker process): take its FMUBuilding's arguments from the
-    socket ``fd``, build it, then answer commands until "close" or until the parent is gone."""
-    from vexcite.sim.fmu import FMUBuilding
-
-    # an interrupt is the parent's to handle (it closes the workers); Ctrl-C in a terminal reaches the
-    # whole process group, and a worker must not die mid-step with its instances open
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    conn = Connection(fd)
-    try:
-        fmu = FMUBuilding(**conn.recv())
-    except BaseException as e:  # noqa: BLE001 - the parent raises it
-        conn.send(("error", e, traceback.format_exc()))
-        conn.close()
-        return
-    conn.send(("ok", fmu.T, None))
-
-    def law_step(law):
-        T, _, _ = fmu.step_controller(law)
-        return np.column_stack([T, fmu.substep_u.T]), law  # the law with the state it reached
-
-    commands = {"step": fmu.step, "substep": fmu.substep, "law_step": law_step, "states": fmu.states,
-                "weather": fmu.read_weather}
-    while True:
-        try:
-            cmd, arg = conn.recv()
-        except (EOFError, OSError):  # the parent is gone
-            break
-        if cmd == "close":
-            break
-        try:
-            out = commands[cmd]() if arg is None else commands[cmd](arg)
-            conn.send(("ok", out, None))
-        except BaseException as e:  # noqa: BLE001 - the parent raises it
-            conn.send(("error", e, traceback.format_exc()))
-    fmu.close()
-    conn.close()
-
-
 class FMUWorkers:
     """Blocks of one FMU's instances, each an :class:`~vexcite.sim.fmu.FMUBuilding` in a process.
 
@@ -143,7 +102,7 @@ class FMUWorkers:
             for b in self.blocks:
                 mine, theirs = socket.socketpair()
                 fd = theirs.fileno()
-                code = f"from vexcite.sim.fmu_workers import serve; serve({fd})"
+                code = f"from vexcite.sim.fmu_serve import serve; serve({fd})"
                 proc = subprocess.Popen([sys.executable, "-c", code], pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL)
                 theirs.close()
                 self._conns.append(Connection(mine.detach()))

@@ -1,7 +1,7 @@
 """Executors of a plan of work items: one after the other here, or as tasks on a Ray cluster.
 
->>> from vexcite.experiment.work import work_items
->>> from vexcite.experiment.executors import RayExecutor
+>>> from vexcite.experiment.runs.work import work_items
+>>> from vexcite.experiment.runs.executors import RayExecutor
 >>> RayExecutor(num_cpus=2).run(work_items("smoke"), "smoke")   # doctest: +SKIP
 
 Both executors run every item after the items it depends on and write nothing themselves: each
@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 from vexcite.experiment.profiles import WEATHER_DIR_ENV, get_profile
 from vexcite.experiment.store import ARTIFACTS_ENV, artifact_dir
-from vexcite.experiment.work import WorkItem, check_plan
+from vexcite.experiment.runs.work import WorkItem, check_plan
 from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV, bar
 

@@ -13,11 +13,11 @@ from __future__ import annotations
 import pandas as pd
 
 from vexcite.evaluation import compare, costs
-from vexcite.experiment.beyond import beyond_plan, config_label, lever_configurations, lever_controller, lever_loops
+from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller, lever_loops
 from vexcite.experiment.controllers import controller_spec
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.stages_loops import CopyJob, batched_loops, closed_loop, loop_path
-from vexcite.experiment.stages_models import DATA_SETTINGS, populations, target_weather
+from vexcite.experiment.stages.loops import CopyJob, batched_loops, closed_loop, loop_path
+from vexcite.experiment.stages.models import DATA_SETTINGS, populations, target_weather
 
 __all__ = ["across_weather_loops", "across_weather_table", "across_weather_sentences", "BASELINES_ACROSS"]
 
@@ -84,7 +84,7 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
                          progress: bool = True) -> pd.DataFrame:
     """The 2 x 2 table: each configuration trained in each profile's weather and run in each, beside the
     run weather's oracle, linear MPC and PI. A configuration run in its own weather is chapter 10's loop
-    (:func:`~vexcite.experiment.beyond.lever_loops`, stored already where chapter 10 ran); the crossed
+    (:func:`~vexcite.experiment.stages.beyond.lever_loops`, stored already where chapter 10 ran); the crossed
     cells are :func:`across_weather_loops`.
 
     Parameters

@@ -2,7 +2,7 @@
 
 A lever (:class:`vexcite.experiment.profiles.Lever`) changes how the generalized MLP is trained
 (its :class:`~vexcite.experiment.profiles.TrainingConfig`) and/or how the MPC uses it. The tables of
-the chapter are built in :mod:`vexcite.experiment.beyond_tables`.
+the chapter are built in :mod:`vexcite.experiment.stages.beyond_tables`.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from vexcite.checks import some_of
 from vexcite.datasets import generate_source_data, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.experiment.profiles import PAPER_TRAINING, Lever, NeuralMPCPlan, Profile, TrainingConfig, get_profile
-from vexcite.experiment.stages_loops import (CopyJob, batched_loops, closed_loop, loop_path, loop_signature,
+from vexcite.experiment.stages.loops import (CopyJob, batched_loops, closed_loop, loop_path, loop_signature,
                                              neural_loops, neural_setup)
-from vexcite.experiment.stages_models import (DATA_SETTINGS, TARGET_SETTINGS, TrainedModel, TrainJob,
+from vexcite.experiment.stages.models import (DATA_SETTINGS, TARGET_SETTINGS, TrainedModel, TrainJob,
                                               generalized_models, populations, source_datasets, source_weather,
                                               stored_dataset, target_weather, train_models)
 from vexcite.experiment.store import artifact_dir, artifact_key, cached

@@ -30,19 +30,19 @@ import numpy as np
 import pandas as pd
 
 from vexcite.evaluation import cost_rows
-from vexcite.experiment.evidence import EVIDENCE_DIR
+from vexcite.experiment.runs.evidence import EVIDENCE_DIR
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.recorded import read_bundle_folder
-from vexcite.experiment.stages_loops import closed_loop, neural_loops
+from vexcite.experiment.runs.recorded import read_bundle_folder
+from vexcite.experiment.stages.loops import closed_loop, neural_loops
 from vexcite.experiment.store import artifact_key, repo_root
-from vexcite.experiment.timing import git_commit, machine_facts, now
+from vexcite.experiment.runs.timing import git_commit, machine_facts, now
 from vexcite.io import atomic_write
 
 __all__ = ["MACHINES_DIR", "MachineRecord", "machine_costs", "record_machine", "machine_records", "machine_spread"]
 
 #: where machine records live, below the repository root
 MACHINES_DIR = Path("data") / "machines"
-#: the baselines of a record, in their order (see :func:`vexcite.experiment.stages_loops.closed_loop`)
+#: the baselines of a record, in their order (see :func:`vexcite.experiment.stages.loops.closed_loop`)
 BASELINE_KINDS = ("pi", "oracle", "linear")
 
 

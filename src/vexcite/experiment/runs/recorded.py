@@ -26,10 +26,10 @@ from typing import Callable
 
 import pandas as pd
 
-from vexcite.experiment.beyond_tables import BASELINE_CONFIGS, beyond_configurations
+from vexcite.experiment.stages.beyond_tables import BASELINE_CONFIGS, beyond_configurations
 from vexcite.experiment.profiles import PROFILES, Profile, WeatherFilesMissing, get_profile
 from vexcite.experiment.store import artifact_key, repo_root
-from vexcite.experiment.timing import git_commit, machine_facts, now
+from vexcite.experiment.runs.timing import git_commit, machine_facts, now
 from vexcite.experiment.weather_files import weather_file_hashes
 from vexcite.io import atomic_write
 
@@ -166,9 +166,9 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
     tables : dict
         Table name -> DataFrame.
     stages : list of dict
-        Wall time per stage (:func:`vexcite.experiment.timing.stage_seconds`).
+        Wall time per stage (:func:`vexcite.experiment.runs.timing.stage_seconds`).
     pieces : list of dict, optional
-        The runs (pieces) that computed them (:func:`vexcite.experiment.timing.run_pieces`).
+        The runs (pieces) that computed them (:func:`vexcite.experiment.runs.timing.run_pieces`).
     root : path, optional
         The repository root (default: this checkout).
 

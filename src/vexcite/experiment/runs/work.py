@@ -6,7 +6,7 @@ expensive computations (the source datasets, each training group, each closed-lo
 sweeps, chapter 10's configurations, chapters 11 and 12) as :class:`WorkItem` s, each a call of
 the very stage function a chapter calls, with the same arguments, so it computes the same batches
 and writes the same artifacts to the store. An executor
-(:mod:`vexcite.experiment.executors`) runs them, each after the items it depends on; the chapters
+(:mod:`vexcite.experiment.runs.executors`) runs them, each after the items it depends on; the chapters
 then find everything in the store and only draw their figures and tables.
 
 Dependencies keep the batches the chapters would form: an item that reads artifacts another item
@@ -22,11 +22,11 @@ from dataclasses import dataclass
 
 from vexcite.checks import real_number
 from vexcite.excitation import SCHEMES
-from vexcite.experiment.beyond_tables import architecture_evaluation, beyond_evaluation
-from vexcite.experiment.data_scale import data_scale_evaluation, data_scale_loops
+from vexcite.experiment.stages.beyond_tables import architecture_evaluation, beyond_evaluation
+from vexcite.experiment.stages.data_scale import data_scale_evaluation, data_scale_loops
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.stages_loops import closed_loop, neural_loops, ten_weeks, weight_sweep, zero_shot_evaluation
-from vexcite.experiment.stages_models import generalized_models, source_datasets, validation_metrics
+from vexcite.experiment.stages.loops import closed_loop, neural_loops, ten_weeks, weight_sweep, zero_shot_evaluation
+from vexcite.experiment.stages.models import generalized_models, source_datasets, validation_metrics
 from vexcite.models import ARCHS
 
 __all__ = ["Resources", "WorkItem", "work_items", "data_scale_item", "needed_items", "check_plan"]
@@ -112,14 +112,14 @@ def _validation(profile: str, progress: bool = False) -> None:
 
 
 def _reference(profile: str, progress: bool = False) -> None:
-    from vexcite.reference import mapping_check, reference_costs
+    from vexcite.experiment.stages.reference import mapping_check, reference_costs
 
     mapping_check(profile)
     reference_costs(profile, progress=progress)
 
 
 def _inhabited(profile: str, progress: bool = False) -> None:
-    from vexcite.inhabited import inhabited_costs
+    from vexcite.experiment.stages.inhabited import inhabited_costs
 
     inhabited_costs(profile, progress=progress)
 

@@ -28,10 +28,10 @@ import pandas as pd
 
 from vexcite.evaluation import cost_rows
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.recorded import read_bundle_folder
-from vexcite.experiment.stages_loops import closed_loop, neural_loops
+from vexcite.experiment.runs.recorded import read_bundle_folder
+from vexcite.experiment.stages.loops import closed_loop, neural_loops
 from vexcite.experiment.store import artifact_key, repo_root
-from vexcite.experiment.timing import git_commit, machine_facts, now
+from vexcite.experiment.runs.timing import git_commit, machine_facts, now
 from vexcite.io import atomic_write
 from vexcite.mpc.gradient import GradientSettings
 
@@ -103,7 +103,7 @@ def reference_targets_evidence(profile: str | Profile, progress: bool = False) -
     in the columns ``within 2 %`` and ``same order`` (the same value in every row). Needs the BuilDa
     folder (:class:`vexcite.builda.BuildaMissing` otherwise).
     """
-    from vexcite.reference import PLANT_LABELS, reference_comparison, reference_costs
+    from vexcite.experiment.stages.reference import PLANT_LABELS, reference_comparison, reference_costs
 
     p = get_profile(profile)
     every = dataclasses.replace(p, reference=dataclasses.replace(p.reference, target_stride=1))

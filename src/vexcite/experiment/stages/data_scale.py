@@ -18,10 +18,10 @@ import pandas as pd
 
 from vexcite.checks import some_of
 from vexcite.evaluation import cost_rows
-from vexcite.experiment.beyond import lever_geometry, lever_loops
+from vexcite.experiment.stages.beyond import lever_geometry, lever_loops
 from vexcite.experiment.controllers import BaselineSpec
 from vexcite.experiment.profiles import BeyondPlan, Profile, get_profile
-from vexcite.experiment.stages_loops import closed_loop, loop_signature
+from vexcite.experiment.stages.loops import closed_loop, loop_signature
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
 from vexcite.progress import stage
 
@@ -81,7 +81,7 @@ def data_scale_loops(profile: str | Profile, stride: int, progress: bool = True)
     -------
     dict
         ``{lever name: {seed or None (the ensemble): LoopResult}}``:
-        :func:`vexcite.experiment.beyond.lever_loops` of :func:`data_scale_profile` (its models
+        :func:`vexcite.experiment.stages.beyond.lever_loops` of :func:`data_scale_profile` (its models
         trained first, as one stacked network).
     """
     return lever_loops(data_scale_profile(profile, stride), progress=progress)

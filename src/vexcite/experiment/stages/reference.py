@@ -24,9 +24,12 @@ import pandas as pd
 
 from vexcite.builda import builda_fmu, builda_weather_files
 from vexcite.evaluation import cost_rows
-from vexcite.experiment import (BaselineSpec, CopyJob, Profile, artifact_dir, artifact_key, batched_loops, beyond_plan,
-                                cached, cached_loop, config_label, get_profile, lever_configurations, lever_controller,
-                                loop_path, populations, read_table, write_table)
+from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.profiles import Profile, get_profile
+from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
+from vexcite.experiment.stages.loops import CopyJob, batched_loops, cached_loop, loop_path
+from vexcite.experiment.stages.models import populations
+from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 

@@ -14,7 +14,7 @@ import pandas as pd
 from vexcite.excitation import SCHEMES, check_scheme
 from vexcite.experiment.controllers import BaselineSpec, NeuralMPCSpec, controller_spec
 from vexcite.experiment.profiles import NeuralMPCPlan, Profile, get_profile
-from vexcite.experiment.stages_models import TARGET_SETTINGS, generalized_models, populations, target_weather
+from vexcite.experiment.stages.models import TARGET_SETTINGS, generalized_models, populations, target_weather
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
 from vexcite.models import ARCHS
 from vexcite.mpc.loop import LoopSettings

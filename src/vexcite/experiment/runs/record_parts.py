@@ -3,7 +3,7 @@
 At the paper's scale each stride of the data-scale study, and each lever, is between half an hour and
 hours on 2 cores, and a machine that does not keep its artifact store from one session to the next
 cannot resume a run of all of them. :func:`record_data_scale` computes some strides (their models,
-their closed loops and the oracle's, as the work items of :mod:`vexcite.experiment.work`) and
+their closed loops and the oracle's, as the work items of :mod:`vexcite.experiment.runs.work`) and
 :func:`record_levers` some of the levers' configurations (their models, closed loops and
 diagnostics, with the baselines'), and each writes its rows into the profile's recorded bundle at
 once, beside the parts recorded before (possibly on another machine and at another commit: the
@@ -19,15 +19,15 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from vexcite.experiment.across_weather import across_weather_table
-from vexcite.experiment.beyond_tables import beyond_evaluation, beyond_selection, lever_summary
-from vexcite.experiment.data_scale import data_scale_evaluation, data_scale_strides
-from vexcite.experiment.executors import SequentialExecutor
+from vexcite.experiment.stages.across_weather import across_weather_table
+from vexcite.experiment.stages.beyond_tables import beyond_evaluation, beyond_selection, lever_summary
+from vexcite.experiment.stages.data_scale import data_scale_evaluation, data_scale_strides
+from vexcite.experiment.runs.executors import SequentialExecutor
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.recorded import write_bundle
+from vexcite.experiment.runs.recorded import write_bundle
 from vexcite.experiment.store import artifact_dir
-from vexcite.experiment.timing import STAGE_LOG, log_run, run_pieces, stage_seconds
-from vexcite.experiment.work import data_scale_item, needed_items, work_items
+from vexcite.experiment.runs.timing import STAGE_LOG, log_run, run_pieces, stage_seconds
+from vexcite.experiment.runs.work import data_scale_item, needed_items, work_items
 from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV
 
@@ -137,7 +137,7 @@ def record_across_weathers(profile: str | Profile, counterpart: str | Profile, r
     """Compute the 2 x 2 table across weathers and record it in ``profile``'s bundle.
 
     ``profile``'s chapter 10 levers, trained on its sources and on ``counterpart``'s, run on both
-    profiles' targets (:func:`vexcite.experiment.across_weather.across_weather_table`), with both
+    profiles' targets (:func:`vexcite.experiment.stages.across_weather.across_weather_table`), with both
     profiles' stores under one artifact root (``VEXCITE_ARTIFACTS``): the models and loops either
     chapter 10 stored are read, the rest computed.
 

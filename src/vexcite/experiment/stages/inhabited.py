@@ -27,9 +27,11 @@ import pandas as pd
 
 from vexcite.evaluation import bootstrap_ci_seeds, cost_rows
 from vexcite.evaluation import costs as paper_costs
-from vexcite.experiment import (BaselineSpec, CopyJob, Profile, batched_loops, beyond_plan, cached_loop, config_label,
-                                get_profile, lever_configurations, lever_controller, loop_path, populations,
-                                target_weather)
+from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.profiles import Profile, get_profile
+from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
+from vexcite.experiment.stages.loops import CopyJob, batched_loops, cached_loop, loop_path
+from vexcite.experiment.stages.models import populations, target_weather
 from vexcite.forecasts import LEAD_RHO, LEVELS, Information
 from vexcite.kpis import kpi_rows
 from vexcite.mpc.loop import OracleMPC, run_closed_loop
