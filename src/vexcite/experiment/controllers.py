@@ -14,13 +14,15 @@ from vexcite.excitation import check_scheme
 from vexcite.models import ARCHS
 from vexcite.mpc.objective import Weights
 
-__all__ = ["BASELINE_LABELS", "CONTROLLERS", "BaselineSpec", "NeuralMPCSpec", "ControllerSpec", "controller_spec"]
+__all__ = ["BASELINE_LABELS", "CONTROLLERS", "BASELINES", "BaselineSpec", "NeuralMPCSpec", "ControllerSpec", "controller_spec"]
 
 #: the baseline controllers and their labels in the tables
 BASELINE_LABELS = {"pi": "PI controller", "oracle": "Oracle MPC (true plant)", "linear": "Linear MPC (online ARX)",
                    "standard": "Standard operation"}
 #: baseline controllers of the closed-loop stage (the ``kind`` of a :class:`BaselineSpec`)
 CONTROLLERS = tuple(BASELINE_LABELS)
+#: the three baselines every chapter compares the learned controllers with, in the tables' order
+BASELINES = ("pi", "oracle", "linear")
 
 
 @dataclass(frozen=True)

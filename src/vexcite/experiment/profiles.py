@@ -27,7 +27,7 @@ from vexcite.mpc.gradient import GradientSettings
 from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
 
-__all__ = ["ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "LEVER_DATA", "TrainingConfig",
+__all__ = ["PAPER_FAITHFUL", "BEST_CONFIGURATION", "ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "LEVER_DATA", "TrainingConfig",
            "PAPER_TRAINING", "Lever", "default_levers", "paper_scale_levers", "BeyondPlan", "ReferencePlan", "DataScalePlan", "InhabitedPlan", "Profile", "PROFILES",
            "WEATHER_DIR_ENV", "WeatherFilesMissing", "get_profile"]
 
@@ -247,12 +247,18 @@ class Lever:
         return d
 
 
+#: the name of chapter 10's paper-faithful lever (MLP-ramp as the paper trains it), its control row
+PAPER_FAITHFUL = "MLP - Ramp (paper-faithful)"
+#: the name of chapter 10's best zero-shot configuration of the quick run and at the paper's scale
+BEST_CONFIGURATION = "causal, mixed schemes: ensemble, spread in the objective"
+
+
 def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None = None) -> tuple[Lever, ...]:
     """Chapter 10's levers; ``screen_seeds`` seeds (None: all) for those without an ensemble,
     ``ensemble_seeds`` members (None: all seeds) for the ensembles."""
     n, e = screen_seeds, ensemble_seeds
     return (
-        Lever("MLP - Ramp (paper-faithful)", seeds=n),
+        Lever(PAPER_FAITHFUL, seeds=n),
         Lever("causal MLP", causal=True, seeds=n),
         Lever("mixed schemes", data="mix", seeds=n),
         Lever("causal, mixed schemes", data="mix", causal=True, seeds=n),
@@ -266,8 +272,7 @@ def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None =
         Lever("ensemble, spread in the objective", ensemble=True, scenarios=True, seeds=e),
         Lever("causal ensemble", causal=True, ensemble=True, seeds=e),
         Lever("causal ensemble, spread in the objective", causal=True, ensemble=True, scenarios=True, seeds=e),
-        Lever("causal, mixed schemes: ensemble, spread in the objective", data="mix", causal=True, ensemble=True,
-              scenarios=True, seeds=e),
+        Lever(BEST_CONFIGURATION, data="mix", causal=True, ensemble=True, scenarios=True, seeds=e),
         Lever("fine-tuned on the target's December", finetune=True, seeds=n),
     )
 
@@ -275,8 +280,7 @@ def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None =
 def paper_scale_levers() -> tuple[Lever, ...]:
     """The paper-faithful MLP-ramp and the three best zero-shot configurations of the quick run,
     every one with all seeds of the MLP plan (the ensembles of all of them)."""
-    best = ("MLP - Ramp (paper-faithful)", "causal, mixed schemes: ensemble, spread in the objective",
-            "mixed schemes", "causal ensemble, spread in the objective")
+    best = (PAPER_FAITHFUL, BEST_CONFIGURATION, "mixed schemes", "causal ensemble, spread in the objective")
     levers = {lv.name: lv for lv in default_levers()}
     return tuple(levers[name] for name in best)
 
@@ -309,8 +313,7 @@ class ReferencePlan:
 
     #: chapter 10's zero-shot configurations run on both plants (with chapter 10's MPC plan), beside
     #: PI, the oracle MPC and the linear MPC
-    levers: tuple[str, ...] = ("MLP - Ramp (paper-faithful)",
-                               "causal, mixed schemes: ensemble, spread in the objective")
+    levers: tuple[str, ...] = (PAPER_FAITHFUL, BEST_CONFIGURATION)
     #: targets whose trajectories are drawn on both plants
     trajectory_targets: int = 2
     #: buildings off both grids (drawn within Table 1's ranges) for the open-loop check of the mapping
@@ -337,8 +340,7 @@ class DataScalePlan:
     #: seeds per stride (the first n of the MLP plan's; an ensemble lever averages them)
     seeds: int = 3
     #: the levers retrained (names of the profile's chapter-10 levers)
-    levers: tuple[str, ...] = ("MLP - Ramp (paper-faithful)",
-                               "causal, mixed schemes: ensemble, spread in the objective")
+    levers: tuple[str, ...] = (PAPER_FAITHFUL, BEST_CONFIGURATION)
 
     def __post_init__(self):
         if not self.strides or any(not isinstance(s, int) or s < 1 for s in self.strides):
@@ -365,8 +367,7 @@ class InhabitedPlan:
     #: sd of the thermometer's noise wherever the forecast is imperfect [K]
     sensor_noise_K: float = 0.1
     #: chapter 10's zero-shot configurations run (with chapter 10's MPC plan)
-    levers: tuple[str, ...] = ("MLP - Ramp (paper-faithful)",
-                               "causal, mixed schemes: ensemble, spread in the objective")
+    levers: tuple[str, ...] = (PAPER_FAITHFUL, BEST_CONFIGURATION)
     #: end of the evaluation period (None: the loop's)
     end: str | None = None
     #: seed of the households and of the forecast errors and noise

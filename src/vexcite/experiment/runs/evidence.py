@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.evaluation import cost_rows
+from vexcite.experiment.controllers import BASELINES
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.runs.recorded import read_bundle_folder
 from vexcite.experiment.stages.loops import closed_loop, neural_loops
@@ -76,7 +77,7 @@ def mlp_iterations_evidence(profile: str | Profile, progress: bool = False) -> p
                 for (scheme, seed), res in runs.items()]
         per_count[n_it] = pd.DataFrame(rows).groupby("controller", sort=False)["total"].agg(["mean", "std"])
     base = {}
-    for kind in ("pi", "oracle", "linear"):
+    for kind in BASELINES:
         res = closed_loop(p, kind, progress=progress)
         base[res.controller] = _mean_total(res, p)
     full, red = per_count[PAPER_ITERATIONS], per_count[reduced]

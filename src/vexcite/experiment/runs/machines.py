@@ -31,6 +31,7 @@ import pandas as pd
 
 from vexcite.evaluation import cost_rows
 from vexcite.experiment.runs.evidence import EVIDENCE_DIR
+from vexcite.experiment.controllers import BASELINES
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.runs.recorded import read_bundle_folder
 from vexcite.experiment.stages.loops import closed_loop, neural_loops
@@ -42,8 +43,6 @@ __all__ = ["MACHINES_DIR", "MachineRecord", "machine_costs", "record_machine", "
 
 #: where machine records live, below the repository root
 MACHINES_DIR = Path("data") / "machines"
-#: the baselines of a record, in their order (see :func:`vexcite.experiment.stages.loops.closed_loop`)
-BASELINE_KINDS = ("pi", "oracle", "linear")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +77,7 @@ def machine_costs(profile: str | Profile, progress: bool = False) -> pd.DataFram
     for (scheme, seed), res in neural_loops(p, "mlp", progress=progress).items():
         rows += cost_rows(res, p.loop.weights, labels={"controller": f"MLP-{scheme}", "kind": "MLP MPC",
                                                        "seed": int(seed)}, columns=("total",))
-    for kind in BASELINE_KINDS:
+    for kind in BASELINES:
         res = closed_loop(p, kind, progress=progress)
         rows += cost_rows(res, p.loop.weights, labels={"controller": res.controller, "kind": "baseline", "seed": 0},
                           columns=("total",))

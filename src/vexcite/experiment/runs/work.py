@@ -24,6 +24,7 @@ from vexcite.checks import real_number
 from vexcite.excitation import SCHEMES
 from vexcite.experiment.stages.beyond_tables import architecture_evaluation, beyond_evaluation
 from vexcite.experiment.stages.data_scale import data_scale_evaluation, data_scale_loops
+from vexcite.experiment.controllers import BASELINES
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.loops import closed_loop, neural_loops, ten_weeks, weight_sweep, zero_shot_evaluation
 from vexcite.experiment.stages.models import generalized_models, source_datasets, validation_metrics
@@ -32,7 +33,7 @@ from vexcite.models import ARCHS
 __all__ = ["Resources", "WorkItem", "work_items", "data_scale_item", "needed_items", "check_plan"]
 
 #: the baselines' closed loops the chapters show (chapters 4, 5, 7, 8, 9)
-BASELINE_LOOPS = ("pi", "oracle", "linear", "standard")
+BASELINE_LOOPS = (*BASELINES, "standard")
 
 
 @dataclass(frozen=True)

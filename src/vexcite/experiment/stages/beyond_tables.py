@@ -11,7 +11,7 @@ from vexcite.checks import some_of
 from vexcite.experiment.stages.beyond import (config_label, finetuned_models, lever_loops, lever_models, lever_seeds,
                                        levers_named, transformer_levers)
 from vexcite.experiment.controllers import BaselineSpec
-from vexcite.experiment.profiles import PAPER_TRAINING, Profile, get_profile
+from vexcite.experiment.profiles import PAPER_FAITHFUL, PAPER_TRAINING, Profile, get_profile
 from vexcite.experiment.stages.loops import closed_loop, loop_signature, neural_loops
 from vexcite.experiment.stages.models import populations
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
@@ -253,7 +253,7 @@ def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd
     lm = lever_models(p, progress=progress)
     # (config, {seed: LoopResult}, {seed: model}) of every row
     entries = [(name, runs, tl.models[name]) for name, runs in tl.loops.items()]
-    mlp = {"MLP - Ramp (paper-faithful)": PAPER_TRAINING, "causal MLP": next(
+    mlp = {PAPER_FAITHFUL: PAPER_TRAINING, "causal MLP": next(
         (lv.training for lv in p.beyond.levers if lv.name == "causal MLP"), None)}
     for name, tc in mlp.items():
         if tc is not None and name in loops:

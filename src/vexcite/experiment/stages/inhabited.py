@@ -27,7 +27,7 @@ import pandas as pd
 
 from vexcite.evaluation import bootstrap_ci_seeds, cost_rows
 from vexcite.evaluation import costs as paper_costs
-from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.controllers import BASELINES, BaselineSpec
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
 from vexcite.experiment.stages.loops import CopyJob, batched_loops, cached_loop, loop_path
@@ -40,7 +40,7 @@ from vexcite.occupants import empty_household, generate_household
 from vexcite.progress import stage
 from vexcite.sim.occupancy import occupancy_inputs
 
-__all__ = ["QP_ROWS", "Scenario", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
+__all__ = ["QP_ROWS", "Scenario", "ControllerRun", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
            "scenario_information", "inhabited_loops",
            "airing_intervals", "inhabited_costs",
            "gaps_to_oracle"]
@@ -61,6 +61,14 @@ class Scenario(NamedTuple):
 
     occupancy: str
     level: str
+
+
+class ControllerRun(NamedTuple):
+    """One controller's closed loops in the scenarios: its label in the tables, and the training seed
+    of a lever run with one model per seed (-1 for a baseline or an ensemble)."""
+
+    controller: str
+    seed: int = -1
 
 
 def scenarios(profile: str | Profile) -> list[Scenario]:
@@ -96,8 +104,8 @@ def _fingerprint(frames: list[pd.DataFrame]) -> str:
     return h.hexdigest()[:16]
 
 
-def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple[str, Scenario], object]:
-    """``{(controller label, scenario): LoopResult}`` of every controller in every scenario.
+def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple[ControllerRun, Scenario], object]:
+    """``{(controller run, scenario): LoopResult}`` of every controller in every scenario.
 
     The scenarios are copies of the targets in one batch per controller (copy s is scenario s), so
     every scenario of a target starts from the same December (schedule, forecast errors and
@@ -127,7 +135,7 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     def split(res, group):
         return dict(zip(group, split_copies(res, len(group))))
 
-    for kind in ("pi", "oracle", "linear"):
+    for kind in BASELINES:
         spec = BaselineSpec(kind)
 
         def run(spec=spec):
@@ -136,22 +144,24 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
                                        progress=progress, copies=len(scs), occupants=frames, information=infos)
 
         res = cached_loop(loop_path(p, f"inhabited-{kind}", *key), run)
-        label = ORACLE_SAME if kind == "oracle" else spec.label
+        run_key = ControllerRun(ORACLE_SAME if kind == "oracle" else spec.label)
         for sc, r in split(res, scs).items():
-            out[(label, sc)] = r
+            out[(run_key, sc)] = r
     configs = lever_configurations(p, plan.levers, progress=progress)
     mpc_plan = beyond_plan(p)
-    names = [c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})" for c in configs]
+    runs = [ControllerRun(c.lever.name, -1 if c.seed is None else int(c.seed)) for c in configs]
+    # the job's name is the text the stage log and progress show, never read back
     jobs = [CopyJob(loop_path(p, f"inhabited-{config_label(c.seed)}", *key, c.lever.settings(),
-                              [m.path.name for m in c.members], mpc_plan), name, c)
-            for name, c in zip(names, configs)]
+                              [m.path.name for m in c.members], mpc_plan),
+                    c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})", c)
+            for c in configs]
     results = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"zero-shot MPC ({len(cs)} configurations)"),
                             tgt, lambda: target_weather(p), loop, progress=progress, occupants=frames,
                             information=infos, blocks=len(scs),
                             what=f"chapter 12: zero-shot MPCs, {len(scs)} scenarios")
-    for name, res in zip(names, results):
+    for run_key, res in zip(runs, results):
         for sc, r in split(res, scs).items():
-            out[(name, sc)] = r
+            out[(run_key, sc)] = r
     # the oracle with perfect information: once per household, whatever the others' forecast
     perfect = [Scenario(o, "none") for o in occupancies]
     pframes = [f for o in occupancies for f in frames_of[o]]
@@ -165,7 +175,7 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     res = cached_loop(loop_path(p, "inhabited-oracle-perfect", *key), run_perfect)
     by_occ = {sc.occupancy: r for sc, r in split(res, perfect).items()}
     for sc in scs:
-        out[(ORACLE_PERFECT, sc)] = by_occ[sc.occupancy]
+        out[(ControllerRun(ORACLE_PERFECT), sc)] = by_occ[sc.occupancy]
     return out
 
 
@@ -185,9 +195,9 @@ def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFra
     _, tgt = populations(p)
     rows = []
     airing: dict[str, np.ndarray] = {}
-    for (label, sc), r in inhabited_loops(p, progress).items():
-        name, seed = _seed_of(label)
-        labels = {"controller": name, "seed": seed, "occupancy": sc.occupancy, "forecast": sc.level}
+    for (run_key, sc), r in inhabited_loops(p, progress).items():
+        labels = {"controller": run_key.controller, "seed": run_key.seed, "occupancy": sc.occupancy,
+                  "forecast": sc.level}
         if sc.occupancy not in airing:
             airing[sc.occupancy] = airing_intervals(households(p, sc.occupancy), r.index)
         lo, hi = np.broadcast_to(r.T_low, r.T.shape), np.broadcast_to(r.T_up, r.T.shape)
@@ -199,14 +209,6 @@ def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFra
         kp = kpi_rows(r, tgt)
         rows += [{**c, **{k: v for k, v in k_.items() if k != "target"}} for c, k_ in zip(cost, kp)]
     return pd.DataFrame(rows)
-
-
-def _seed_of(label: str) -> tuple[str, int]:
-    """``"<lever> (seed 3)"`` -> (lever, 3); any other label -> (label, -1)."""
-    if label.endswith(")") and " (seed " in label:
-        name, seed = label[:-1].rsplit(" (seed ", 1)
-        return name, int(seed)
-    return label, -1
 
 
 def gaps_to_oracle(costs: pd.DataFrame, column: str = "total") -> pd.DataFrame:

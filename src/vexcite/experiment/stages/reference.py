@@ -24,7 +24,7 @@ import pandas as pd
 
 from vexcite.builda import builda_fmu, builda_weather_files
 from vexcite.evaluation import cost_rows
-from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.controllers import BASELINES as BASELINE_KINDS, BaselineSpec
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
 from vexcite.experiment.stages.loops import CopyJob, batched_loops, cached_loop, loop_path
@@ -39,7 +39,7 @@ __all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_targets"
 #: the two plants, in the order of the tables
 PLANT_LABELS = ("built-in simulator", "reference FMU")
 #: baseline controllers and their labels
-BASELINES = {k: BaselineSpec(k).label for k in ("pi", "oracle", "linear")}
+BASELINES = {k: BaselineSpec(k).label for k in BASELINE_KINDS}
 
 
 def _sha(path: Path) -> str:
