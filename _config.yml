@@ -8,7 +8,7 @@ only_build_toc_files: true
 exclude_patterns: [".venv/*", "_build/*", "src/*", "tests/*", "data/*", "README.md", "benchmarks/*", "tools/*", "**.ipynb_checkpoints", "node_modules/*", "**/.*"]
 
 execute:
-  # notebooks are executed by papermill before the build (see src/vexcite/cli.py)
+  # notebooks are executed by papermill before the build (see src/vexcite/cli/runner.py)
   execute_notebooks: "off"
 
 bibtex_bibfiles:
