@@ -39,7 +39,8 @@ def test_source_is_a_canonical_myst_notebook(source):
     assert code and "import" in code[0].source, "the first code cell holds the imports"
     params = [c for c in code if "parameters" in c.metadata.get("tags", [])]
     assert len(params) == 1, "exactly one cell tagged `parameters` (papermill)"
-    assert params[0].source.strip() == 'profile = "quick"'
+    assert params[0].source.strip() == ('profile = "quick"\nweather_dir = None  # a folder of typical-year weather '
+                                        'files instead of generated weather')
     assert all(not c.get("outputs") for c in code)
 
 

@@ -26,7 +26,6 @@ def test_profiles_and_errors(monkeypatch):
         ex.get_profile("fast")
     # paper-mlp-typical: paper-mlp on the typical-year files, which it refuses to run without
     monkeypatch.delenv("VEXCITE_BUILDA", raising=False)
-    monkeypatch.delenv(ex.WEATHER_DIR_ENV, raising=False)
     typical = ex.get_profile("paper-mlp-typical")
     assert typical.training == pm.training and typical.mpc == pm.mpc and typical.weather_dir is None
     with pytest.raises(ex.WeatherFilesMissing, match="--weather-dir"):
@@ -164,9 +163,12 @@ def test_typical_year_weather_as_a_profile_setting(tmp_path, monkeypatch):
 
     base = ex.get_profile("smoke")
     assert "weather_dir" not in settings_dict(base) or base.weather_dir is None
-    monkeypatch.setenv(ex.WEATHER_DIR_ENV, str(tmp_path))
-    p = ex.get_profile("smoke")
+    p = ex.get_profile("smoke", weather_dir=tmp_path)
     assert p.weather_dir == str(tmp_path.resolve()) and p.name == "smoke"
+    assert ex.get_profile("smoke").weather_dir is None  # a profile is a value: naming a folder changed nothing
+    assert ex.get_profile(p) is p and ex.get_profile(base, weather_dir=tmp_path) == p
+    with pytest.raises(TypeError, match="weather_dir must be the path of a folder"):
+        ex.get_profile("smoke", weather_dir=3)
     a, b, t = ex.source_weather(p, "A"), ex.source_weather(p, "B"), ex.target_weather(p)
     assert a["Berlin"].equals(b["Berlin"])  # one typical year for both winters
     assert a["Berlin"].attrs["source"] == str(tmp_path / "Berlin.mos")

@@ -161,18 +161,16 @@ def test_a_typical_year_bundle_names_its_files_and_is_checked_with_or_without_th
     for c in cities:
         (folder / f"{c}.mos").write_text(f"#1\n# typical year of {c}\n")
     monkeypatch.delenv("VEXCITE_BUILDA", raising=False)
-    monkeypatch.setenv(ex.WEATHER_DIR_ENV, str(folder))
-    typical = ex.get_profile("paper-mlp-typical")
+    typical = ex.get_profile("paper-mlp-typical", weather_dir=folder)
     table = pd.DataFrame({"controller": ["PI controller"], "cost": [1.0]})
     written = recorded.write_bundle(typical, {"table4_benchmarks": table}, [], root=store)
     manifest = json.loads((written / "manifest.json").read_text())
     assert manifest["weather_files"]["Berlin"] == {
         "file": "Berlin.mos", "sha256": hashlib.sha256((folder / "Berlin.mos").read_bytes()).hexdigest()}
-    b = recorded.load_bundle("paper-mlp-typical", root=store)
+    b = recorded.load_bundle(typical, root=store)
     assert not b.stale and b.files_checked and "typical-year files of 8 cities" in b.label()
     (folder / "Berlin.mos").write_text("#1\n# another year\n")
-    b = recorded.load_bundle("paper-mlp-typical", root=store)
+    b = recorded.load_bundle(typical, root=store)
     assert b.stale and "weather_files.Berlin" in b.stale_reason
-    monkeypatch.delenv(ex.WEATHER_DIR_ENV)
-    b = recorded.load_bundle("paper-mlp-typical", root=store)
+    b = recorded.load_bundle("paper-mlp-typical", root=store)  # no folder named, no BuilDa folder
     assert not b.stale and not b.files_checked and "not checked here" in b.label()

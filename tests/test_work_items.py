@@ -11,24 +11,25 @@ from vexcite.experiment.runs.executors import RayExecutor, SequentialExecutor, W
 from vexcite.experiment.runs.work import Resources, WorkItem, check_plan, needed_items, work_items
 
 
-def _write(profile: str, folder: str, name: str, after: tuple = ()) -> None:
-    """A toy item: writes ``<folder>/<name>`` holding the profile's name, after checking its inputs exist."""
+def _write(profile, folder: str, name: str, after: tuple = ()) -> None:
+    """A toy item: writes ``<folder>/<name>`` holding the profile's name (an item is called with the
+    profile itself), after checking its inputs exist."""
     for a in after:
         assert (Path(folder) / a).is_file(), f"{name} ran before {a}"
-    (Path(folder) / name).write_text(profile)
+    (Path(folder) / name).write_text(profile.name)
 
 
-def _flaky(profile: str, folder: str) -> None:
+def _flaky(profile, folder: str) -> None:
     """Fails on its first call, succeeds on the second."""
     mark = Path(folder) / "tried"
     if not mark.exists():
         mark.write_text("1")
         raise OSError("a transient failure")
-    (Path(folder) / "flaky").write_text(profile)
+    (Path(folder) / "flaky").write_text(profile.name)
 
 
-def _broken(profile: str) -> None:
-    raise ValueError(f"item of {profile} is broken")
+def _broken(profile) -> None:
+    raise ValueError(f"item of {profile.name} is broken")
 
 
 def _toy_plan(folder: Path) -> list[WorkItem]:
@@ -119,8 +120,9 @@ def test_the_profiles_plan():
 
     from vexcite.experiment import get_profile
 
-    with pytest.raises(ValueError, match="differs from the registered profile"):
-        work_items(dataclasses.replace(get_profile("quick"), n_targets=4))
+    # a plan of a profile on typical-year files: the same work, which the executor runs with that profile
+    on_files = dataclasses.replace(get_profile("quick"), weather_dir="/any/folder")
+    assert [it.name for it in work_items(on_files, with_reference=True)] == [it.name for it in items]
 
 
 def test_the_data_scale_strides_as_items():

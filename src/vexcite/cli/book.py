@@ -40,7 +40,7 @@ def ensure_mathjax(root: Path | None = None) -> Path:
     return dest
 
 
-def build_book(profile: str, build_dir: Path | None = None, execute: bool = True,
+def build_book(profile, build_dir: Path | None = None, execute: bool = True,
                strict: bool = True, executor=None) -> Path:
     """Execute the notebooks (unless ``execute=False``; ``executor`` as for :func:`run_notebooks`)
     and render the book; returns the html dir."""
@@ -50,7 +50,7 @@ def build_book(profile: str, build_dir: Path | None = None, execute: bool = True
     root = project_root()
     build_dir = Path(build_dir or root / "_build") / p.name
     if execute:
-        run_notebooks(p.name, build_dir.parent, executor=executor)
+        run_notebooks(p, build_dir.parent, executor=executor)
     ensure_mathjax(root)
     src = build_dir / "src"
     src.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from vexcite.cli.book import build_book
@@ -13,7 +12,7 @@ from vexcite.cli.runner import run_notebooks, timings
 __all__ = ["main", "record", "parser"]
 
 
-def record(profile: str, build_dir: Path | None = None, chapters: list[str] | None = None,
+def record(profile, build_dir: Path | None = None, chapters: list[str] | None = None,
            executor=None) -> Path:
     """Run the chapters whose tables a bundle keeps and write ``data/recorded/<profile>/``.
 
@@ -31,7 +30,7 @@ def record(profile: str, build_dir: Path | None = None, chapters: list[str] | No
     chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
     if not chosen:
         raise NothingSelected(f"chapters {chapters!r} name none of the recorded chapters {list(RECORDED_TABLES)}")
-    run_notebooks(p.name, build_dir, only=chosen, executor=executor)
+    run_notebooks(p, build_dir, only=chosen, executor=executor)
     tables = {}
     for chapter in chosen:
         for name in RECORDED_TABLES[chapter]:
@@ -162,7 +161,7 @@ def evidence_command(a, executor) -> None:
     from vexcite.experiment.runs.evidence import record_evidence
 
     folder = record_evidence(a.profile)
-    print(f"[vexcite] evidence of profile {a.profile}'s reductions in {folder}", flush=True)
+    print(f"[vexcite] evidence of profile {a.profile.name}'s reductions in {folder}", flush=True)
 
 
 def machine_check_command(a, executor) -> None:
@@ -170,7 +169,7 @@ def machine_check_command(a, executor) -> None:
     from vexcite.experiment.runs.machines import record_machine
 
     path = record_machine(a.profile)
-    print(f"[vexcite] this machine's record of profile {a.profile} in {path}", flush=True)
+    print(f"[vexcite] this machine's record of profile {a.profile.name} in {path}", flush=True)
 
 
 def timings_command(a, executor) -> None:
@@ -186,14 +185,15 @@ HANDLERS = {"run": run_command, "book": book_command, "record": record_command, 
 def main(argv: list[str] | None = None) -> int:
     """The ``vexcite`` command: parse ``argv``, check the profile (and its weather files), run the
     command. A command line that cannot do what it asks exits with status 2 and a message."""
-    from vexcite.experiment import WEATHER_DIR_ENV, get_profile
+    from vexcite.experiment import get_profile
 
     ap = parser()
     a = ap.parse_args(argv)
-    if a.weather_dir is not None:  # the notebooks' kernels inherit it
-        os.environ[WEATHER_DIR_ENV] = str(a.weather_dir.expanduser().resolve())
     try:
-        get_profile(a.profile).settings()  # every city's file is there; a typical-year profile has its folder
+        # the profile itself, with the weather folder of --weather-dir, goes to every command (the notebooks
+        # get the folder as a parameter): no environment variable carries it
+        a.profile = get_profile(a.profile, weather_dir=a.weather_dir)
+        a.profile.settings()  # every city's file is there; a typical-year profile has its folder
         executor = _executor(a)
     except (ValueError, TypeError, FileNotFoundError) as e:
         ap.error(str(e))

@@ -55,7 +55,7 @@ class ProgressRelay:
                 return
 
 
-def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] | None = None,
+def run_notebooks(profile, build_dir: Path | None = None, only: list[str] | None = None,
                   progress: bool = True, executor=None) -> list[Path]:
     """Execute the chapters with papermill; returns the executed notebooks' paths.
 
@@ -123,7 +123,7 @@ def run_notebooks(profile: str, build_dir: Path | None = None, only: list[str] |
             with kernel_env, relay:
                 for attempt in (1, 2):
                     try:
-                        pm.execute_notebook(chapter_notebook(source), tmp, parameters={"profile": p.name},
+                        pm.execute_notebook(chapter_notebook(source), tmp, parameters={"profile": p.name, "weather_dir": p.weather_dir},
                                             kernel_name="python3", cwd=str(source.parent),
                                             progress_bar=False, log_output=False)
                         break
@@ -170,7 +170,7 @@ def run_work_items(p, executor, chapters: list[str], run_id: str, progress: bool
     items = needed_items(work_items(p), chapters)
     print(f"[vexcite] {len(items)} work items of profile {p.name} on {type(executor).__name__}", flush=True)
     with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
-        report = executor.run(items, p.name, progress=progress)
+        report = executor.run(items, p, progress=progress)
     print(f"[vexcite] {report.summary()}", flush=True)
 
 

@@ -8,7 +8,8 @@ test suite):
 
 - :mod:`~vexcite.experiment.profiles`: the profiles (``smoke``, ``quick``, ``paper-mlp``,
   ``paper-mlp-typical``, ``paper``) and their frozen settings: training and MPC plans, the appendix
-  runs, chapter 10's levers, chapters 11 and 12;
+  runs, chapters 10, 11 and 12;
+- :mod:`~vexcite.experiment.levers`: chapter 10's levers (a lever is a setting, not a fork);
 - :mod:`~vexcite.experiment.weather_files`: typical-year weather files of a profile's ``weather_dir``;
 - :mod:`~vexcite.experiment.store`: the artifact folder, :func:`artifact_key` (the one key rule)
   and :func:`cached` (load if present, else compute, save atomically, reload);
@@ -47,9 +48,10 @@ vexcite.experiment.stages import reference, inhabited``), is available here: ``f
 experiment as ex``, then ``ex.closed_loop(P, "pi")``.
 """
 
-from vexcite.experiment import chapter_banner, controllers, profiles, store, weather_files
+from vexcite.experiment import chapter_banner, controllers, levers, profiles, store, weather_files
 from vexcite.experiment.chapter_banner import *  # noqa: F401,F403
 from vexcite.experiment.controllers import *  # noqa: F401,F403
+from vexcite.experiment.levers import *  # noqa: F401,F403
 from vexcite.experiment.profiles import *  # noqa: F401,F403
 from vexcite.experiment.runs import evidence, machines, recorded, timing
 from vexcite.experiment.runs.evidence import *  # noqa: F401,F403
@@ -66,6 +68,6 @@ from vexcite.experiment.stages.models import *  # noqa: F401,F403
 from vexcite.experiment.store import *  # noqa: F401,F403
 from vexcite.experiment.weather_files import *  # noqa: F401,F403
 
-__all__ = [*profiles.__all__, *chapter_banner.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__,
+__all__ = [*profiles.__all__, *levers.__all__, *chapter_banner.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__,
            *models.__all__, *loops.__all__, *beyond.__all__, *across_weather.__all__, *beyond_tables.__all__,
            *data_scale.__all__, *recorded.__all__, *evidence.__all__, *machines.__all__, *timing.__all__]

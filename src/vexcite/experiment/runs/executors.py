@@ -27,7 +27,7 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from vexcite.experiment.profiles import WEATHER_DIR_ENV, get_profile
+from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.store import ARTIFACTS_ENV, artifact_dir
 from vexcite.experiment.runs.work import WorkItem, check_plan
 from vexcite.io import environment
@@ -146,8 +146,9 @@ class SequentialExecutor:
     def __post_init__(self):
         _check_attempts(self.attempts)
 
-    def run(self, items: Sequence[WorkItem], profile: str, progress: bool = True) -> RunReport:
-        """Run ``items`` for ``profile`` (a profile's name); returns the report.
+    def run(self, items: Sequence[WorkItem], profile: str | Profile, progress: bool = True) -> RunReport:
+        """Run ``items`` for ``profile`` (a profile or its name; the items get the profile itself, its
+        weather folder included); returns the report.
 
         Raises
         ------
@@ -156,7 +157,7 @@ class SequentialExecutor:
         """
         items = list(items)
         check_plan(items)
-        name = get_profile(profile).name
+        p = get_profile(profile)
         t0 = time.perf_counter()
         reports: dict[str, ItemReport] = {}
         bars = _Progress(items, progress)
@@ -169,7 +170,7 @@ class SequentialExecutor:
                     t = time.perf_counter()
                     try:
                         with environment({CHAPTER_ENV: it.chapter}):
-                            it.run(name)
+                            it.run(p)
                         reports[it.name] = ItemReport(it.name, "done", attempt, time.perf_counter() - t)
                         break
                     except Exception as e:  # noqa: BLE001 (reported, and raised at the end)
@@ -183,7 +184,7 @@ class SequentialExecutor:
         return _finish(items, reports, t0)
 
 
-def _task(item: WorkItem, profile: str, threads: int | None) -> float:
+def _task(item: WorkItem, profile: Profile, threads: int | None) -> float:
     """What a Ray task runs: the item with ``threads`` torch threads (None: its cores); returns its
     wall time [s]."""
     import torch
@@ -241,20 +242,21 @@ class RayExecutor:
         if t is not None and (isinstance(t, bool) or not isinstance(t, int) or t < 1):
             raise ValueError(f"torch_threads must be None (each task's cores) or a whole number >= 1, got {t!r}")
 
-    def task_environment(self, profile: str) -> dict[str, str]:
-        """The environment variables every task gets: the store (absolute), the BuilDa and weather
-        folders, the stage log and run id where this process has them, and ``env``."""
+    def task_environment(self, profile: str | Profile) -> dict[str, str]:
+        """The environment variables every task gets: the store (absolute), the BuilDa folder, the stage
+        log and run id where this process has them, and ``env``. (The weather folder travels in the
+        profile each task is given.)"""
         from vexcite.builda import ENV as BUILDA_ENV
 
         store = artifact_dir(profile).parent.resolve()
         out = {ARTIFACTS_ENV: str(store)}
-        for k in (BUILDA_ENV, WEATHER_DIR_ENV, STAGE_LOG_ENV, RUN_ID_ENV):
+        for k in (BUILDA_ENV, STAGE_LOG_ENV, RUN_ID_ENV):
             if os.environ.get(k):
                 out[k] = os.environ[k]
         return {**out, **{str(k): str(v) for k, v in self.env.items()}}
 
-    def run(self, items: Sequence[WorkItem], profile: str, progress: bool = True) -> RunReport:
-        """Run ``items`` for ``profile`` (a profile's name) on the cluster; returns the report.
+    def run(self, items: Sequence[WorkItem], profile: str | Profile, progress: bool = True) -> RunReport:
+        """Run ``items`` for ``profile`` (a profile or its name) on the cluster; returns the report.
 
         Raises
         ------
@@ -269,19 +271,19 @@ class RayExecutor:
             raise ImportError("the Ray executor needs Ray: pip install 'vexcite[ray]'") from None
         items = list(items)
         check_plan(items)
-        name = get_profile(profile).name
-        env = self.task_environment(name)
+        p = get_profile(profile)
+        env = self.task_environment(p)
         started = not ray.is_initialized()
         if started:
             kw = {"address": self.address} if self.address else {"num_cpus": self.num_cpus, "num_gpus": self.num_gpus}
             ray.init(**kw, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": env})
         try:
-            return self._schedule(ray, items, name, env, progress)
+            return self._schedule(ray, items, p, env, progress)
         finally:
             if started:
                 ray.shutdown()
 
-    def _schedule(self, ray, items: list[WorkItem], profile: str, env: dict, progress: bool) -> RunReport:
+    def _schedule(self, ray, items: list[WorkItem], profile: Profile, env: dict, progress: bool) -> RunReport:
         has_gpu = ray.cluster_resources().get("GPU", 0) > 0
         remote = ray.remote(_task)
         by_name = {it.name: it for it in items}

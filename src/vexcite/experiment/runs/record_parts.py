@@ -71,11 +71,11 @@ def record_data_scale(profile: str | Profile, strides, executor=None, root: Path
     # stride 1 waits for the whole "levers" item in a plan of every chapter; here it needs only the
     # source datasets (what it shares with the levers is computed where the store lacks it)
     plan = [dataclasses.replace(it, after=("source datasets",)) if it.name == data_scale_item(1) else it
-            for it in work_items(p.name, with_reference=False)]
+            for it in work_items(p, with_reference=False)]
     items = needed_items(plan, names=[*(data_scale_item(s) for s in chosen), "closed loop oracle"])
     run_id = log_run(p, work_first=True)["run"]["id"]
     with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
-        report = (executor or SequentialExecutor()).run(items, p.name, progress=progress)
+        report = (executor or SequentialExecutor()).run(items, p, progress=progress)
         if progress:
             print(f"[vexcite] {report.summary()}", flush=True)
         with environment({CHAPTER_ENV: "10_beyond_the_paper"}):

@@ -76,7 +76,8 @@ class WorkItem:
     chapter : str
         The chapter whose stage log receives its stages (e.g. ``"03_pretraining"``).
     call : callable
-        ``call(profile_name)`` computes and stores the item's artifacts (a picklable function:
+        ``call(profile)`` (a :class:`~vexcite.experiment.profiles.Profile` or its name) computes and
+        stores the item's artifacts (a picklable function:
         a module-level function or a :func:`functools.partial` of one); what it returns is not kept.
     after : tuple of str
         Names of the items that must be done first.
@@ -96,14 +97,14 @@ class WorkItem:
             if not isinstance(getattr(self, k), str) or not getattr(self, k):
                 raise TypeError(f"{k} must be a non-empty string, got {getattr(self, k)!r}")
         if not callable(self.call):
-            raise TypeError(f"call must be callable (a function of the profile's name), got {self.call!r}")
+            raise TypeError(f"call must be callable (a function of the profile), got {self.call!r}")
         if not isinstance(self.after, tuple) or not all(isinstance(d, str) for d in self.after):
             raise TypeError(f"after must be a tuple of item names, got {self.after!r}")
         if not isinstance(self.resources, Resources):
             raise TypeError(f"resources must be Resources, got {type(self.resources).__name__}")
 
-    def run(self, profile: str) -> None:
-        """Compute the item's artifacts for ``profile`` (a profile's name)."""
+    def run(self, profile: str | Profile) -> None:
+        """Compute the item's artifacts for ``profile`` (a profile, or its name)."""
         self.call(profile)
 
 
@@ -131,8 +132,8 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     Parameters
     ----------
     profile : str or Profile
-        The profile (its name is what the items are called with, so a profile given as an object
-        must equal the registered one of that name: ``ValueError`` otherwise).
+        The profile; an executor calls every item with the profile it is given (the same one, its
+        weather folder included: ``executor.run(items, profile)``).
     with_reference : bool or None
         Include chapter 11's runs on the reference FMU (None: where a BuilDa folder is named, as
         the chapter does).
@@ -145,12 +146,8 @@ def work_items(profile: str | Profile, *, with_reference: bool | None = None) ->
     from vexcite.builda import builda_folder
 
     p = get_profile(profile)
-    if p != get_profile(p.name):  # every item is called with the name: it computes the registered profile
-        raise ValueError(f"profile {p.name!r} differs from the registered profile of that name; a plan runs "
-                         "registered profiles (pass the name)")
     if with_reference is None:
         with_reference = builda_folder() is not None
-    name = p.name
     items: list[WorkItem] = []
 
     def add(item_name, group, chapter, call, after=(), **resources):

@@ -18,7 +18,8 @@ from vexcite.buildings import source_population
 from vexcite.checks import some_of
 from vexcite.datasets import generate_source_data, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
-from vexcite.experiment.profiles import PAPER_TRAINING, Lever, NeuralMPCPlan, Profile, TrainingConfig, get_profile
+from vexcite.experiment.levers import PAPER_TRAINING, Lever, TrainingConfig
+from vexcite.experiment.profiles import NeuralMPCPlan, Profile, get_profile
 from vexcite.experiment.stages.loops import (CopyJob, batched_loops, closed_loop, loop_path, loop_signature,
                                              neural_loops, neural_setup)
 from vexcite.experiment.stages.models import (DATA_SETTINGS, TARGET_SETTINGS, TrainedModel, TrainJob,

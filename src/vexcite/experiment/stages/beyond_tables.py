@@ -11,7 +11,8 @@ from vexcite.checks import some_of
 from vexcite.experiment.stages.beyond import (config_label, finetuned_models, lever_loops, lever_models, lever_seeds,
                                        levers_named, transformer_levers)
 from vexcite.experiment.controllers import BaselineSpec
-from vexcite.experiment.profiles import PAPER_FAITHFUL, PAPER_TRAINING, Profile, get_profile
+from vexcite.experiment.levers import PAPER_FAITHFUL, PAPER_TRAINING
+from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.loops import closed_loop, loop_signature, neural_loops
 from vexcite.experiment.stages.models import populations
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
