@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from vexcite.experiment.runs.executors import RayExecutor, SequentialExecutor, WorkItemsFailed
-from vexcite.experiment.runs.work import Resources, WorkItem, check_plan, needed_items, work_items
+from vexcite.experiment.declarations import Resources, WorkItem
+from vexcite.experiment.runs.work import check_plan, needed_items, work_items
 
 
 def _write(profile, folder: str, name: str, after: tuple = ()) -> None:
@@ -128,7 +129,7 @@ def test_the_profiles_plan():
 def test_the_data_scale_strides_as_items():
     """Stride 1 shares the levers' models and loops, so it runs after them; the other strides need only
     the source datasets, so a part of the study can run (and be recorded) without the levers."""
-    from vexcite.experiment.runs.work import data_scale_item
+    from vexcite.experiment.stages.data_scale import data_scale_item
 
     items = {it.name: it for it in work_items("paper-mlp", with_reference=False)}
     assert items[data_scale_item(1)].after == ("levers",)

@@ -23,23 +23,24 @@ def record(profile, build_dir: Path | None = None, chapters: list[str] | None = 
     import pandas as pd
 
     from vexcite.experiment import artifact_dir, get_profile
-    from vexcite.experiment.runs.recorded import OPTIONAL_TABLES, RECORDED_TABLES, write_bundle
+    from vexcite.experiment.runs.recorded import recorded_chapters, write_bundle
     from vexcite.experiment.runs.timing import run_pieces, stage_seconds
 
     p = get_profile(profile)
-    chosen = [c for c in RECORDED_TABLES if not chapters or any(o in c for o in chapters)]
+    kept = recorded_chapters()
+    chosen = [c for c in kept if not chapters or any(o in c for o in chapters)]
     if not chosen:
-        raise NothingSelected(f"chapters {chapters!r} name none of the recorded chapters {list(RECORDED_TABLES)}")
+        raise NothingSelected(f"chapters {chapters!r} name none of the recorded chapters {list(kept)}")
     run_notebooks(p, build_dir, only=chosen, executor=executor)
     tables = {}
     for chapter in chosen:
-        for name in RECORDED_TABLES[chapter]:
-            f = artifact_dir(p) / f"{name}.csv"
-            if not f.is_file() and name in OPTIONAL_TABLES and not OPTIONAL_TABLES[name](p):
+        for table in kept[chapter]:
+            f = artifact_dir(p) / f"{table.name}.csv"
+            if not f.is_file() and not table.computed_for(p):
                 continue  # a study this profile does not run
             if not f.is_file():
                 raise RuntimeError(f"chapter {chapter} ran but wrote no table {f}")
-            tables[name] = pd.read_csv(f)
+            tables[table.name] = pd.read_csv(f)
     folder = write_bundle(p, tables, stage_seconds(p), run_pieces(p))
     print(f"[vexcite] recorded {len(tables)} tables of profile {p.name} in {folder}", flush=True)
     return folder

@@ -14,6 +14,8 @@ test suite):
 - :mod:`~vexcite.experiment.store`: the artifact folder, :func:`artifact_key` (the one key rule)
   and :func:`cached` (load if present, else compute, save atomically, reload);
 - :mod:`~vexcite.experiment.controllers`: typed specs of the controllers a closed loop runs;
+- :mod:`~vexcite.experiment.declarations`: what a chapter's stage module declares (its work items
+  and the tables a recorded bundle keeps), read by the run machinery;
 - :mod:`~vexcite.experiment.chapter_banner`: the line at the top of every chapter.
 
 **The chapters' stages** (:mod:`vexcite.experiment.stages`), one home per chapter or group of chapters:

@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.store import ARTIFACTS_ENV, artifact_dir
-from vexcite.experiment.runs.work import WorkItem, check_plan
+from vexcite.experiment.declarations import WorkItem
+from vexcite.experiment.runs.work import check_plan
 from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV, bar
 

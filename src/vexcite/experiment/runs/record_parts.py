@@ -20,14 +20,16 @@ import dataclasses
 from pathlib import Path
 
 from vexcite.experiment.stages.across_weather import across_weather_table
-from vexcite.experiment.stages.beyond_tables import beyond_evaluation, beyond_selection, lever_summary
-from vexcite.experiment.stages.data_scale import data_scale_evaluation, data_scale_strides
+from vexcite.experiment.stages.beyond_tables import CH10, beyond_evaluation, beyond_selection, lever_summary
+from vexcite.experiment.stages.data_scale import data_scale_evaluation, data_scale_item, data_scale_strides
+from vexcite.experiment.stages.loops import closed_loop_item
+from vexcite.experiment.stages.models import SOURCE_DATASETS_ITEM
 from vexcite.experiment.runs.executors import SequentialExecutor
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.runs.recorded import write_bundle
 from vexcite.experiment.store import artifact_dir
 from vexcite.experiment.runs.timing import STAGE_LOG, log_run, run_pieces, stage_seconds
-from vexcite.experiment.runs.work import data_scale_item, needed_items, work_items
+from vexcite.experiment.runs.work import needed_items, work_items
 from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV
 
@@ -70,15 +72,15 @@ def record_data_scale(profile: str | Profile, strides, executor=None, root: Path
     chosen = data_scale_strides(p, strides)
     # stride 1 waits for the whole "levers" item in a plan of every chapter; here it needs only the
     # source datasets (what it shares with the levers is computed where the store lacks it)
-    plan = [dataclasses.replace(it, after=("source datasets",)) if it.name == data_scale_item(1) else it
+    plan = [dataclasses.replace(it, after=(SOURCE_DATASETS_ITEM,)) if it.name == data_scale_item(1) else it
             for it in work_items(p, with_reference=False)]
-    items = needed_items(plan, names=[*(data_scale_item(s) for s in chosen), "closed loop oracle"])
+    items = needed_items(plan, names=[*(data_scale_item(s) for s in chosen), closed_loop_item("oracle")])
     run_id = log_run(p, work_first=True)["run"]["id"]
     with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
         report = (executor or SequentialExecutor()).run(items, p, progress=progress)
         if progress:
             print(f"[vexcite] {report.summary()}", flush=True)
-        with environment({CHAPTER_ENV: "10_beyond_the_paper"}):
+        with environment({CHAPTER_ENV: CH10.name}):
             table = data_scale_evaluation(p, progress=progress, strides=chosen)
     folder = write_bundle(p, {"ch10_data_scale": table}, stage_seconds(p), run_pieces(p), root=root)
     if progress:
@@ -122,7 +124,7 @@ def record_levers(profile: str | Profile, configs, root: Path | None = None, pro
     configs = beyond_selection(p, configs)
     run_id = log_run(p, work_first=True)["run"]["id"]
     with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id,
-                      CHAPTER_ENV: "10_beyond_the_paper"}):
+                      CHAPTER_ENV: CH10.name}):
         costs, diagnostics = beyond_evaluation(p, progress=progress, configs=configs)
     tables = {"ch10_per_target": costs, "ch10_levers": lever_summary(costs, diagnostics)}
     folder = write_bundle(p, tables, stage_seconds(p), run_pieces(p), root=root)
@@ -169,7 +171,7 @@ def record_across_weathers(profile: str | Profile, counterpart: str | Profile, r
     names = [lv.name for lv in p.beyond.levers if not lv.finetune]
     run_id = log_run(p, work_first=True)["run"]["id"]
     with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id,
-                      CHAPTER_ENV: "10_beyond_the_paper"}):
+                      CHAPTER_ENV: CH10.name}):
         table = across_weather_table(p, q, names=names, progress=progress)
     folder = write_bundle(p, {ACROSS_TABLE: table.assign(counterpart=q.name)}, stage_seconds(p), run_pieces(p),
                           root=root)

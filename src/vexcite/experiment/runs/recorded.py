@@ -12,7 +12,7 @@ longer matches, and :attr:`RecordedBundle.stale_reason` names the settings that 
 
 A bundle can grow in pieces, each recorded on whatever machine ran it: a few chapters at a time
 (the tables of an earlier recording of the same settings are kept), and a table of
-:data:`TABLE_PARTS` a part at a time (chapter 10's data-scale study one stride at a time, its levers
+:func:`table_part` a part at a time (chapter 10's data-scale study one stride at a time, its levers
 one configuration at a time: the rows of the parts recorded earlier are kept). The manifest keeps the stage times and pieces of every
 recording, and names the commit and date of every table and part.
 """
@@ -26,49 +26,37 @@ from typing import Callable
 
 import pandas as pd
 
-from vexcite.experiment.stages.beyond_tables import BASELINE_CONFIGS, beyond_configurations
+from vexcite.experiment.declarations import RecordedTable, TablePart
 from vexcite.experiment.profiles import PROFILES, Profile, WeatherFilesMissing, get_profile
+from vexcite.experiment.stages import declared_chapters
 from vexcite.experiment.store import artifact_key, repo_root
 from vexcite.experiment.runs.timing import git_commit, machine_facts, now
 from vexcite.experiment.weather_files import weather_file_hashes
 from vexcite.io import atomic_write
 
-__all__ = ["RECORDED_DIR", "RECORDED_TABLES", "OPTIONAL_TABLES", "TablePart", "TABLE_PARTS", "RecordedBundle",
+__all__ = ["RECORDED_DIR", "recorded_chapters", "recorded_table", "table_part", "RecordedBundle",
            "write_bundle", "load_bundle", "read_bundle_folder", "recorded_tables"]
 
 #: where bundles live, below the repository root
 RECORDED_DIR = Path("data") / "recorded"
-#: the tables of each chapter a bundle keeps (names of ``<artifacts>/<profile>/<name>.csv``)
-RECORDED_TABLES: dict[str, tuple[str, ...]] = {
-    "03_pretraining": ("ch03_training_summary", "ch03_training_per_seed", "ch03_response_test"),
-    "05_zero_shot_mpc": ("table3_generalized_models", "ch05_per_target"),
-    "07_benchmarks": ("table4_benchmarks", "ch07_improvements", "ch07_per_target"),
-    "10_beyond_the_paper": ("ch10_levers", "ch10_per_target", "ch10_data_scale", "ch10_across_weathers"),
-}
-#: tables only some profiles compute: name -> whether a profile computes it when its chapter runs (the
-#: table across weathers is written by ``vexcite record --across-weathers`` only)
-OPTIONAL_TABLES = {"ch10_data_scale": lambda p: p.data_scale is not None, "ch10_across_weathers": lambda p: False}
 
 
-@dataclass(frozen=True)
-class TablePart:
-    """How a table is recorded in parts: the rows of one part share a value of ``column``."""
-
-    #: the column whose value names a row's part
-    column: str
-    #: the part values a profile's settings ask for
-    wanted: Callable[[Profile], tuple]
-    #: values of rows every part carries (e.g. the oracle's): taken from the newest part
-    shared: tuple = ()
+def recorded_chapters() -> dict[str, tuple[RecordedTable, ...]]:
+    """The tables a bundle keeps, per chapter (as the chapters' stage modules declare them:
+    :class:`~vexcite.experiment.declarations.Chapter`), in chapter order; chapters that keep none
+    are left out."""
+    return {c.name: c.tables for c in declared_chapters() if c.tables}
 
 
-#: tables a bundle may hold in parts, name -> how
-TABLE_PARTS: dict[str, TablePart] = {
-    "ch10_data_scale": TablePart("stride", lambda p: tuple(p.data_scale.strides) if p.data_scale else (), shared=(0,)),
-    # chapter 10's levers a configuration at a time (the baselines' rows in every part)
-    "ch10_per_target": TablePart("config", beyond_configurations, shared=BASELINE_CONFIGS),
-    "ch10_levers": TablePart("configuration", beyond_configurations, shared=BASELINE_CONFIGS),
-}
+def recorded_table(name: str) -> RecordedTable | None:
+    """The declaration of the recorded table ``name`` (None: no chapter keeps a table of that name)."""
+    return next((t for tables in recorded_chapters().values() for t in tables if t.name == name), None)
+
+
+def table_part(name: str) -> TablePart | None:
+    """How table ``name`` is recorded in parts (None: it is recorded whole, or is no recorded table)."""
+    t = recorded_table(name)
+    return None if t is None else t.parts
 
 
 @dataclass(frozen=True)
@@ -95,12 +83,12 @@ class RecordedBundle:
         return self.stale_reason is not None
 
     def missing_parts(self, name: str) -> tuple:
-        """The parts of table ``name`` (a table of :data:`TABLE_PARTS`) that the profile's settings
-        ask for and the bundle does not hold yet, in the settings' order (empty: none missing, or
-        not a table recorded in parts)."""
-        if name not in TABLE_PARTS or name not in self.tables or self.profile not in PROFILES:
+        """The parts of table ``name`` (a table recorded in parts: :func:`table_part`) that the
+        profile's settings ask for and the bundle does not hold yet, in the settings' order (empty:
+        none missing, or not a table recorded in parts)."""
+        part = table_part(name)
+        if part is None or name not in self.tables or self.profile not in PROFILES:
             return ()
-        part = TABLE_PARTS[name]
         have = set(self.tables[name][part.column].tolist())
         return tuple(v for v in part.wanted(get_profile(self.profile)) if v not in have)
 
@@ -126,7 +114,8 @@ class RecordedBundle:
         for name, parts in sorted(m.get("part_records", {}).items()):
             if name not in self.tables:
                 continue
-            col = TABLE_PARTS[name].column if name in TABLE_PARTS else "part"
+            part = table_part(name)
+            col = part.column if part is not None else "part"
             by_commit = _by_commit(parts.items())
             text += f"; {name} by {col}: " + "; ".join(f"{', '.join(v)} at {k}" for k, v in by_commit.items())
             missing = self.missing_parts(name)
@@ -155,7 +144,7 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
 
     A bundle can be recorded in pieces. Where the folder holds an earlier recording of the same
     settings, what it recorded is kept: its other tables (``table_records`` names the commit and date
-    of each table); for a table of :data:`TABLE_PARTS`, the rows of its other parts (``part_records``
+    of each table); for a table recorded in parts (:func:`table_part`), the rows of its other parts (``part_records``
     names the commit and date of each part); its stage times (a stage the new recording also timed
     takes the new time) and its pieces. An earlier recording of other settings is removed.
 
@@ -185,8 +174,9 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
     earlier = _earlier_recording(folder, key)
     tables = dict(tables)
     part_records = {n: dict(r) for n, r in earlier.get("part_records", {}).items()}
-    for name in [n for n in tables if n in TABLE_PARTS]:
-        part = TABLE_PARTS[name]
+    for name, part in [(n, table_part(n)) for n in tables]:
+        if part is None:
+            continue
         new = tables[name]
         if part.column not in new.columns:
             raise ValueError(f"table {name!r} is recorded in parts by its column {part.column!r}; the table given has "

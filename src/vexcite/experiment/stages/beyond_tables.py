@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -11,15 +12,18 @@ from vexcite.checks import some_of
 from vexcite.experiment.stages.beyond import (config_label, finetuned_models, lever_loops, lever_models, lever_seeds,
                                        levers_named, transformer_levers)
 from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.declarations import Chapter, PlanContext, RecordedTable, TablePart, WorkItem
 from vexcite.experiment.levers import PAPER_FAITHFUL, PAPER_TRAINING
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.stages.loops import closed_loop, loop_signature, neural_loops
-from vexcite.experiment.stages.models import populations
+from vexcite.experiment.stages.loops import (closed_loop, closed_loop_item, loop_signature, neural_loops,
+                                             neural_mpc_item)
+from vexcite.experiment.stages.models import populations, training_items
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
 from vexcite.progress import stage
 
 __all__ = ["DiagnosticWindows", "diagnostic_windows", "diagnose", "BASELINE_CONFIGS", "control_row_label",
-           "beyond_configurations", "beyond_selection", "beyond_evaluation", "lever_summary", "architecture_evaluation"]
+           "beyond_configurations", "beyond_selection", "beyond_evaluation", "lever_summary", "architecture_evaluation",
+           "CH10", "LEVERS_ITEM"]
 
 #: the baselines of chapter 10's tables, as their rows are labelled (every selection of rows has them)
 BASELINE_CONFIGS = tuple(BaselineSpec(name).label for name in ("oracle", "linear", "pi"))
@@ -279,3 +283,30 @@ def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd
         return pd.DataFrame(rows)
 
     return cached(artifact_dir(p) / f"beyond_architectures-{key}.csv", compute, write_table, read_table)
+
+
+#: chapter 10: beyond the paper. A recorded bundle keeps its levers' tables (recorded a configuration
+#: at a time, the baselines' rows in every part), the data-scale study (a stride at a time, the
+#: oracle's rows in every part; only profiles with a data-scale plan compute it) and the 2 x 2 table
+#: across weathers (written by ``vexcite record --across-weathers`` only)
+CH10 = Chapter("10_beyond_the_paper", group="10 beyond the paper", tables=(
+    RecordedTable("ch10_levers", parts=TablePart("configuration", beyond_configurations, shared=BASELINE_CONFIGS)),
+    RecordedTable("ch10_per_target", parts=TablePart("config", beyond_configurations, shared=BASELINE_CONFIGS)),
+    RecordedTable("ch10_data_scale", computed_by=lambda p: p.data_scale is not None,
+                  parts=TablePart("stride", lambda p: tuple(p.data_scale.strides) if p.data_scale else (),
+                                  shared=(0,))),
+    RecordedTable("ch10_across_weathers", computed_by=lambda p: False),
+))
+#: the work item of chapter 10's levers (their models, loops, costs and diagnostics)
+LEVERS_ITEM = "levers"
+
+
+@CH10.declares_work
+def _lever_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    mlps = training_items(p, "mlp")
+    return [CH10.item(LEVERS_ITEM, functools.partial(beyond_evaluation, progress=False),
+                      [*mlps, neural_mpc_item("mlp"), *(closed_loop_item(c) for c in ("oracle", "linear", "pi"))],
+                      cpus=1, gpu=True),
+            CH10.item("architectures", functools.partial(architecture_evaluation, progress=False),
+                      [LEVERS_ITEM, *training_items(p, "lstm"), *training_items(p, "transformer"),
+                       neural_mpc_item("lstm"), neural_mpc_item("transformer")], gpu=True)]

@@ -12,6 +12,7 @@ seeds is the same file as the profile's own models).
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pandas as pd
@@ -20,12 +21,16 @@ from vexcite.checks import some_of
 from vexcite.evaluation import cost_rows
 from vexcite.experiment.stages.beyond import lever_geometry, lever_loops
 from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.declarations import PlanContext, WorkItem
 from vexcite.experiment.profiles import BeyondPlan, Profile, get_profile
-from vexcite.experiment.stages.loops import closed_loop, loop_signature
+from vexcite.experiment.stages.beyond_tables import CH10, LEVERS_ITEM
+from vexcite.experiment.stages.loops import closed_loop, closed_loop_item, loop_signature
+from vexcite.experiment.stages.models import SOURCE_DATASETS_ITEM
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
 from vexcite.progress import stage
 
-__all__ = ["data_scale_profile", "data_scale_strides", "data_scale_loops", "data_scale_evaluation"]
+__all__ = ["data_scale_profile", "data_scale_strides", "data_scale_loops", "data_scale_evaluation", "data_scale_item",
+           "DATA_SCALE_ITEM"]
 
 
 def data_scale_strides(profile: str | Profile, strides=None) -> tuple[int, ...]:
@@ -136,3 +141,26 @@ def data_scale_evaluation(profile: str | Profile, progress: bool = True,
             return pd.DataFrame(rows)
 
     return cached(artifact_dir(p) / f"data_scale-{key}.csv", compute, write_table, read_table)
+
+
+#: the work item of the data-scale table (every stride beside the oracle)
+DATA_SCALE_ITEM = "data scale"
+
+
+def data_scale_item(stride: int) -> str:
+    """The name of the work item that trains and runs chapter 10's data-scale configurations on
+    every ``stride``-th window (:func:`data_scale_loops`)."""
+    return "data scale: every window" if stride == 1 else f"data scale: every {stride}th window"
+
+
+@CH10.declares_work
+def _data_scale_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    if p.data_scale is None:
+        return []
+    # stride 1's models and loops are the levers' own (the same artifacts): after them; the other
+    # strides train and run models of their own on the source datasets
+    strides = [CH10.item(data_scale_item(s), functools.partial(data_scale_loops, stride=int(s), progress=False),
+                         [LEVERS_ITEM] if s == 1 else [SOURCE_DATASETS_ITEM], gpu=True)
+               for s in p.data_scale.strides]
+    return [*strides, CH10.item(DATA_SCALE_ITEM, functools.partial(data_scale_evaluation, progress=False),
+                                [*(it.name for it in strides), closed_loop_item("oracle")])]

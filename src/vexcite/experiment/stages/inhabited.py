@@ -18,6 +18,7 @@ loop, keyed by the scenarios.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 from typing import NamedTuple
 
@@ -28,8 +29,10 @@ import pandas as pd
 from vexcite.evaluation import bootstrap_ci_seeds, cost_rows
 from vexcite.evaluation import costs as paper_costs
 from vexcite.experiment.controllers import BASELINES, BaselineSpec
+from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
+from vexcite.experiment.stages.beyond_tables import LEVERS_ITEM
 from vexcite.experiment.stages.loops import CopyJob, batched_loops, cached_loop, loop_path
 from vexcite.experiment.stages.models import populations, target_weather
 from vexcite.forecasts import LEAD_RHO, LEVELS, Information
@@ -43,7 +46,10 @@ from vexcite.sim.occupancy import occupancy_inputs
 __all__ = ["QP_ROWS", "Scenario", "ControllerRun", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
            "scenario_information", "inhabited_loops",
            "airing_intervals", "inhabited_costs",
-           "gaps_to_oracle"]
+           "gaps_to_oracle", "CH12"]
+
+#: chapter 12: households and imperfect information
+CH12 = Chapter("12_inhabited_house", group="12 inhabited house")
 
 #: the occupancy label of the empty house
 EMPTY = "empty"
@@ -230,3 +236,8 @@ def gaps_to_oracle(costs: pd.DataFrame, column: str = "total") -> pd.DataFrame:
                         column: float(model.to_numpy().mean()), "above CE oracle [%]": -100 * est,
                         "95 % CI low": -100 * hi, "95 % CI high": -100 * lo, "targets": len(ref)})
     return pd.DataFrame(out)
+
+
+@CH12.declares_work
+def _inhabited_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    return [CH12.item("inhabited house", functools.partial(inhabited_costs, progress=False), [LEVERS_ITEM])]

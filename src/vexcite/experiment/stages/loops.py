@@ -4,6 +4,7 @@ and :func:`batched_loops`, the one way a stage runs several controllers as one b
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -12,9 +13,11 @@ import numpy as np
 import pandas as pd
 
 from vexcite.excitation import SCHEMES, check_scheme
-from vexcite.experiment.controllers import BaselineSpec, NeuralMPCSpec, controller_spec
+from vexcite.experiment.controllers import BASELINES, BaselineSpec, NeuralMPCSpec, controller_spec
+from vexcite.experiment.declarations import Chapter, PlanContext, RecordedTable, WorkItem
 from vexcite.experiment.profiles import NeuralMPCPlan, Profile, get_profile
-from vexcite.experiment.stages.models import TARGET_SETTINGS, generalized_models, populations, target_weather
+from vexcite.experiment.stages.models import (TARGET_SETTINGS, generalized_models, populations, target_weather,
+                                              training_items)
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
 from vexcite.models import ARCHS
 from vexcite.mpc.loop import LoopSettings
@@ -23,7 +26,7 @@ from vexcite.sim.plant import BuiltInPlant
 
 __all__ = ["loop_path", "stored_loop", "cached_loop", "CopyJob", "batched_loops", "loop_signature", "NeuralSetup",
            "neural_setup", "closed_loop", "neural_loops", "zero_shot_evaluation", "appendix_plan", "weight_sweep",
-           "ten_weeks"]
+           "ten_weeks", "CH04", "CH05", "CH07", "CH08", "BASELINE_LOOPS", "closed_loop_item", "neural_mpc_item"]
 
 
 def loop_path(p: Profile, stem: str, *parts: Any) -> Path:
@@ -294,3 +297,55 @@ def ten_weeks(profile: str | Profile, progress: bool = True) -> dict:
 
         out[label] = cached_loop(loop_path(p, stem, *parts, loop), run)
     return out
+
+
+#: chapter 4: the baselines' closed loops
+CH04 = Chapter("04_mpc", group="04 baselines")
+#: chapter 5: the zero-shot MPC (a recorded bundle keeps Table 3 and the costs per target)
+CH05 = Chapter("05_zero_shot_mpc", group="05 zero-shot MPC",
+               tables=(RecordedTable("table3_generalized_models"), RecordedTable("ch05_per_target")))
+#: chapter 7: the benchmarks (no work of its own: it reads chapters 4 and 5's loops)
+CH07 = Chapter("07_benchmarks", group="07 benchmarks",
+               tables=(RecordedTable("table4_benchmarks"), RecordedTable("ch07_improvements"),
+                       RecordedTable("ch07_per_target")))
+#: chapter 8: the appendix runs
+CH08 = Chapter("08_appendix", group="08 appendix")
+#: the baselines' closed loops the chapters show (chapters 4, 5, 7, 8, 9)
+BASELINE_LOOPS = (*BASELINES, "standard")
+
+
+def closed_loop_item(controller: str) -> str:
+    """The name of the work item that runs baseline ``controller``'s closed loop (a name of
+    :data:`BASELINE_LOOPS`)."""
+    return f"closed loop {controller}"
+
+
+def neural_mpc_item(arch: str) -> str:
+    """The name of the work item that runs the neural MPC through every generalized model of ``arch``."""
+    return f"neural MPC {arch}"
+
+
+@CH04.declares_work
+def _baseline_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    return [CH04.item(closed_loop_item(c), functools.partial(closed_loop, controller=c, progress=False))
+            for c in BASELINE_LOOPS]
+
+
+@CH05.declares_work
+def _zero_shot_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    # the neural MPC runs where its task's resources put it (NeuralMPC's device "auto": a GPU where
+    # the cluster gives one)
+    items = [CH05.item(neural_mpc_item(a), functools.partial(neural_loops, arch=a, progress=False),
+                       training_items(p, a), cpus=1, gpu=True) for a in ARCHS]
+    items.append(CH05.item("zero-shot evaluation", functools.partial(zero_shot_evaluation, progress=False),
+                           [*(neural_mpc_item(a) for a in ARCHS), closed_loop_item("standard"),
+                            *(n for a in ARCHS for n in training_items(p, a))]))
+    return items
+
+
+@CH08.declares_work
+def _appendix_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    mlps = training_items(p, "mlp")
+    return [CH08.item("weight sweep", functools.partial(weight_sweep, progress=False),
+                      [*mlps, closed_loop_item("linear")]),
+            CH08.item("ten weeks", functools.partial(ten_weeks, progress=False), mlps)]

@@ -4,6 +4,7 @@ models; and :func:`train_models`, the one way a stage trains and stores models."
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +15,7 @@ import pandas as pd
 from vexcite.buildings import source_population, target_population
 from vexcite.datasets import DatasetError, DatasetSettings, generate_source_data, load_dataset, save_dataset
 from vexcite.excitation import SCHEMES, check_scheme
+from vexcite.experiment.declarations import Chapter, PlanContext, RecordedTable, WorkItem
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, save_table, write_table
 from vexcite.experiment.weather_files import typical_year_weather
@@ -24,7 +26,7 @@ from vexcite.weather import synthetic_weather
 
 __all__ = ["DATA_SETTINGS", "TARGET_SETTINGS", "populations", "source_weather", "target_weather", "weather_realism",
            "stored_dataset", "source_datasets", "TrainedModel", "TrainJob", "training_record", "train_models",
-           "generalized_models", "validation_metrics"]
+           "generalized_models", "validation_metrics", "CH02", "CH03", "SOURCE_DATASETS_ITEM", "training_items"]
 
 #: the profile settings the source datasets depend on (population, weather, dataset settings)
 DATA_SETTINGS = ("n_sources", "source_seed", "weather_seed", "weather_revision", "source_weather_years", "dataset")
@@ -295,3 +297,51 @@ def validation_metrics(profile: str | Profile, models: dict) -> pd.DataFrame:
         return pd.DataFrame(rows)
 
     return cached(artifact_dir(p) / f"validation_metrics-{key}.csv", compute, write_table, read_table)
+
+
+#: chapter 2: excitation and the source datasets
+CH02 = Chapter("02_excitation_and_source_data", group="02 data")
+#: chapter 3: the generalized models (a recorded bundle keeps their training and the response test)
+CH03 = Chapter("03_pretraining", group="03 models",
+               tables=(RecordedTable("ch03_training_summary"), RecordedTable("ch03_training_per_seed"),
+                       RecordedTable("ch03_response_test")))
+#: the work item that simulates the source datasets
+SOURCE_DATASETS_ITEM = "source datasets"
+
+
+@CH02.declares_work
+def _source_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    return [CH02.item(SOURCE_DATASETS_ITEM, functools.partial(source_datasets, progress=False), cpus=1)]
+
+
+def training_items(p: Profile, arch: str) -> list[str]:
+    """The names of the work items that train ``p``'s generalized models of architecture ``arch``
+    (the MLPs: one item, all of them as one stacked network; the others: one item per scheme and seed)."""
+    if arch == "mlp":
+        return ["train mlp (stacked)"]
+    return [f"train {arch} {scheme} s{seed}" for scheme in SCHEMES for seed in p.training.get(arch).seeds]
+
+
+def _validation(profile: str | Profile, progress: bool = False) -> None:
+    """Chapter 3's validation metrics of every generalized model (as the chapter computes them)."""
+    validation_metrics(profile, generalized_models(profile, progress=progress))
+
+
+@CH03.declares_work
+def _training_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    items = []
+    for arch in ARCHS:
+        if arch == "mlp":  # all MLPs as one stacked network, as chapter 3 trains them
+            items.append(CH03.item(training_items(p, arch)[0],
+                                   functools.partial(generalized_models, archs=["mlp"], progress=False),
+                                   [SOURCE_DATASETS_ITEM], cpus=2, gpu=True))
+            continue
+        names = iter(training_items(p, arch))
+        for scheme in SCHEMES:
+            for seed in p.training.get(arch).seeds:  # one by one, as chapter 3 trains them
+                items.append(CH03.item(next(names), functools.partial(generalized_models, schemes=[scheme],
+                                                                      archs=[arch], seeds=[int(seed)], progress=False),
+                                       [SOURCE_DATASETS_ITEM], cpus=1, gpu=True))
+    items.append(CH03.item("validation metrics", functools.partial(_validation, progress=False),
+                           [n for a in ARCHS for n in training_items(p, a)]))
+    return items

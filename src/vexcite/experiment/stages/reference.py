@@ -17,6 +17,7 @@ closed loop, keyed also by the FMU file and the weather files.
 from __future__ import annotations
 
 import hashlib
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -25,16 +26,22 @@ import pandas as pd
 from vexcite.builda import builda_fmu, builda_weather_files
 from vexcite.evaluation import cost_rows
 from vexcite.experiment.controllers import BASELINES as BASELINE_KINDS, BaselineSpec
+from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
-from vexcite.experiment.stages.loops import CopyJob, batched_loops, cached_loop, loop_path
+from vexcite.experiment.stages.beyond_tables import LEVERS_ITEM
+from vexcite.experiment.stages.loops import (BASELINE_LOOPS, CopyJob, batched_loops, cached_loop, closed_loop_item,
+                                             loop_path)
 from vexcite.experiment.stages.models import populations
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
 from vexcite.sim.plant import BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
 __all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_targets", "reference_loops", "reference_costs",
-           "reference_comparison", "mapping_check"]
+           "reference_comparison", "mapping_check", "CH11"]
+
+#: chapter 11: every controller on the built-in and the reference-FMU plant
+CH11 = Chapter("11_reference_simulator", group="11 reference simulator")
 
 #: the two plants, in the order of the tables
 PLANT_LABELS = ("built-in simulator", "reference FMU")
@@ -180,3 +187,18 @@ def _mapping_check(p: Profile) -> pd.DataFrame:
         "RMSE Jan-Feb [K]": np.sqrt((e[:, jan] ** 2).mean(1)),
         "max |dT| Jan-Feb [K]": np.abs(e[:, jan]).max(1),
         "capacities at the end, max |dT| [K]": np.abs(got.x_end - sim.x).max(1)})
+
+
+def _reference_runs(profile: str | Profile, progress: bool = False) -> None:
+    """Chapter 11's mapping check and every controller on both plants (as the chapter computes them)."""
+    mapping_check(profile)
+    reference_costs(profile, progress=progress)
+
+
+@CH11.declares_work
+def _reference_work(p: Profile, context: PlanContext) -> list[WorkItem]:
+    if not context.with_reference:
+        return []
+    # its FMU plant starts a worker process per core of the machine it runs on
+    return [CH11.item("reference simulator", functools.partial(_reference_runs, progress=False),
+                      [LEVERS_ITEM, *(closed_loop_item(c) for c in BASELINE_LOOPS)], cpus=2)]
