@@ -14,10 +14,35 @@ from vexcite.excitation import check_scheme
 from vexcite.models import ARCHS
 from vexcite.mpc.objective import Weights
 
-__all__ = ["BASELINE_LABELS", "CONTROLLERS", "BASELINES", "BaselineSpec", "NeuralMPCSpec", "ControllerSpec", "controller_spec"]
+__all__ = ["PaperRows", "PAPER_ROWS", "BASELINE_LABELS", "CONTROLLERS", "BASELINES", "BaselineSpec", "NeuralMPCSpec", "ControllerSpec", "controller_spec"]
+
+@dataclass(frozen=True)
+class PaperRows:
+    """The rows of the paper's benchmark tables (Table 4, appendices B, C and E) as the paper names
+    them, for display only: chapters 7 and 8 label their rows with these and look them up through
+    :data:`PAPER_ROWS` (the paper's values in ``data/paper/`` carry the same names)."""
+
+    #: the MLP pretrained on the ramp scheme (mean over its seeds)
+    mlp_ramp: str = "MLP - Ramp"
+    #: the LSTM pretrained on standard operation
+    lstm_standard: str = "LSTM - Standard"
+    #: the MPC with the online linear (ARX) model
+    linear: str = "Linear model"
+    #: BuilDa's PI controller
+    pi: str = "PI controller"
+    #: the oracle MPC (the plant's own model; not in the paper)
+    oracle: str = "Oracle MPC"
+
+    def versus(self, model: str, benchmark: str) -> str:
+        """The label of a comparison row, e.g. ``"MLP - Ramp vs Linear model"``."""
+        return f"{model} vs {benchmark}"
+
+
+#: the paper's row names
+PAPER_ROWS = PaperRows()
 
 #: the baseline controllers and their labels in the tables
-BASELINE_LABELS = {"pi": "PI controller", "oracle": "Oracle MPC (true plant)", "linear": "Linear MPC (online ARX)",
+BASELINE_LABELS = {"pi": PAPER_ROWS.pi, "oracle": "Oracle MPC (true plant)", "linear": "Linear MPC (online ARX)",
                    "standard": "Standard operation"}
 #: baseline controllers of the closed-loop stage (the ``kind`` of a :class:`BaselineSpec`)
 CONTROLLERS = tuple(BASELINE_LABELS)

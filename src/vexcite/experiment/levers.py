@@ -14,7 +14,8 @@ from dataclasses import dataclass
 from vexcite.excitation import SCHEMES
 from vexcite.io import settings_dict
 
-__all__ = ["LEVER_DATA", "TrainingConfig", "PAPER_TRAINING", "Lever", "PAPER_FAITHFUL", "BEST_CONFIGURATION",
+__all__ = ["LEVER_DATA", "TrainingConfig", "PAPER_TRAINING", "Lever", "PAPER_FAITHFUL", "BEST_CONFIGURATION", "CAUSAL_MLP", "MIXED_SCHEMES", "CAUSAL_MIXED",
+           "TRUST_REGION", "ENSEMBLE", "ENSEMBLE_SPREAD", "CAUSAL_ENSEMBLE", "CAUSAL_ENSEMBLE_SPREAD", "MPC_SIDE_PAIRS",
            "default_levers", "paper_scale_levers"]
 
 #: the data a lever's MLP can be trained on besides one scheme's dataset
@@ -136,6 +137,19 @@ class Lever:
 PAPER_FAITHFUL = "MLP - Ramp (paper-faithful)"
 #: the name of chapter 10's best zero-shot configuration of the quick run and at the paper's scale
 BEST_CONFIGURATION = "causal, mixed schemes: ensemble, spread in the objective"
+#: the names of the levers the chapters and the stages refer to (every lever's name is written once)
+CAUSAL_MLP = "causal MLP"
+MIXED_SCHEMES = "mixed schemes"
+CAUSAL_MIXED = "causal, mixed schemes"
+TRUST_REGION = "trust region on the plan"
+ENSEMBLE = "ensemble of the seeds"
+ENSEMBLE_SPREAD = "ensemble, spread in the objective"
+CAUSAL_ENSEMBLE = "causal ensemble"
+CAUSAL_ENSEMBLE_SPREAD = "causal ensemble, spread in the objective"
+#: pairs of levers (a, b) that share their models and differ on the MPC side only: chapter 10 states
+#: what the step from a to b costs
+MPC_SIDE_PAIRS = ((ENSEMBLE, ENSEMBLE_SPREAD), (CAUSAL_ENSEMBLE, CAUSAL_ENSEMBLE_SPREAD),
+                  (CAUSAL_MIXED, BEST_CONFIGURATION), (PAPER_FAITHFUL, TRUST_REGION), (CAUSAL_MLP, CAUSAL_ENSEMBLE))
 
 
 def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None = None) -> tuple[Lever, ...]:
@@ -144,19 +158,19 @@ def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None =
     n, e = screen_seeds, ensemble_seeds
     return (
         Lever(PAPER_FAITHFUL, seeds=n),
-        Lever("causal MLP", causal=True, seeds=n),
-        Lever("mixed schemes", data="mix", seeds=n),
-        Lever("causal, mixed schemes", data="mix", causal=True, seeds=n),
+        Lever(CAUSAL_MLP, causal=True, seeds=n),
+        Lever(MIXED_SCHEMES, data="mix", seeds=n),
+        Lever(CAUSAL_MIXED, data="mix", causal=True, seeds=n),
         Lever("450 sources (the whole grid)", data="grid", seeds=n),
         Lever("both winters", winters="AB", seeds=n),
         Lever("input noise", input_noise=0.1, seeds=n),
         Lever("horizon-weighted loss", horizon_tau=12.0, seeds=n),
         Lever("acausal-sensitivity penalty", acausal_penalty=10.0, seeds=n),
-        Lever("trust region on the plan", trust=100.0, seeds=n),
-        Lever("ensemble of the seeds", ensemble=True, seeds=e),
-        Lever("ensemble, spread in the objective", ensemble=True, scenarios=True, seeds=e),
-        Lever("causal ensemble", causal=True, ensemble=True, seeds=e),
-        Lever("causal ensemble, spread in the objective", causal=True, ensemble=True, scenarios=True, seeds=e),
+        Lever(TRUST_REGION, trust=100.0, seeds=n),
+        Lever(ENSEMBLE, ensemble=True, seeds=e),
+        Lever(ENSEMBLE_SPREAD, ensemble=True, scenarios=True, seeds=e),
+        Lever(CAUSAL_ENSEMBLE, causal=True, ensemble=True, seeds=e),
+        Lever(CAUSAL_ENSEMBLE_SPREAD, causal=True, ensemble=True, scenarios=True, seeds=e),
         Lever(BEST_CONFIGURATION, data="mix", causal=True, ensemble=True, scenarios=True, seeds=e),
         Lever("fine-tuned on the target's December", finetune=True, seeds=n),
     )
@@ -165,7 +179,7 @@ def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None =
 def paper_scale_levers() -> tuple[Lever, ...]:
     """The paper-faithful MLP-ramp and the three best zero-shot configurations of the quick run,
     every one with all seeds of the MLP plan (the ensembles of all of them)."""
-    best = (PAPER_FAITHFUL, BEST_CONFIGURATION, "mixed schemes", "causal ensemble, spread in the objective")
+    best = (PAPER_FAITHFUL, BEST_CONFIGURATION, MIXED_SCHEMES, CAUSAL_ENSEMBLE_SPREAD)
     levers = {lv.name: lv for lv in default_levers()}
     return tuple(levers[name] for name in best)
 

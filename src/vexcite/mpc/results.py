@@ -19,6 +19,7 @@ import pandas as pd
 
 from vexcite.control import StandardSchedule
 from vexcite.io import atomic_write
+from vexcite.sim.plant import BUILT_IN_PLANT_NAME
 
 __all__ = ["LoopResult", "save_loop", "load_loop", "split_copies", "LOOP_FORMAT", "check_loop_arrays"]
 
@@ -191,7 +192,7 @@ def split_copies(result: LoopResult, copies: int, names: list[str] | None = None
             if "fallback_rows" in result.extra else result.fallbacks,
             history=h, k0=result.k0,
             extra={"batch_rows": int(result.extra.get("batch_rows", N)), "copies": copies,
-                   "plant": result.extra.get("plant", "built-in simulator"),
+                   "plant": result.extra.get("plant", BUILT_IN_PLANT_NAME),
                    **({"fallback_rows": np.asarray(result.extra["fallback_rows"])[sl]}
                       if "fallback_rows" in result.extra else {}),
                    **_part_information(result.extra.get("information"), sl, N)}))

@@ -40,7 +40,10 @@ from vexcite.sim.fmu_mapping import BUILDA, FMUMapping
 from vexcite.sim.fmu_workers import worker_count
 from vexcite.sim.simulator import Simulator, resolve_weather
 
-__all__ = ["Plant", "PlantSession", "BuiltInPlant", "FMUPlant", "CoupledFMU"]
+__all__ = ["Plant", "PlantSession", "BuiltInPlant", "FMUPlant", "CoupledFMU", "BUILT_IN_PLANT_NAME"]
+
+#: what the loop's results call the built-in simulator
+BUILT_IN_PLANT_NAME = "built-in simulator"
 
 
 @runtime_checkable
@@ -110,7 +113,7 @@ class BuiltInPlant:
 
     @property
     def name(self) -> str:
-        return "built-in simulator"
+        return BUILT_IN_PLANT_NAME
 
     @contextlib.contextmanager
     def open(self, buildings, weather, start, end, *, substeps: int = 10, occupants=None):

@@ -34,7 +34,13 @@ __all__ = ["beyond_plan", "grid_dataset", "extra_winters_dataset", "levers_named
            "lever_geometry",
            "lever_training_seeds", "lever_windows", "lever_models", "december_dataset", "finetuned_models",
            "trust_band", "TrustRegion", "LeverConfiguration", "lever_configurations", "lever_controller",
-           "config_label", "is_chapter4_loop", "lever_loops", "TransformerLevers", "transformer_levers"]
+           "config_label", "is_chapter4_loop", "lever_loops", "TransformerLevers", "transformer_levers",
+           "LSTM_AS_IT_IS", "TRANSFORMER_FAITHFUL", "CAUSAL_TRANSFORMER"]
+
+#: the rows of chapter 10's architecture table besides the MLPs
+LSTM_AS_IT_IS = "LSTM - Ramp (as it is)"
+TRANSFORMER_FAITHFUL = "Transformer - Ramp (paper-faithful)"
+CAUSAL_TRANSFORMER = "causal Transformer"
 
 
 def beyond_plan(p: Profile) -> NeuralMPCPlan:
@@ -469,11 +475,11 @@ def transformer_levers(profile: str | Profile, progress: bool = True) -> Transfo
     plan_t = p.training.transformer
     seeds = [int(s) for s in plan_t.seeds][: p.beyond.transformer_seeds]
     gm = generalized_models(p, schemes=["ramp"], archs=["lstm", "transformer"], progress=progress)
-    models = {"LSTM - Ramp (as it is)": {s: gm[("ramp", "lstm", s)].model for s in p.training.lstm.seeds},
-              "Transformer - Ramp (paper-faithful)": {s: gm[("ramp", "transformer", s)].model for s in plan_t.seeds}}
-    loops = {"LSTM - Ramp (as it is)": {s: r for (_, s), r in neural_loops(p, "lstm", schemes=["ramp"],
+    models = {LSTM_AS_IT_IS: {s: gm[("ramp", "lstm", s)].model for s in p.training.lstm.seeds},
+              TRANSFORMER_FAITHFUL: {s: gm[("ramp", "transformer", s)].model for s in plan_t.seeds}}
+    loops = {LSTM_AS_IT_IS: {s: r for (_, s), r in neural_loops(p, "lstm", schemes=["ramp"],
                                                                           progress=progress).items()},
-             "Transformer - Ramp (paper-faithful)": {s: r for (_, s), r in neural_loops(
+             TRANSFORMER_FAITHFUL: {s: r for (_, s), r in neural_loops(
                  p, "transformer", schemes=["ramp"], progress=progress).items()}}
     data = p.settings(*DATA_SETTINGS)
     ms = dataclasses.replace(plan_t.model, causal=True)
@@ -492,7 +498,7 @@ def transformer_levers(profile: str | Profile, progress: bool = True) -> Transfo
         path = d / f"beyond-ramp-causal-transformer-s{seed}-{artifact_key(data, ms, ts)}.pt"
         jobs.append(TrainJob(path, "ramp", "transformer", seed, ms, ts, lambda ts=ts: windows(ts)))
     causal = dict(zip(seeds, train_models(jobs, stacked=False, group="causal transformer", progress=progress)))
-    name = "causal Transformer"
+    name = CAUSAL_TRANSFORMER
     models[name] = {s: tm.model for s, tm in causal.items()}
     mplan, tgt, loop = neural_setup(p, "transformer")
     jobs = [CopyJob(loop_path(p, f"beyond-transformer-{s}", causal[s].path.name, mplan), f"causal-transformer-s{s}",

@@ -11,9 +11,9 @@ import pandas as pd
 from vexcite.checks import some_of
 from vexcite.experiment.stages.beyond import (config_label, finetuned_models, lever_loops, lever_models, lever_seeds,
                                        levers_named, transformer_levers)
-from vexcite.experiment.controllers import BaselineSpec
+from vexcite.experiment.controllers import PAPER_ROWS, BaselineSpec
 from vexcite.experiment.declarations import Chapter, PlanContext, RecordedTable, TablePart, WorkItem
-from vexcite.experiment.levers import PAPER_FAITHFUL, PAPER_TRAINING
+from vexcite.experiment.levers import CAUSAL_MLP, PAPER_FAITHFUL, PAPER_TRAINING
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.loops import (closed_loop, closed_loop_item, loop_signature, neural_loops,
                                              neural_mpc_item)
@@ -84,7 +84,7 @@ def diagnose(m, lb, fw, true_rows, r) -> dict:
 def control_row_label(profile: str | Profile) -> str:
     """The label of chapter 10's control row: the paper-faithful MLP-ramp with chapter 4's optimiser."""
     p = get_profile(profile)
-    return f"MLP - Ramp, {p.mpc.mlp.gradient.iterations} iterations (chapter 4)"
+    return f"{PAPER_ROWS.mlp_ramp}, {p.mpc.mlp.gradient.iterations} iterations (chapter 4)"
 
 
 def beyond_configurations(profile: str | Profile) -> tuple[str, ...]:
@@ -258,8 +258,8 @@ def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd
     lm = lever_models(p, progress=progress)
     # (config, {seed: LoopResult}, {seed: model}) of every row
     entries = [(name, runs, tl.models[name]) for name, runs in tl.loops.items()]
-    mlp = {PAPER_FAITHFUL: PAPER_TRAINING, "causal MLP": next(
-        (lv.training for lv in p.beyond.levers if lv.name == "causal MLP"), None)}
+    mlp = {PAPER_FAITHFUL: PAPER_TRAINING, CAUSAL_MLP: next(
+        (lv.training for lv in p.beyond.levers if lv.name == CAUSAL_MLP), None)}
     for name, tc in mlp.items():
         if tc is not None and name in loops:
             entries.append((name + " (January loop, same targets and days)", loops[name],

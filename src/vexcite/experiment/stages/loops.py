@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.excitation import SCHEMES, check_scheme
-from vexcite.experiment.controllers import BASELINES, BaselineSpec, NeuralMPCSpec, controller_spec
+from vexcite.experiment.controllers import BASELINES, PAPER_ROWS, BaselineSpec, NeuralMPCSpec, controller_spec
 from vexcite.experiment.declarations import Chapter, PlanContext, RecordedTable, WorkItem
 from vexcite.experiment.profiles import NeuralMPCPlan, Profile, get_profile
 from vexcite.experiment.stages.models import (TARGET_SETTINGS, generalized_models, populations, target_weather,
@@ -263,14 +263,14 @@ def weight_sweep(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
                         what="weight sweep (MLP-ramp)")
     rows = []
     for w, r in zip(weights, mlp):
-        rows += cost_rows(r, w, labels={"method": "MLP - Ramp", "w0": w.w0, "w1": w.w1}, columns=columns)
+        rows += cost_rows(r, w, labels={"method": PAPER_ROWS.mlp_ramp, "w0": w.w0, "w1": w.w1}, columns=columns)
     for w in weights:
         def run(w=w):
             with stage(f"weight sweep (linear MPC, w0 {w.w0:g}, w1 {w.w1:g})"):
                 return run_closed_loop(tgt, target_weather(p), LinearMPC(w), loop, progress=progress)
 
         r = cached_loop(loop_path(p, f"sweep-linear-{w.w0:g}-{w.w1:g}", loop), run)
-        rows += cost_rows(r, w, labels={"method": "Linear model", "w0": w.w0, "w1": w.w1}, columns=columns)
+        rows += cost_rows(r, w, labels={"method": PAPER_ROWS.linear, "w0": w.w0, "w1": w.w1}, columns=columns)
     return pd.DataFrame(rows)
 
 
@@ -285,10 +285,10 @@ def ten_weeks(profile: str | Profile, progress: bool = True) -> dict:
     tm = generalized_models(p, schemes=["ramp"], archs=["mlp"], seeds=[ap.mlp_seed], progress=progress)
     tm = tm[("ramp", "mlp", ap.mlp_seed)]
     plan = appendix_plan(p)
-    runs = {"MLP - Ramp": ("tenweeks-mlp", [tm.path.name, plan],
+    runs = {PAPER_ROWS.mlp_ramp: ("tenweeks-mlp", [tm.path.name, plan],
                            lambda: NeuralMPC(tm.model, loop.weights, plan.gradient, name="MLP-ramp")),
-            "Linear model": ("tenweeks-linear", [], lambda: LinearMPC(loop.weights)),
-            "PI controller": ("tenweeks-pi", [], PIBaseline)}
+            PAPER_ROWS.linear: ("tenweeks-linear", [], lambda: LinearMPC(loop.weights)),
+            PAPER_ROWS.pi: ("tenweeks-pi", [], PIBaseline)}
     out = {}
     for label, (stem, parts, make) in runs.items():
         def run(label=label, make=make):

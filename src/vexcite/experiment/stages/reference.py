@@ -34,7 +34,7 @@ from vexcite.experiment.stages.loops import (BASELINE_LOOPS, CopyJob, batched_lo
                                              loop_path)
 from vexcite.experiment.stages.models import populations
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
-from vexcite.sim.plant import BuiltInPlant, FMUPlant
+from vexcite.sim.plant import BUILT_IN_PLANT_NAME, BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
 __all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_targets", "reference_loops", "reference_costs",
@@ -44,7 +44,7 @@ __all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_targets"
 CH11 = Chapter("11_reference_simulator", group="11 reference simulator")
 
 #: the two plants, in the order of the tables
-PLANT_LABELS = ("built-in simulator", "reference FMU")
+PLANT_LABELS = (BUILT_IN_PLANT_NAME, "reference FMU")
 #: baseline controllers and their labels
 BASELINES = {k: BaselineSpec(k).label for k in BASELINE_KINDS}
 
