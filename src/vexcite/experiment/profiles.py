@@ -305,6 +305,12 @@ class Profile:
         """Every setting, as a plain dict."""
         return dataclasses.asdict(self)
 
+    @property
+    def weather_words(self) -> str:
+        """The profile's weather in a reader's words: "the typical-year files" (a ``typical_year``
+        profile or one with ``weather_dir``) or "generated weather years"."""
+        return "the typical-year files" if self.typical_year or self.weather_dir is not None else "generated weather years"
+
     def settings(self, *fields: str, weather_files: bool = True) -> dict:
         """The named settings (all but ``name`` if none, the optional ones only where set) as a plain
         dict: what a stage depends on.
