@@ -49,6 +49,12 @@ def test_models_trained_in_one_weather_run_in_the_other(two_weathers):
     np.testing.assert_allclose(own.T, ch10.T, atol=1e-6)
     crossed = across_weather_loops(smoke, typical, names=LEVERS[:1], progress=False)[LEVERS[0]][0]
     assert not np.allclose(crossed.history["T_out"], own.history["T_out"])
+    # why, in every cell: the response test, the causal sensitivity and the 15-min bias of its runs
+    assert np.isfinite(cells[["response_ratio", "acausal_sensitivity", "bias_15min"]].to_numpy()).all()
+    assert (cells.response_ratio > 0).all() and base[["response_ratio", "bias_15min"]].isna().all().all()
+    causal = cells[cells.configuration == LEVERS[1]]  # causal MLPs: no sensitivity to later inputs, in any weather
+    assert (causal.acausal_sensitivity < 1e-6).all()
+    assert (cells[cells.configuration == LEVERS[0]].acausal_sensitivity > 1e-4).all()
 
 
 def test_profiles_that_differ_in_more_than_their_weather_are_refused(two_weathers):
@@ -78,6 +84,7 @@ def test_the_table_is_recorded_in_the_typical_year_bundle(two_weathers, tmp_path
     said = across_weather_sentences(tab)
     assert len(said) == 2 * 2 * len(LEVERS) and all("above the oracle (95 % interval" in t for t in said)
     assert sum("so the other weather's training costs" in t for t in said) == 2 * len(LEVERS)
+    assert all("Why: its 12-h response to a heating step is" in t for t in said)
     with pytest.raises(ValueError, match="another profile"):
         record_across_weathers(typical, typical, root=tmp_path, progress=False)
 

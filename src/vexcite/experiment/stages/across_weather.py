@@ -13,7 +13,9 @@ from __future__ import annotations
 import pandas as pd
 
 from vexcite.evaluation import compare, costs
-from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller, lever_loops
+from vexcite.experiment.stages.beyond import (beyond_plan, config_label, lever_configurations, lever_controller,
+                                              lever_loops, lever_models, lever_seeds, levers_named)
+from vexcite.experiment.stages.beyond_tables import diagnose, diagnostic_windows
 from vexcite.experiment.controllers import controller_spec
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.loops import CopyJob, batched_loops, closed_loop, loop_path
@@ -105,13 +107,19 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
         or 1 for an ensemble or a baseline), ``cost`` (per target, mean over runs), and against the run
         weather's oracle: ``above_oracle_pct`` with ``low``/``high`` (95 % interval over targets and seeds),
         ``median_pct``, ``worst_target``, ``worst_pct``; against its PI: ``vs_pi_pct`` (positive: cheaper)
-        and ``wins_vs_pi`` (targets).
+        and ``wins_vs_pi`` (targets); and why (mean over the runs, empty for a baseline): ``response_ratio``
+        (the model's 12-h response to a heating step over the plant's, on the run weather's targets'
+        December windows), ``acausal_sensitivity`` (of the prediction to later inputs) and ``bias_15min``
+        [K] (the 15-min prediction error on its own closed-loop log), as chapter 10 computes them
+        (:func:`~vexcite.experiment.stages.beyond_tables.diagnose`).
     """
     a, b = get_profile(first), get_profile(second)
     if names is None:  # every zero-shot lever (fine-tuning uses the target's data: not a zero-shot cell)
         names = [lv.name for lv in a.beyond.levers if not lv.finetune]
     rows = []
+    models = {q.name: lever_models(q, progress=progress, names=names) for q in (a, b)}
     for run in (a, b):
+        windows = diagnostic_windows(run)
         base = {k: closed_loop(run, k, progress=progress) for k in BASELINES_ACROSS}
         per = {k: costs(r.T, r.u2, r.T_low, r.T_up, run.loop.weights, ids=r.ids)["total"].to_numpy()
                for k, r in base.items()}
@@ -121,11 +129,31 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
         for trained in (a, b):  # a model in its own weather: chapter 10's loops (the same models, targets, weather)
             loops = (lever_loops(run, progress=progress, names=names) if trained is run
                      else across_weather_loops(trained, run, names, progress=progress))
+            specs = {lv.name: lv for lv in levers_named(trained, list(loops))}
             for lever, by_seed in loops.items():
                 tot = pd.DataFrame({s: costs(r.T, r.u2, r.T_low, r.T_up, run.loop.weights, ids=r.ids)["total"].to_numpy()
                                     for s, r in by_seed.items()}).to_numpy()
-                rows.append(_row(_weather_of(trained), _weather_of(run), lever, tot, per, ids))
+                row = _row(_weather_of(trained), _weather_of(run), lever, tot, per, ids)
+                members = models[trained.name][specs[lever].training]
+                row.update(_diagnostics(trained, specs[lever], members, windows, by_seed))
+                rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _diagnostics(trained: Profile, lever, members: dict, windows, by_seed: dict) -> dict:
+    """Chapter 10's diagnostics of a configuration's runs in one cell, averaged over the runs: each run's
+    predictor (one seed's model, or the ensemble of the lever's seeds) on the run weather's windows and
+    on its own closed-loop log."""
+    from vexcite.models import EnsembleMLP
+
+    found = []
+    for seed, r in by_seed.items():
+        seeds = lever_seeds(trained, lever) if seed is None else [int(seed)]
+        m = EnsembleMLP([[members[s].model for s in seeds]])
+        found.append(diagnose(m, windows.lookback, windows.future_weather, windows.true_response, r))
+    d = pd.DataFrame(found)
+    return {"response_ratio": float((d.response_12h / d.true_12h).mean()),
+            "acausal_sensitivity": float(d.acausal_sensitivity.mean()), "bias_15min": float(d.bias_15min.mean())}
 
 
 def _row(trained: str, run: str, name: str, tot, per: dict, ids: list) -> dict:
@@ -151,9 +179,15 @@ def across_weather_sentences(table: pd.DataFrame) -> list[str]:
                 f"{'s' if r.runs > 1 else ''}): {r.above_oracle_pct:+.1f} % above the oracle (95 % interval "
                 f"{r.low:+.1f} to {r.high:+.1f} %), median target {r.median_pct:+.1f} %, worst {r.worst_target} "
                 f"at {r.worst_pct:+.1f} %; {r.vs_pi_pct:+.1f} % against PI, cheaper on {r.wins_vs_pi} targets")
+        why = (f"its 12-h response to a heating step is {r.response_ratio:.2f} of the plant's, its acausal "
+               f"sensitivity {r.acausal_sensitivity:.3f}, its 15-min bias {r.bias_15min:+.3f} K")
         home = own.get((r.configuration, r.run_in))
         if home is not None and r.trained_in != r.run_in:
             text += (f"; a model trained in the run weather itself is {home.above_oracle_pct:+.1f} % above the oracle, "
-                     f"so the other weather's training costs {r.above_oracle_pct - home.above_oracle_pct:+.1f} points")
+                     f"so the other weather's training costs {r.above_oracle_pct - home.above_oracle_pct:+.1f} points. "
+                     f"Why: {why} (trained in the run weather: {home.response_ratio:.2f}, "
+                     f"{home.acausal_sensitivity:.3f}, {home.bias_15min:+.3f} K)")
+        else:
+            text += f". Why: {why}"
         out.append(text + ".")
     return out
