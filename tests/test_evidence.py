@@ -24,9 +24,10 @@ def store(tmp_path, monkeypatch):
 def test_mlp_iterations_evidence_is_recorded_loaded_and_goes_stale(store):
     smoke = ex.get_profile("smoke")
     assert smoke.mpc.mlp.gradient.iterations == 10 and evidence.PAPER_ITERATIONS == 200
-    folder = ex.record_evidence(smoke, root=store, progress=False)
+    folder = ex.record_evidence(smoke, root=store, progress=False, only=("mlp_iterations",))
     manifest = json.loads((folder / "manifest.json").read_text())
     assert manifest["tables"] == ["mlp_iterations"]  # smoke runs chapter 11 on every target: nothing to measure
+    assert ex.evidence_tables(smoke) == ("mlp_iterations", "weather_revision")
     assert manifest["profile_key"] == ex.artifact_key(smoke.settings()) and manifest["machine"]["cores"] >= 1
     assert manifest["reduced"]["mlp_iterations"] == 10 and manifest["unreduced"]["mlp_iterations"] == 200
 
@@ -50,9 +51,42 @@ def test_mlp_iterations_evidence_is_recorded_loaded_and_goes_stale(store):
     assert "settings changed" in ex.load_evidence(changed, root=store).stale_reason
 
 
+def test_an_older_weather_revision_is_kept_only_with_its_evidence(store):
+    """The smoke profile's generated weather is revision 1: its headline comparisons under revision 1 and
+    under the generator's latest, recorded beside the earlier table of the same settings."""
+    from vexcite.weather import WEATHER_REVISION
+
+    smoke = ex.get_profile("smoke")
+    assert smoke.weather_revision == 1 and WEATHER_REVISION == 2
+    ex.record_evidence(smoke, root=store, progress=False, only=("mlp_iterations",))
+    folder = ex.record_evidence(smoke, root=store, progress=False, only=("weather_revision",))
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["tables"] == ["mlp_iterations", "weather_revision"]  # the earlier table kept
+    assert set(manifest["table_records"]) == {"mlp_iterations", "weather_revision"}
+    assert manifest["reduced"]["weather_revision"] == 1 and manifest["unreduced"]["weather_revision"] == 2
+    t = ex.load_evidence(smoke, root=store).tables["weather_revision"]
+    assert list(t.comparison) == ["chapter 5: MLP random walk against MLP standard operation",
+                                  "chapter 7: MLP-ramp against the linear MPC", "chapter 7: MLP-ramp against PI",
+                                  "chapter 10: the best configuration against the oracle",
+                                  "chapter 10: the best configuration against the linear MPC"]
+    for r in (1, 2):
+        assert set(t[f"revision {r}: verdict"]) <= {"cheaper", "dearer", "not resolved"}
+        assert (t[f"revision {r}: low"] <= t[f"revision {r}: difference [%]"] + 1e-9).all()
+    # two weathers, two sets of runs (not one loaded twice)
+    assert not np.allclose(t["revision 1: difference [%]"], t["revision 2: difference [%]"])
+    assert (t["same verdict"] == (t["revision 1: verdict"] == t["revision 2: verdict"])).all()
+    said = ex.evidence_summary("weather_revision", t)
+    assert said.startswith("Under revision 1 and revision 2 of the weather generator") and "of the 5 headline" in said
+    with pytest.raises(ValueError, match="only must name some of profile 'smoke'"):
+        ex.record_evidence(smoke, root=store, progress=False, only=("reference_targets",))
+    with pytest.raises(ValueError, match="already uses the generator's latest revision"):
+        ex.weather_revision_evidence(dataclasses.replace(smoke, weather_revision=2))
+
+
 def test_a_profile_without_measured_reductions_is_refused(store):
+    latest = dataclasses.replace(ex.get_profile("paper"), weather_revision=2)  # the paper's protocol, latest weather
     with pytest.raises(ValueError, match="no reduction with a measured evidence"):
-        ex.record_evidence("paper", root=store)
+        ex.record_evidence(latest, root=store)
     with pytest.raises(ValueError, match="unknown evidence table 'x'"):
         ex.evidence_summary("x", None)
 

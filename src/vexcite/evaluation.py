@@ -225,6 +225,12 @@ class Comparison(NamedTuple):
     #: seeds of ``model`` (1 for one closed loop per target)
     seeds: int
 
+    @property
+    def verdict(self) -> str:
+        """"cheaper" (the whole interval of the improvement above 0), "dearer" (below 0) or "not
+        resolved" (the interval holds 0)."""
+        return "cheaper" if self.low > 0 else "dearer" if self.high < 0 else "not resolved"
+
     def text(self, model: str = "the model", bench: str = "the benchmark") -> str:
         """The comparison in one sentence, e.g. for a chapter's verdicts."""
         return (f"{model} against {bench}: {100 * self.improvement:+.1f} % (95 % interval {100 * self.low:+.1f} to "

@@ -93,6 +93,10 @@ def parser() -> argparse.ArgumentParser:
             s.add_argument("--levers", nargs="+", default=None, metavar="NAME",
                            help="record only these of chapter 10's configurations (lever names as in its table, "
                                 "or the control row's), beside those recorded before; the chapters are not run")
+        elif name == "evidence":
+            s.add_argument("--only", nargs="+", default=None, metavar="TABLE",
+                           help="record only these evidence tables (mlp_iterations, reference_targets, "
+                                "weather_revision), beside those recorded before for the same settings")
         elif name == "timings":
             s.add_argument("--save", action="store_true",
                            help="write data/timings/<profile>.json (needs a complete build from an empty store)")
@@ -161,7 +165,7 @@ def evidence_command(a, executor) -> None:
     """``vexcite evidence``."""
     from vexcite.experiment.runs.evidence import record_evidence
 
-    folder = record_evidence(a.profile)
+    folder = record_evidence(a.profile, only=None if a.only is None else tuple(a.only))
     print(f"[vexcite] evidence of profile {a.profile.name}'s reductions in {folder}", flush=True)
 
 

@@ -14,6 +14,10 @@ matches the profile is shown as stale.
 - :func:`reference_targets_evidence` (chapter 11): every controller's cost on both plants, on all the
   profile's targets and on chapter 11's every k-th target: the difference between the plants, the
   ranks, and the chapter's two verdicts (within 2 %, the same order on both plants) under both.
+- :func:`weather_revision_evidence` (chapters 5, 7 and 10): a profile on generated weather of an
+  older revision of the generator than its latest (:data:`vexcite.weather.WEATHER_REVISION`, the one
+  held closest to the typical-year files) keeps its revision only with this: the book's headline
+  comparisons computed under both revisions, each with its interval and verdict.
 """
 
 from __future__ import annotations
@@ -26,18 +30,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vexcite.evaluation import cost_rows
+from vexcite.evaluation import compare, cost_rows, costs
 from vexcite.experiment.controllers import BASELINES
+from vexcite.experiment.levers import BEST_CONFIGURATION
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.runs.recorded import read_bundle_folder
+from vexcite.experiment.stages.beyond import lever_loops
 from vexcite.experiment.stages.loops import closed_loop, neural_loops
 from vexcite.experiment.store import artifact_key, repo_root
 from vexcite.experiment.runs.timing import git_commit, machine_facts, now
 from vexcite.io import atomic_write
 from vexcite.mpc.gradient import GradientSettings
+from vexcite.weather import WEATHER_REVISION
 
 __all__ = ["EVIDENCE_DIR", "EvidenceBundle", "mlp_iterations_evidence", "reference_targets_evidence",
-           "evidence_summary", "record_evidence", "load_evidence"]
+           "weather_revision_evidence", "evidence_tables", "evidence_summary", "record_evidence", "load_evidence"]
 
 #: where evidence bundles live, below the repository root
 EVIDENCE_DIR = Path("data") / "evidence"
@@ -124,6 +131,68 @@ def reference_targets_evidence(profile: str | Profile, progress: bool = False) -
     return pd.concat(parts, axis=1).reset_index()
 
 
+def _per_target(r, p: Profile):
+    """Total cost per target of a closed loop, under the profile's weights."""
+    return costs(r.T, r.u2, r.T_low, r.T_up, p.loop.weights, ids=r.ids)["total"].to_numpy()
+
+
+def _headline_comparisons(p: Profile, progress: bool) -> dict[str, object]:
+    """The book's headline comparisons of profile ``p`` (:class:`vexcite.evaluation.Comparison` each):
+    chapter 5's excitation claim, chapter 7's MLP-ramp against the linear MPC and PI, chapter 10's best
+    configuration against the oracle and the linear MPC (where the profile has it)."""
+    mlp = neural_loops(p, "mlp", progress=progress)
+    seeds = sorted({s for _, s in mlp})
+    scheme = {sc: np.stack([_per_target(mlp[(sc, s)], p) for s in seeds], axis=1) for sc in {k for k, _ in mlp}}
+    ids = list(mlp[next(iter(mlp))].ids)
+    base = {k: _per_target(closed_loop(p, k, progress=progress), p) for k in BASELINES}
+    out = {"chapter 5: MLP random walk against MLP standard operation": compare(scheme["standard"].mean(axis=1),
+                                                                                  scheme["random_walk"], ids=ids),
+           "chapter 7: MLP-ramp against the linear MPC": compare(base["linear"], scheme["ramp"], ids=ids),
+           "chapter 7: MLP-ramp against PI": compare(base["pi"], scheme["ramp"], ids=ids)}
+    if BEST_CONFIGURATION in [lv.name for lv in p.beyond.levers]:
+        runs = lever_loops(p, progress=progress, names=[BEST_CONFIGURATION])[BEST_CONFIGURATION]
+        best = np.stack([_per_target(r, p) for r in runs.values()], axis=1)
+        out["chapter 10: the best configuration against the oracle"] = compare(base["oracle"], best, ids=ids)
+        out["chapter 10: the best configuration against the linear MPC"] = compare(base["linear"], best, ids=ids)
+    return out
+
+
+def weather_revision_evidence(profile: str | Profile, progress: bool = False) -> pd.DataFrame:
+    """The headline comparisons under the profile's weather revision and under the generator's latest.
+
+    Returns one row per comparison (:func:`_headline_comparisons`: chapter 5's excitation claim,
+    chapter 7's MLP-ramp against the linear MPC and PI, chapter 10's best configuration against the
+    oracle and the linear MPC) with, for each revision, the difference [%] (positive: the first named is
+    cheaper), its 95 % interval, the median target, the wins and the verdict ("cheaper", "dearer", "not
+    resolved"), and whether the verdicts agree. Everything else of the profile is unchanged; its
+    revision's runs are those of the book, the latest revision's are computed (and stored) where
+    missing.
+
+    Raises
+    ------
+    ValueError
+        If the profile reads typical-year files, or already uses the latest revision.
+    """
+    p = get_profile(profile)
+    if p.weather_dir is not None or p.typical_year:
+        raise ValueError(f"profile {p.name!r} reads typical-year files: no generated weather to compare")
+    if p.weather_revision == WEATHER_REVISION:
+        raise ValueError(f"profile {p.name!r} already uses the generator's latest revision {WEATHER_REVISION}")
+    revs = (p.weather_revision, WEATHER_REVISION)
+    found = {r: _headline_comparisons(dataclasses.replace(p, weather_revision=r), progress) for r in revs}
+    rows = []
+    for name in found[revs[0]]:
+        row = {"comparison": name}
+        for r in revs:
+            c = found[r][name]
+            row.update({f"revision {r}: difference [%]": 100 * c.improvement, f"revision {r}: low": 100 * c.low,
+                        f"revision {r}: high": 100 * c.high, f"revision {r}: median target [%]": 100 * c.median,
+                        f"revision {r}: wins": f"{c.wins} of {c.targets}", f"revision {r}: verdict": c.verdict})
+        row["same verdict"] = found[revs[0]][name].verdict == found[revs[1]][name].verdict
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def evidence_summary(name: str, table: pd.DataFrame) -> str:
     """One sentence of what an evidence table shows: whether the verdicts it carries are unchanged."""
     if name == "mlp_iterations":
@@ -145,7 +214,15 @@ def evidence_summary(name: str, table: pd.DataFrame) -> str:
         diff = [c for c in table.columns if c.startswith("difference [%]")]
         return ("Chapter 11's verdicts on " + "; on ".join(said) + ". Largest difference between the plants: "
                 + ", ".join(f"{table[c].abs().max():.2f} % ({c.split(', ', 1)[1]})" for c in diff) + ".")
-    raise ValueError(f"unknown evidence table {name!r}; known: mlp_iterations, reference_targets")
+    if name == "weather_revision":
+        revs = [c.split(":")[0] for c in table.columns if c.endswith(": verdict")]
+        changed = table[~table["same verdict"].astype(bool)]
+        return (f"Under {revs[0]} and {revs[1]} of the weather generator {len(table) - len(changed)} of the "
+                f"{len(table)} headline verdicts are the same"
+                + ("." if changed.empty else "; they differ for " + "; ".join(
+                    f"{r.comparison} ({r[revs[0] + ': verdict']} under {revs[0]}, {r[revs[1] + ': verdict']} "
+                    f"under {revs[1]})" for _, r in changed.iterrows()) + "."))
+    raise ValueError(f"unknown evidence table {name!r}; known: mlp_iterations, reference_targets, weather_revision")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,37 +254,68 @@ def _evidence_of(p: Profile) -> dict:
         out["mlp_iterations"] = mlp_iterations_evidence
     if p.reference.target_stride != 1:
         out["reference_targets"] = reference_targets_evidence
+    if p.weather_dir is None and not p.typical_year and p.weather_revision != WEATHER_REVISION:
+        out["weather_revision"] = weather_revision_evidence
     return out
 
 
-def record_evidence(profile: str | Profile, root: Path | None = None, progress: bool = True) -> Path:
+def evidence_tables(profile: str | Profile) -> tuple[str, ...]:
+    """The evidence tables the profile's reductions call for (names of ``data/evidence/<profile>/``)."""
+    return tuple(_evidence_of(get_profile(profile)))
+
+
+def record_evidence(profile: str | Profile, root: Path | None = None, progress: bool = True,
+                    only: tuple[str, ...] | None = None) -> Path:
     """Compute the evidence for the profile's reductions (from the artifact store: the unreduced
     stages run where they are not stored yet) and write ``data/evidence/<profile>/``: one CSV per
     table and ``manifest.json``. Returns the folder.
 
+    ``only``: compute only these tables (names of :func:`evidence_tables`); the other tables of an
+    earlier recording of the same settings are kept, and the manifest's ``table_records`` names the
+    commit, date, machine and seconds of each table.
+
     Raises
     ------
     ValueError
-        If the profile has no reduction that this module measures.
+        If the profile has no reduction that this module measures, or ``only`` names a table it
+        does not call for.
     """
     p = get_profile(profile)
     todo = _evidence_of(p)
     if not todo:
         raise ValueError(f"profile {p.name!r} has no reduction with a measured evidence (its MLP MPC runs "
-                         f"{PAPER_ITERATIONS} iterations and chapter 11 every target)")
+                         f"{PAPER_ITERATIONS} iterations, chapter 11 every target, the latest weather revision)")
+    if only is not None:
+        unknown = [n for n in only if n not in todo]
+        if unknown or not only:
+            raise ValueError(f"only must name some of profile {p.name!r}'s evidence tables {list(todo)}, got {list(only)}")
+        todo = {n: fn for n, fn in todo.items() if n in only}
     folder = Path(root or repo_root()) / EVIDENCE_DIR / p.name
     folder.mkdir(parents=True, exist_ok=True)
-    seconds = {}
+    key = artifact_key(p.settings())
+    earlier = read_bundle_folder(folder)
+    records = {}
+    if earlier is not None and earlier[0].get("profile_key") == key:  # the same settings: keep its other tables
+        old = earlier[0]
+        records = {n: old.get("table_records", {}).get(n, {"commit": old.get("commit"), "date": old.get("date"),
+                                                            "machine": old.get("machine"),
+                                                            "seconds": old.get("seconds", {}).get(n)})
+                   for n in earlier[1] if n not in todo}
+    commit, date, machine = git_commit(), now(), machine_facts()
     for name, fn in todo.items():
         t0 = time.perf_counter()
         table = fn(p, progress=progress)
-        seconds[name] = round(time.perf_counter() - t0, 1)
+        records[name] = {"commit": commit, "date": date, "machine": machine,
+                         "seconds": round(time.perf_counter() - t0, 1)}
         atomic_write(folder / f"{name}.csv", lambda tmp, t=table: t.to_csv(tmp, index=False))
-    manifest = {"profile": p.name, "profile_key": artifact_key(p.settings()), "commit": git_commit(), "date": now(),
-                "machine": machine_facts(), "seconds": seconds, "tables": sorted(todo),
+    manifest = {"profile": p.name, "profile_key": key, "commit": commit, "date": date, "machine": machine,
+                "seconds": {n: r["seconds"] for n, r in sorted(records.items())}, "tables": sorted(records),
+                "table_records": dict(sorted(records.items())),
                 "reduced": {"mlp_iterations": p.mpc.mlp.gradient.iterations,
-                            "reference_target_stride": p.reference.target_stride},
-                "unreduced": {"mlp_iterations": PAPER_ITERATIONS, "reference_target_stride": 1}}
+                            "reference_target_stride": p.reference.target_stride,
+                            "weather_revision": p.weather_revision},
+                "unreduced": {"mlp_iterations": PAPER_ITERATIONS, "reference_target_stride": 1,
+                              "weather_revision": WEATHER_REVISION}}
     atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
     return folder
 

@@ -133,7 +133,9 @@ def _evidence_record(p: Profile, root: Path, key: str) -> MachineRecord | None:
     summary = pd.DataFrame({"controller": t.controller, "kind": t.kind, "mean": t[f"mean, {n_it} iterations"],
                             "sd over seeds": t[f"sd over seeds, {n_it} iterations"],
                             "seeds": np.where(t.kind == "baseline", 1, len(p.training.mlp.seeds))})
-    info = {**{k: manifest.get(k) for k in ("profile", "profile_key", "commit", "date", "machine")},
+    made = manifest.get("table_records", {}).get("mlp_iterations", {})  # recorded in parts: that table's own
+    info = {**{k: manifest.get(k) for k in ("profile", "profile_key")},
+            **{k: made.get(k, manifest.get(k)) for k in ("commit", "date", "machine")},
             "source": f"{(EVIDENCE_DIR / p.name / 'mlp_iterations.csv').as_posix()}, its {n_it}-iteration columns "
                       "(means and sds over seeds only)"}
     return MachineRecord(info, summary, _stale(manifest, key))
