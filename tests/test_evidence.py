@@ -98,14 +98,17 @@ def test_the_committed_evidence_still_matches_its_profile():
     b = ex.load_evidence(quick)
     assert b is not None, "data/evidence/quick is missing: record it with vexcite evidence --profile quick"
     assert b.stale_reason is None, f"data/evidence/quick is stale: {b.stale_reason}"
-    assert set(b.tables) == {"mlp_iterations", "reference_targets"}
+    assert set(b.tables) == set(ex.evidence_tables(quick)) == {"mlp_iterations", "reference_targets", "weather_revision"}
     assert b.manifest["reduced"] == {"mlp_iterations": quick.mpc.mlp.gradient.iterations,
-                                     "reference_target_stride": quick.reference.target_stride}
+                                     "reference_target_stride": quick.reference.target_stride,
+                                     "weather_revision": quick.weather_revision}
     t = b.tables["mlp_iterations"]
     assert len(t) == 7 and "the same under both" in ex.evidence_summary("mlp_iterations", t)
     r = b.tables["reference_targets"]
     said = ex.evidence_summary("reference_targets", r)
     assert said.count("within 2 % yes, same order yes") == 2, said
+    w = b.tables["weather_revision"]
+    assert len(w) == 5 and "headline verdicts are the same" in ex.evidence_summary("weather_revision", w)
 
 
 def test_the_reproducibility_page_shows_the_quick_evidence(store):

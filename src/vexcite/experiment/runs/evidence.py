@@ -164,9 +164,11 @@ def weather_revision_evidence(profile: str | Profile, progress: bool = False) ->
     chapter 7's MLP-ramp against the linear MPC and PI, chapter 10's best configuration against the
     oracle and the linear MPC) with, for each revision, the difference [%] (positive: the first named is
     cheaper), its 95 % interval, the median target, the wins and the verdict ("cheaper", "dearer", "not
-    resolved"), and whether the verdicts agree. Everything else of the profile is unchanged; its
-    revision's runs are those of the book, the latest revision's are computed (and stored) where
-    missing.
+    resolved"), and whether the verdicts agree. Everything else of the profile is unchanged. The runs
+    are read from the store where it holds them (the book's, for the profile's own revision) and
+    computed where not; chapter 10's best configuration is then trained in a stack of its own, which
+    rounds differently from the book's stack of every lever (another draw of the same protocol, as
+    between two CPUs), the same way under both revisions.
 
     Raises
     ------
@@ -239,11 +241,22 @@ class EvidenceBundle:
     stale_reason: str | None = None
 
     def label(self) -> str:
-        """One line naming the run: profile, commit, date, machine."""
+        """One line naming the run: profile, commit, date, machine (of each table, where they were
+        recorded apart)."""
         m = self.manifest
-        mach = m.get("machine", {})
-        return (f"recorded with profile `{m['profile']}` at commit {str(m.get('commit', '?'))[:10]} on "
-                f"{str(m.get('date', '?'))[:10]}, {mach.get('cpu', '?')} ({mach.get('cores', '?')} cores)"
+
+        def made(rec: dict) -> str:
+            mach = rec.get("machine") or {}
+            return (f"commit {str(rec.get('commit', '?'))[:10]} on {str(rec.get('date', '?'))[:10]}, "
+                    f"{mach.get('cpu', '?')} ({mach.get('cores', '?')} cores)")
+
+        records = m.get("table_records", {})
+        by = {}
+        for name in m.get("tables", []):
+            by.setdefault(made(records.get(name, m)), []).append(name)
+        where = (next(iter(by)) if len(by) == 1 else
+                 "; ".join(f"{', '.join(names)} at {text}" for text, names in by.items()))
+        return (f"recorded with profile `{m['profile']}` at {where}"
                 + (f"; **stale**: {self.stale_reason}" if self.stale_reason else ""))
 
 
