@@ -20,7 +20,7 @@ import pandas as pd
 from vexcite.checks import finite_array, integer, real_number
 from vexcite.mpc.objective import Weights
 
-__all__ = ["costs", "COST_COLUMNS", "cost_rows", "comfort_violations", "relative_improvement", "bootstrap_ci", "bootstrap_ci_seeds",
+__all__ = ["costs", "loop_totals", "COST_COLUMNS", "cost_rows", "comfort_violations", "relative_improvement", "bootstrap_ci", "bootstrap_ci_seeds",
            "Comparison", "compare",
            "prediction_mae", "prediction_bias", "prediction_errors", "torch_predict_fn"]
 
@@ -76,6 +76,12 @@ def costs(T, u2, T_low, T_up, weights: Weights = Weights(), ids=None) -> pd.Data
     return pd.DataFrame({"discomfort": d, "heating": h, "total": total,
                          "normalized": total / max(weights.w0, weights.w1)},
                         index=pd.Index(ids if ids is not None else range(len(T)), name="id"))
+
+
+def loop_totals(result, weights: Weights = Weights()) -> np.ndarray:
+    """The total cost (paper §2.4, :func:`costs`) of each target of a closed loop ``result`` (a
+    :class:`vexcite.mpc.results.LoopResult`) under ``weights``, in the order of its ``ids`` (shape (N,))."""
+    return costs(result.T, result.u2, result.T_low, result.T_up, weights, ids=result.ids)["total"].to_numpy()
 
 
 def comfort_violations(T, T_low, T_up) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vexcite.evaluation import compare, cost_rows, costs
+from vexcite.evaluation import compare, cost_rows, loop_totals
 from vexcite.experiment.controllers import BASELINES
 from vexcite.experiment.levers import BEST_CONFIGURATION
 from vexcite.experiment.profiles import Profile, get_profile
@@ -131,27 +131,23 @@ def reference_targets_evidence(profile: str | Profile, progress: bool = False) -
     return pd.concat(parts, axis=1).reset_index()
 
 
-def _per_target(r, p: Profile):
-    """Total cost per target of a closed loop, under the profile's weights."""
-    return costs(r.T, r.u2, r.T_low, r.T_up, p.loop.weights, ids=r.ids)["total"].to_numpy()
-
-
 def _headline_comparisons(p: Profile, progress: bool) -> dict[str, object]:
     """The book's headline comparisons of profile ``p`` (:class:`vexcite.evaluation.Comparison` each):
     chapter 5's excitation claim, chapter 7's MLP-ramp against the linear MPC and PI, chapter 10's best
     configuration against the oracle and the linear MPC (where the profile has it)."""
     mlp = neural_loops(p, "mlp", progress=progress)
     seeds = sorted({s for _, s in mlp})
-    scheme = {sc: np.stack([_per_target(mlp[(sc, s)], p) for s in seeds], axis=1) for sc in {k for k, _ in mlp}}
+    w = p.loop.weights
+    scheme = {sc: np.stack([loop_totals(mlp[(sc, s)], w) for s in seeds], axis=1) for sc in dict.fromkeys(k for k, _ in mlp)}
     ids = list(mlp[next(iter(mlp))].ids)
-    base = {k: _per_target(closed_loop(p, k, progress=progress), p) for k in BASELINES}
+    base = {k: loop_totals(closed_loop(p, k, progress=progress), w) for k in BASELINES}
     out = {"chapter 5: MLP random walk against MLP standard operation": compare(scheme["standard"].mean(axis=1),
                                                                                   scheme["random_walk"], ids=ids),
            "chapter 7: MLP-ramp against the linear MPC": compare(base["linear"], scheme["ramp"], ids=ids),
            "chapter 7: MLP-ramp against PI": compare(base["pi"], scheme["ramp"], ids=ids)}
     if BEST_CONFIGURATION in [lv.name for lv in p.beyond.levers]:
         runs = lever_loops(p, progress=progress, names=[BEST_CONFIGURATION])[BEST_CONFIGURATION]
-        best = np.stack([_per_target(r, p) for r in runs.values()], axis=1)
+        best = np.stack([loop_totals(r, w) for r in runs.values()], axis=1)
         out["chapter 10: the best configuration against the oracle"] = compare(base["oracle"], best, ids=ids)
         out["chapter 10: the best configuration against the linear MPC"] = compare(base["linear"], best, ids=ids)
     return out

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from vexcite.evaluation import compare, costs
+from vexcite.evaluation import compare, loop_totals
 from vexcite.experiment.stages.beyond import (beyond_plan, config_label, lever_configurations, lever_controller,
                                               lever_loops, lever_models, lever_seeds, levers_named)
 from vexcite.experiment.stages.beyond_tables import diagnose, diagnostic_windows
@@ -121,8 +121,7 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
     for run in (a, b):
         windows = diagnostic_windows(run)
         base = {k: closed_loop(run, k, progress=progress) for k in BASELINES_ACROSS}
-        per = {k: costs(r.T, r.u2, r.T_low, r.T_up, run.loop.weights, ids=r.ids)["total"].to_numpy()
-               for k, r in base.items()}
+        per = {k: loop_totals(r, run.loop.weights) for k, r in base.items()}
         ids = list(base["oracle"].ids)
         for k in BASELINES_ACROSS:
             rows.append(_row("-", _weather_of(run), controller_spec(k).label, per[k][:, None], per, ids))
@@ -131,8 +130,7 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
                      else across_weather_loops(trained, run, names, progress=progress))
             specs = {lv.name: lv for lv in levers_named(trained, list(loops))}
             for lever, by_seed in loops.items():
-                tot = pd.DataFrame({s: costs(r.T, r.u2, r.T_low, r.T_up, run.loop.weights, ids=r.ids)["total"].to_numpy()
-                                    for s, r in by_seed.items()}).to_numpy()
+                tot = pd.DataFrame({s: loop_totals(r, run.loop.weights) for s, r in by_seed.items()}).to_numpy()
                 row = _row(_weather_of(trained), _weather_of(run), lever, tot, per, ids)
                 members = models[trained.name][specs[lever].training]
                 row.update(_diagnostics(trained, specs[lever], members, windows, by_seed))
