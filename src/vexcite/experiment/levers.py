@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vexcite.excitation import SCHEMES
-from vexcite.io import settings_dict
+from vexcite.io import optional_field, settings_dict
+from vexcite.mpc.cascade import InnerLoop
 
 __all__ = ["LEVER_DATA", "TrainingConfig", "PAPER_TRAINING", "Lever", "PAPER_FAITHFUL", "BEST_CONFIGURATION", "CAUSAL_MLP", "MIXED_SCHEMES", "CAUSAL_MIXED",
            "TRUST_REGION", "ENSEMBLE", "ENSEMBLE_SPREAD", "CAUSAL_ENSEMBLE", "CAUSAL_ENSEMBLE_SPREAD", "MPC_SIDE_PAIRS",
@@ -93,6 +94,9 @@ class Lever:
     finetune: bool = False
     #: use the first ``seeds`` seeds of the profile's MLP plan (None: all)
     seeds: int | None = None
+    #: a fast inner loop under the plan (:class:`vexcite.mpc.cascade.CascadeMPC`; None: the plan's first
+    #: value held over the step, the paper's)
+    inner: InnerLoop | None = optional_field(None)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -110,6 +114,8 @@ class Lever:
         if self.finetune and (self.training != PAPER_TRAINING or self.ensemble or self.trust):
             raise ValueError(f"lever {self.name!r}: finetune starts from the paper-faithful models; "
                              "it combines with no other lever")
+        if self.inner is not None and not isinstance(self.inner, InnerLoop):
+            raise TypeError(f"lever {self.name!r}: inner must be an InnerLoop or None, got {type(self.inner).__name__}")
         if self.seeds is not None and (not isinstance(self.seeds, int) or self.seeds < (2 if self.ensemble else 1)):
             raise ValueError(f"lever {self.name!r}: seeds must be None or an integer >= "
                              f"{2 if self.ensemble else 1}, got {self.seeds!r}")

@@ -12,6 +12,9 @@ A controller of :func:`vexcite.mpc.loop.run_closed_loop` is one of two kinds
   heating signal over the horizon from what the loop logged (:class:`StepContext`); the loop applies
   the plan's first value, held over the step (receding horizon, paper §2.2), and logs the predicted
   horizon of every applied plan.
+- :attr:`ControllerKind.CASCADE` (:class:`vexcite.mpc.cascade.CascadeMPC`): an MPC's ``step`` every
+  15 min, then ``follow(u_first, T_hat_first, context)`` hands the plan to its ``inner_law``, which the
+  loop runs every sub-step in place of holding the first value.
 
 Every controller also has a ``name`` (the label of its results) and ``warmup_steps(settings)``: how
 many 15-min steps of logged history before the evaluation period it reads at its first step (the
@@ -71,6 +74,9 @@ class ControllerKind(Enum):
     SUBSTEP = "substep"
     #: a plan over the horizon every 15-min step, its first value applied (receding horizon)
     MPC = "mpc"
+    #: a plan every 15-min step as ``MPC``, its first value corrected every sub-step by an inner loop
+    #: on the measured air temperature (:class:`vexcite.mpc.cascade.CascadeMPC`)
+    CASCADE = "cascade"
 
 
 class LoopController(Protocol):

@@ -96,7 +96,8 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
     The targets warm up under standard operation from ``settings.warmup_start`` (every state at
     20 degC); from ``settings.start`` to ``settings.end`` the controller acts: a sub-step controller's
     law every sub-step (90 s), an MPC controller every 15 min (the first value of its plan held over
-    the step, receding horizon, paper §2.2).
+    the step, receding horizon, paper §2.2), a cascade's MPC every 15 min with its inner loop
+    correcting that value every sub-step (:class:`vexcite.mpc.cascade.CascadeMPC`).
 
     Parameters
     ----------
@@ -107,7 +108,7 @@ def run_closed_loop(targets, weather, controller: LoopController, settings: Loop
         (``T_out`` [degC], ``Q_dir``, ``Q_dif`` [W/m2]).
     controller : LoopController
         :class:`PIBaseline`, :class:`OracleMPC`, :class:`LinearMPC`, :class:`NeuralMPC`,
-        :class:`StandardOperationBaseline`, or any object that follows the protocol of
+        :class:`StandardOperationBaseline`, :class:`vexcite.mpc.cascade.CascadeMPC`, or any object that follows the protocol of
         :mod:`vexcite.mpc.controllers` (``name``, ``kind``, ``warmup_steps`` and ``law`` or ``step``).
     settings : LoopSettings
         Period, horizon and lookback [15-min steps], sub-steps, warm-up schedules, weights.
@@ -228,8 +229,10 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
         read(T, k)
     K = k1 - k0
     H = s.horizon
-    is_mpc = controller.kind is ControllerKind.MPC
+    is_mpc = controller.kind in (ControllerKind.MPC, ControllerKind.CASCADE)
+    cascade = controller.kind is ControllerKind.CASCADE
     law = None if is_mpc else noisy(controller.law(std.p_law), 1)
+    inner = noisy(controller.inner_law, 2) if cascade else None
     if is_mpc:
         check_memory(f"the logged predictions of {sim.n} rows x {K} steps x {H} horizon steps", 4.0 * sim.n * K * H)
     preds = np.full((sim.n, K, H), np.nan, dtype=np.float32) if is_mpc else None
@@ -262,8 +265,12 @@ def _run(sim, blds, n_base, copies, controller: LoopController, s: LoopSettings,
             fb_rows += fb
             preds[:, k - k0] = T_hat
             um = np.clip(np.where(broken, ctx.u_prev, plan[:, 0]), 0.0, 1.0)
-            T = sim.step(um)
-            u2 = um * um
+            if cascade:  # the inner loop corrects the first value every sub-step
+                controller.follow(um, np.asarray(T_hat)[:, 0], ctx)
+                T, um, u2 = sim.step_controller(inner)
+            else:
+                T = sim.step(um)
+                u2 = um * um
         hist.T[:, k], hist.u[:, k], hist.u2[:, k] = T, um, u2
         read(T, k)
     idx = sim.index[k0:k1]

@@ -13,12 +13,12 @@ from __future__ import annotations
 import pandas as pd
 
 from vexcite.evaluation import compare, loop_totals
-from vexcite.experiment.stages.beyond import (beyond_plan, config_label, lever_configurations, lever_controller,
+from vexcite.experiment.stages.beyond import (batched_lever_loops, beyond_plan, config_label, lever_configurations,
                                               lever_loops, lever_models, lever_seeds, levers_named)
 from vexcite.experiment.stages.beyond_tables import diagnose, diagnostic_windows
 from vexcite.experiment.controllers import controller_spec
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.stages.loops import CopyJob, batched_loops, closed_loop, loop_path
+from vexcite.experiment.stages.loops import CopyJob, closed_loop, loop_path
 from vexcite.experiment.stages.models import DATA_SETTINGS, populations, target_weather
 
 __all__ = ["across_weather_loops", "across_weather_table", "across_weather_sentences", "BASELINES_ACROSS"]
@@ -73,9 +73,8 @@ def across_weather_loops(trained_on: str | Profile, run_on: str | Profile, names
     jobs = [CopyJob(loop_path(pr, f"across-{config_label(c.seed)}", c.lever.settings(),
                               [m.path.name for m in c.members], pt.settings(*DATA_SETTINGS), plan),
                     f"{c.lever.name} {config_label(c.seed)}", c) for c in configs]
-    runs = batched_loops(jobs, lambda cs: lever_controller(pr, cs, name=f"trained on {pt.name}"), tgt,
-                         lambda: target_weather(pr), pr.loop, progress=progress,
-                         what=f"zero-shot MPCs trained on {pt.name}, run on {pr.name}")
+    runs = batched_lever_loops(pr, jobs, lambda cs: f"trained on {pt.name}", tgt, lambda: target_weather(pr), pr.loop,
+                               progress=progress, what=f"zero-shot MPCs trained on {pt.name}, run on {pr.name}")
     out: dict[str, dict] = {}
     for c, r in zip(configs, runs):
         out.setdefault(c.lever.name, {})[c.seed] = r

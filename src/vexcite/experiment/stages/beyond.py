@@ -34,7 +34,7 @@ __all__ = ["beyond_plan", "grid_dataset", "extra_winters_dataset", "levers_named
            "lever_geometry",
            "lever_training_seeds", "lever_windows", "lever_models", "december_dataset", "finetuned_models",
            "trust_band", "TrustRegion", "LeverConfiguration", "lever_configurations", "lever_controller",
-           "config_label", "is_chapter4_loop", "lever_loops", "TransformerLevers", "transformer_levers",
+           "batched_lever_loops", "config_label", "is_chapter4_loop", "lever_loops", "TransformerLevers", "transformer_levers",
            "LSTM_AS_IT_IS", "TRANSFORMER_FAITHFUL", "CAUSAL_TRANSFORMER"]
 
 #: the rows of chapter 10's architecture table besides the MLPs
@@ -376,10 +376,12 @@ def lever_controller(profile: str | Profile, configs: list[LeverConfiguration], 
     """One neural MPC for several lever configurations, one copy of the targets each.
 
     A configuration's objective is the mean of its members' objectives where its lever has
-    ``scenarios``, and its rows get the lever's trust region where it has one. Run it with
-    ``copies=len(configs)``.
+    ``scenarios``, and its rows get the lever's trust region where it has one; where the levers have
+    an inner loop (all the same one: :func:`batched_lever_loops`) it is a
+    :class:`~vexcite.mpc.cascade.CascadeMPC`. Run it with ``copies=len(configs)``.
     """
     from vexcite.models import EnsembleMLP
+    from vexcite.mpc.cascade import CascadeMPC
     from vexcite.mpc.loop import NeuralMPC
 
     p = get_profile(profile)
@@ -387,7 +389,28 @@ def lever_controller(profile: str | Profile, configs: list[LeverConfiguration], 
     ens = EnsembleMLP([[m.model for m in c.members] for c in configs], scenarios=[c.lever.scenarios for c in configs])
     trust_rows = (np.repeat(np.array([tuple(c.trust) for c in configs]), p.n_targets, axis=0)
                   if any(c.lever.trust for c in configs) else None)
-    return NeuralMPC(ens, p.loop.weights, plan.gradient, name=name, trust_rows=trust_rows)
+    inner = {c.lever.inner for c in configs}
+    if len(inner) > 1:
+        raise ValueError(f"lever_controller: the configurations of one batch share their inner loop, got {inner} "
+                         "(batched_lever_loops runs one batch per inner loop)")
+    mpc = NeuralMPC(ens, p.loop.weights, plan.gradient, name=name, trust_rows=trust_rows)
+    (inner,) = inner
+    return mpc if inner is None else CascadeMPC(mpc, inner, name=name)
+
+
+def batched_lever_loops(profile: str | Profile, jobs: list[CopyJob], name: str, targets, weather, loop, **kwargs) -> list:
+    """:func:`~vexcite.experiment.stages.loops.batched_loops` of lever configurations (each job's
+    ``spec`` a :class:`LeverConfiguration`): one batch of :func:`lever_controller` per inner loop of
+    the levers (a batch shares its loop law), the results in the jobs' order. ``name``: the
+    controller's label; ``kwargs`` go to ``batched_loops``."""
+    out: list = [None] * len(jobs)
+    for inner in dict.fromkeys(j.spec.lever.inner for j in jobs):
+        idx = [i for i, j in enumerate(jobs) if j.spec.lever.inner == inner]
+        runs = batched_loops([jobs[i] for i in idx], lambda cs: lever_controller(profile, cs, name=name(cs)), targets,
+                             weather, loop, **kwargs)
+        for i, r in zip(idx, runs):
+            out[i] = r
+    return out
 
 
 def is_chapter4_loop(p: Profile, c: LeverConfiguration) -> bool:
@@ -428,8 +451,8 @@ def lever_loops(profile: str | Profile, progress: bool = True, names=None) -> di
     jobs = [CopyJob(loop_path(p, f"beyond-{config_label(c.seed)}", c.lever.settings(), [m.path.name for m in c.members],
                               plan, [c.trust.lo, c.trust.hi] if c.lever.trust else None),
                     f"{c.lever.name} {config_label(c.seed)}", c) for c in own]
-    runs = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"levers ({len(cs)} configurations)"), tgt,
-                         lambda: target_weather(p), loop, progress=progress, what="chapter 10's zero-shot MPCs")
+    runs = batched_lever_loops(p, jobs, lambda cs: f"levers ({len(cs)} configurations)", tgt, lambda: target_weather(p),
+                               loop, progress=progress, what="chapter 10's zero-shot MPCs")
     for c, r in zip(own, runs):
         out[c.lever.name][c.seed] = r
     out = {lv.name: {c.seed: out[lv.name][c.seed] for c in configs if c.lever is lv} for lv in levers}

@@ -26,17 +26,18 @@ import numpy as np
 
 import pandas as pd
 
-from vexcite.evaluation import bootstrap_ci_seeds, cost_rows
+from vexcite.evaluation import bootstrap_ci_seeds, compare, cost_rows
 from vexcite.evaluation import costs as paper_costs
 from vexcite.experiment.controllers import BASELINES, BaselineSpec
 from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
+from vexcite.experiment.stages.beyond import batched_lever_loops, beyond_plan, config_label, lever_configurations
 from vexcite.experiment.stages.beyond_tables import LEVERS_ITEM
-from vexcite.experiment.stages.loops import CopyJob, batched_loops, cached_loop, loop_path
+from vexcite.experiment.stages.loops import CopyJob, cached_loop, loop_path
 from vexcite.experiment.stages.models import populations, target_weather
 from vexcite.forecasts import LEAD_RHO, LEVELS, Information
 from vexcite.kpis import kpi_rows
+from vexcite.mpc.cascade import CascadeMPC, InnerLoop
 from vexcite.mpc.loop import OracleMPC, run_closed_loop
 from vexcite.mpc.results import split_copies
 from vexcite.occupants import empty_household, generate_household
@@ -46,7 +47,7 @@ from vexcite.sim.occupancy import occupancy_inputs
 __all__ = ["QP_ROWS", "Scenario", "ControllerRun", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
            "scenario_information", "inhabited_loops",
            "airing_intervals", "inhabited_costs",
-           "gaps_to_oracle", "CH12"]
+           "gaps_to_oracle", "winners", "WINNER_METRICS", "oracle_label", "oracle_references", "CH12"]
 
 #: chapter 12: households and imperfect information
 CH12 = Chapter("12_inhabited_house", group="12 inhabited house")
@@ -60,6 +61,23 @@ QP_ROWS = 8
 ORACLE_PERFECT = "Oracle MPC, perfect information"
 #: the label of the certainty-equivalent oracle MPC (the others' information)
 ORACLE_SAME = "Oracle MPC, same information"
+#: the costs :func:`winners` compares, and what each is called in its table
+WINNER_METRICS = {"total": "the paper's cost", "tdis_Kh": "discomfort [K h]", "ener_kWh_m2": "heating energy [kWh/m2]"}
+
+
+def oracle_label(inner: InnerLoop | None) -> str:
+    """The label of the certainty-equivalent oracle MPC, with the inner loop ``inner`` where one is given
+    (the reference of the levers with that inner loop)."""
+    return ORACLE_SAME if inner is None else f"{ORACLE_SAME}, inner loop ({inner.reference.value}, kp {inner.kp:g})"
+
+
+def oracle_references(profile: str | Profile) -> dict[str, str]:
+    """``{controller: the oracle it is measured against}`` for chapter 12's zero-shot levers with an inner
+    loop (the oracle with the same inner loop); every other controller is measured against
+    :data:`ORACLE_SAME`."""
+    p = get_profile(profile)
+    by_name = {lv.name: lv for lv in p.beyond.levers}
+    return {n: oracle_label(by_name[n].inner) for n in p.inhabited.levers if by_name[n].inner is not None}
 
 
 class Scenario(NamedTuple):
@@ -75,6 +93,8 @@ class ControllerRun(NamedTuple):
 
     controller: str
     seed: int = -1
+    #: an oracle MPC (it plans with the plant's own model: a reference, not a controller one could deploy)
+    oracle: bool = False
 
 
 def scenarios(profile: str | Profile) -> list[Scenario]:
@@ -150,9 +170,20 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
                                        progress=progress, copies=len(scs), occupants=frames, information=infos)
 
         res = cached_loop(loop_path(p, f"inhabited-{kind}", *key), run)
-        run_key = ControllerRun(ORACLE_SAME if kind == "oracle" else spec.label)
+        run_key = ControllerRun(ORACLE_SAME, oracle=True) if kind == "oracle" else ControllerRun(spec.label)
         for sc, r in split(res, scs).items():
             out[(run_key, sc)] = r
+    # the certainty-equivalent oracle with each inner loop of the levers: "above the oracle" compares like with like
+    for inner in dict.fromkeys(by_name[n].inner for n in plan.levers if by_name[n].inner is not None):
+        def run_inner(inner=inner):
+            with stage(f"chapter 12: {oracle_label(inner)}, {len(scs)} scenarios"):
+                return run_closed_loop(tgt, target_weather(p), CascadeMPC(OracleMPC(p.loop.weights, rows_per_solve=QP_ROWS),
+                                                                          inner), loop,
+                                       progress=progress, copies=len(scs), occupants=frames, information=infos)
+
+        res = cached_loop(loop_path(p, "inhabited-oracle-inner", *key, inner), run_inner)
+        for sc, r in split(res, scs).items():
+            out[(ControllerRun(oracle_label(inner), oracle=True), sc)] = r
     configs = lever_configurations(p, plan.levers, progress=progress)
     mpc_plan = beyond_plan(p)
     runs = [ControllerRun(c.lever.name, -1 if c.seed is None else int(c.seed)) for c in configs]
@@ -161,10 +192,10 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
                               [m.path.name for m in c.members], mpc_plan),
                     c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})", c)
             for c in configs]
-    results = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"zero-shot MPC ({len(cs)} configurations)"),
-                            tgt, lambda: target_weather(p), loop, progress=progress, occupants=frames,
-                            information=infos, blocks=len(scs),
-                            what=f"chapter 12: zero-shot MPCs, {len(scs)} scenarios")
+    results = batched_lever_loops(p, jobs, lambda cs: f"zero-shot MPC ({len(cs)} configurations)", tgt,
+                                  lambda: target_weather(p), loop, progress=progress, occupants=frames,
+                                  information=infos, blocks=len(scs),
+                                  what=f"chapter 12: zero-shot MPCs, {len(scs)} scenarios")
     for run_key, res in zip(runs, results):
         for sc, r in split(res, scs).items():
             out[(run_key, sc)] = r
@@ -181,7 +212,7 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     res = cached_loop(loop_path(p, "inhabited-oracle-perfect", *key), run_perfect)
     by_occ = {sc.occupancy: r for sc, r in split(res, perfect).items()}
     for sc in scs:
-        out[(ControllerRun(ORACLE_PERFECT), sc)] = by_occ[sc.occupancy]
+        out[(ControllerRun(ORACLE_PERFECT, oracle=True), sc)] = by_occ[sc.occupancy]
     return out
 
 
@@ -202,8 +233,8 @@ def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFra
     rows = []
     airing: dict[str, np.ndarray] = {}
     for (run_key, sc), r in inhabited_loops(p, progress).items():
-        labels = {"controller": run_key.controller, "seed": run_key.seed, "occupancy": sc.occupancy,
-                  "forecast": sc.level}
+        labels = {"controller": run_key.controller, "seed": run_key.seed, "oracle": run_key.oracle,
+                  "occupancy": sc.occupancy, "forecast": sc.level}
         if sc.occupancy not in airing:
             airing[sc.occupancy] = airing_intervals(households(p, sc.occupancy), r.index)
         lo, hi = np.broadcast_to(r.T_low, r.T.shape), np.broadcast_to(r.T_up, r.T.shape)
@@ -217,24 +248,62 @@ def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFra
     return pd.DataFrame(rows)
 
 
-def gaps_to_oracle(costs: pd.DataFrame, column: str = "total") -> pd.DataFrame:
+def gaps_to_oracle(costs: pd.DataFrame, column: str = "total", references: dict[str, str] | None = None) -> pd.DataFrame:
     """Each controller's cost above the certainty-equivalent oracle's in each scenario [%], with a 95 %
     bootstrap interval over the targets and, for a controller run with several seeds, over its seeds
     together (:func:`vexcite.evaluation.bootstrap_ci_seeds`).
 
     ``column``: the cost compared, ``"total"`` (the paper's cost) or ``"total_closed"`` (with the
-    discomfort of the intervals with a window open left out)."""
+    discomfort of the intervals with a window open left out). ``references``: ``{controller: oracle
+    label}`` where a controller is measured against another oracle than :data:`ORACLE_SAME` (the
+    oracle with its inner loop: :func:`oracle_references`)."""
     if column not in ("total", "total_closed"):
         raise ValueError(f"column must be 'total' or 'total_closed', got {column!r}")
+    references = references or {}
     out = []
     for (occ, level), g in costs.groupby(["occupancy", "forecast"], sort=False):
-        ref = g[g.controller == ORACLE_SAME].set_index("target")[column]
         for ctrl, gc in g.groupby("controller", sort=False):
+            ref = g[g.controller == references.get(ctrl, ORACLE_SAME)].set_index("target")[column]
             model = gc.pivot_table(index="target", columns="seed", values=column).loc[ref.index]
             est, lo, hi = bootstrap_ci_seeds(ref.to_numpy(), model.to_numpy())
             out.append({"occupancy": occ, "forecast": level, "controller": ctrl, "seeds": model.shape[1],
                         column: float(model.to_numpy().mean()), "above CE oracle [%]": -100 * est,
                         "95 % CI low": -100 * hi, "95 % CI high": -100 * lo, "targets": len(ref)})
+    return pd.DataFrame(out)
+
+
+def winners(costs: pd.DataFrame, metric: str = "total") -> pd.DataFrame:
+    """The best controller one could deploy (PI, the linear MPC, the zero-shot configurations; not the
+    oracles) in each scenario on ``metric`` (a key of :data:`WINNER_METRICS`), against the runner-up.
+
+    Each controller's value per target is its mean over seeds; the comparison
+    (:func:`vexcite.evaluation.compare`, resampling the targets and the seeds of both) gives the winner's
+    saving over the runner-up with its 95 % interval, the median and worst target and the win count.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per scenario: ``occupancy``, ``forecast``, ``metric``, ``winner``, ``value`` (its mean),
+        ``runner_up``, ``runner_up_value``, ``saving_pct`` with ``low``/``high`` (positive: the winner is
+        cheaper), ``median_pct``, ``worst_target``, ``worst_pct``, ``wins`` (targets) and ``targets``.
+    """
+    if metric not in WINNER_METRICS:
+        raise ValueError(f"metric must be one of {list(WINNER_METRICS)}, got {metric!r}")
+    out = []
+    for (occ, level), g in costs[~costs.oracle].groupby(["occupancy", "forecast"], sort=False):
+        per = {c: gc.pivot_table(index="target", columns="seed", values=metric) for c, gc in g.groupby("controller",
+                                                                                                        sort=False)}
+        order = sorted(per, key=lambda c: float(per[c].to_numpy().mean()))
+        if len(order) < 2:
+            continue
+        best, second = order[0], order[1]
+        ids = per[best].index
+        c = compare(per[second].loc[ids].to_numpy(), per[best].to_numpy(), ids=ids)
+        out.append({"occupancy": occ, "forecast": level, "metric": metric, "winner": best,
+                    "value": float(per[best].to_numpy().mean()), "runner_up": second,
+                    "runner_up_value": float(per[second].to_numpy().mean()), "saving_pct": 100 * c.improvement,
+                    "low": 100 * c.low, "high": 100 * c.high, "median_pct": 100 * c.median,
+                    "worst_target": c.worst_target, "worst_pct": 100 * c.worst, "wins": c.wins, "targets": c.targets})
     return pd.DataFrame(out)
 
 
