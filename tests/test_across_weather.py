@@ -99,3 +99,46 @@ def test_the_command_refuses_what_it_cannot_record(capsys):
         with pytest.raises(SystemExit) as e:
             cli.main(argv)
         assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_the_table_is_recorded_a_cell_at_a_time(two_weathers, tmp_path):
+    """``--cells``: each piece records its cells with its run weather's baselines; the cells recorded before
+    are kept, and the manifest names the commit of each cell."""
+    import json
+
+    import pandas as pd
+
+    from vexcite.experiment.runs.record_parts import ACROSS_TABLE, record_across_weathers
+    from vexcite.experiment.stages.across_weather import across_cell, across_cells
+
+    smoke, typical = two_weathers
+    record_across_weathers(typical, smoke, cells=[("smoke", typical.name)], root=tmp_path, progress=False)
+    folder = record_across_weathers(typical, smoke, cells=[(typical, smoke)], root=tmp_path, progress=False)
+    tab = pd.read_csv(folder / f"{ACROSS_TABLE}.csv")
+    got = set(tab.cell)
+    assert got == {across_cell(smoke, typical), across_cell(None, typical), across_cell(typical, smoke),
+                   across_cell(None, smoke)}
+    assert len(tab) == 2 * 3 + 2 * len(LEVERS)
+    whole = across_weather_table(typical, smoke, names=LEVERS, progress=False)
+    for cell in got:  # a cell recorded alone holds the numbers of the whole table's run
+        np.testing.assert_allclose(tab[tab.cell == cell].cost.to_numpy(), whole[whole.cell == cell].cost.to_numpy())
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert set(manifest["part_records"][ACROSS_TABLE]) == got
+    assert set(across_cells(typical)) >= got | {across_cell(smoke, smoke), across_cell(typical, typical)}
+    with pytest.raises(ValueError, match=r"cells: \('smoke', 'quick'\) is not a cell"):
+        across_weather_table(typical, smoke, cells=[("smoke", "quick")], progress=False)
+    with pytest.raises(ValueError, match="each cell is a pair"):
+        across_weather_table(typical, smoke, cells=["smoke"], progress=False)
+
+
+def test_cells_on_the_command_line_are_checked(capsys):
+    from vexcite import cli
+
+    for argv, says in ((["record", "--profile", "smoke", "--cells", "smoke:quick"], "use it with --across-weathers"),
+                       (["record", "--profile", "smoke", "--across-weathers", "quick", "--cells", "smoke"],
+                        "each cell is TRAINED:RUN"),
+                       (["record", "--profile", "smoke", "--models", "--across-weathers", "quick"],
+                        "a recording of its own")):
+        with pytest.raises(SystemExit) as e:
+            cli.main(argv)
+        assert e.value.code == 2 and says in capsys.readouterr().err

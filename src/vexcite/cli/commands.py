@@ -90,6 +90,13 @@ def parser() -> argparse.ArgumentParser:
                            help="record the 2 x 2 table of chapter 10's levers trained and run in this profile's "
                                 "weather and in PROFILE's (e.g. --profile paper-mlp-typical --across-weathers "
                                 "paper-mlp); both stores under one VEXCITE_ARTIFACTS; the chapters are not run")
+            s.add_argument("--cells", nargs="+", default=None, metavar="TRAINED:RUN",
+                           help="with --across-weathers: record only these cells, each the profile the models were "
+                                "trained on and the one they run on (e.g. paper-mlp:paper-mlp-typical), beside the "
+                                "cells recorded before")
+            s.add_argument("--models", nargs="*", default=None, metavar="NAME",
+                           help="train these of chapter 10's levers' models (none named: every zero-shot lever) and "
+                                "keep their files in the bundle, for the pieces recorded after; the chapters are not run")
             s.add_argument("--levers", nargs="+", default=None, metavar="NAME",
                            help="record only these of chapter 10's configurations (lever names as in its table, "
                                 "or the control row's), beside those recorded before; the chapters are not run")
@@ -140,14 +147,21 @@ def record_command(a, executor) -> None:
     """``vexcite record``: the chapters, or one part of chapter 10 (--levers, --data-scale), or the
     table across weathers (--across-weathers)."""
     from vexcite.experiment import get_profile
-    from vexcite.experiment.runs.record_parts import record_across_weathers, record_data_scale, record_levers
+    from vexcite.experiment.runs.record_parts import (record_across_weathers, record_data_scale, record_levers,
+                                                      record_models)
 
-    if a.across_weathers is not None:
-        if a.chapters or a.data_scale is not None or a.levers is not None or a.executor == "ray":
-            raise UsageError("--across-weathers is a recording of its own: leave out --chapters, --data-scale, "
-                             "--levers and --executor ray")
+    if a.cells is not None and a.across_weathers is None:
+        raise UsageError("--cells names cells of the table across weathers: use it with --across-weathers")
+    own = {"--across-weathers": a.across_weathers is not None, "--models": a.models is not None}
+    if sum(own.values()) > 1 or (any(own.values()) and (a.chapters or a.data_scale is not None or a.levers is not None
+                                                        or a.executor == "ray")):
+        raise UsageError(f"{' and '.join(k for k, v in own.items() if v) or '--models'} is a recording of its own: "
+                         "leave out --chapters, --data-scale, --levers, --executor ray and the other")
+    if a.models is not None:
+        record_models(a.profile, a.models or None)
+    elif a.across_weathers is not None:
         get_profile(a.across_weathers).settings()
-        record_across_weathers(a.profile, a.across_weathers)
+        record_across_weathers(a.profile, a.across_weathers, cells=_cells(a.cells))
     elif a.data_scale is not None or a.levers is not None:
         if a.chapters:
             raise UsageError("--data-scale and --levers record a part of chapter 10 only: leave out --chapters")
@@ -159,6 +173,19 @@ def record_command(a, executor) -> None:
             record_data_scale(a.profile, a.data_scale, executor=executor)
     else:
         record(a.profile, a.build_dir, a.chapters, executor=executor)
+
+
+def _cells(values):
+    """``--cells TRAINED:RUN ...`` as (trained, run) pairs (None where not given)."""
+    if values is None:
+        return None
+    out = []
+    for v in values:
+        parts = v.split(":")
+        if len(parts) != 2 or not all(parts):
+            raise UsageError(f"--cells: each cell is TRAINED:RUN (two profile names), got {v!r}")
+        out.append(tuple(parts))
+    return out
 
 
 def evidence_command(a, executor) -> None:

@@ -11,7 +11,11 @@ manifest names the commit and date of every part, and the bundle's label says wh
 missing). ``vexcite record --profile paper-mlp --data-scale 16 8`` and ``vexcite record --profile
 paper-mlp --levers NAME ...`` are the command lines for them. :func:`record_across_weathers` records
 the 2 x 2 table of a typical-year profile and its generated-weather counterpart (``vexcite record
---profile paper-mlp-typical --across-weathers paper-mlp``) into the typical-year profile's bundle.
+--profile paper-mlp-typical --across-weathers paper-mlp``) into the typical-year profile's bundle,
+one cell at a time where asked. :func:`record_models` trains some levers' models and keeps their files
+in the bundle (``vexcite record --profile paper-mlp-typical --models NAME``), so that the pieces after it
+(on another day, another machine) start from them instead of training them again: every recording here
+first puts the bundle's models into the store (:func:`vexcite.experiment.runs.recorded.restore_recorded_models`).
 """
 
 from __future__ import annotations
@@ -20,23 +24,32 @@ import dataclasses
 from pathlib import Path
 
 from vexcite.experiment.stages.across_weather import across_weather_table
+from vexcite.experiment.stages.beyond import lever_models, levers_named
 from vexcite.experiment.stages.beyond_tables import CH10, beyond_evaluation, beyond_selection, lever_summary
 from vexcite.experiment.stages.data_scale import data_scale_evaluation, data_scale_item, data_scale_strides
 from vexcite.experiment.stages.loops import closed_loop_item
 from vexcite.experiment.stages.models import SOURCE_DATASETS_ITEM
 from vexcite.experiment.runs.executors import SequentialExecutor
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.runs.recorded import write_bundle
+from vexcite.experiment.runs.recorded import restore_recorded_models, write_bundle
 from vexcite.experiment.store import artifact_dir
 from vexcite.experiment.runs.timing import STAGE_LOG, log_run, run_pieces, stage_seconds
 from vexcite.experiment.runs.work import needed_items, work_items
 from vexcite.io import environment
 from vexcite.progress import CHAPTER_ENV, RUN_ID_ENV, STAGE_LOG_ENV
 
-__all__ = ["record_data_scale", "record_levers", "record_across_weathers", "ACROSS_TABLE"]
+__all__ = ["record_data_scale", "record_levers", "record_across_weathers", "record_models", "ACROSS_TABLE"]
 
 #: the bundle table of the 2 x 2 study across weathers (:func:`record_across_weathers`)
 ACROSS_TABLE = "ch10_across_weathers"
+
+
+def _logged_run(p: Profile, chapter: str | None = None):
+    """The environment of a recording: a new run in the profile's stage log (and the chapter its
+    stages are timed under)."""
+    run_id = log_run(p, work_first=True)["run"]["id"]
+    return environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id,
+                        **({CHAPTER_ENV: chapter} if chapter else {})})
 
 
 def record_data_scale(profile: str | Profile, strides, executor=None, root: Path | None = None,
@@ -75,8 +88,7 @@ def record_data_scale(profile: str | Profile, strides, executor=None, root: Path
     plan = [dataclasses.replace(it, after=(SOURCE_DATASETS_ITEM,)) if it.name == data_scale_item(1) else it
             for it in work_items(p, with_reference=False)]
     items = needed_items(plan, names=[*(data_scale_item(s) for s in chosen), closed_loop_item("oracle")])
-    run_id = log_run(p, work_first=True)["run"]["id"]
-    with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id}):
+    with _logged_run(p):
         report = (executor or SequentialExecutor()).run(items, p, progress=progress)
         if progress:
             print(f"[vexcite] {report.summary()}", flush=True)
@@ -122,9 +134,8 @@ def record_levers(profile: str | Profile, configs, root: Path | None = None, pro
     """
     p = get_profile(profile)
     configs = beyond_selection(p, configs)
-    run_id = log_run(p, work_first=True)["run"]["id"]
-    with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id,
-                      CHAPTER_ENV: CH10.name}):
+    restore_recorded_models(p, root)
+    with _logged_run(p, CH10.name):
         costs, diagnostics = beyond_evaluation(p, progress=progress, configs=configs)
     tables = {"ch10_per_target": costs, "ch10_levers": lever_summary(costs, diagnostics)}
     folder = write_bundle(p, tables, stage_seconds(p), run_pieces(p), root=root)
@@ -134,7 +145,7 @@ def record_levers(profile: str | Profile, configs, root: Path | None = None, pro
     return folder
 
 
-def record_across_weathers(profile: str | Profile, counterpart: str | Profile, root: Path | None = None,
+def record_across_weathers(profile: str | Profile, counterpart: str | Profile, cells=None, root: Path | None = None,
                            progress: bool = True) -> Path:
     """Compute the 2 x 2 table across weathers and record it in ``profile``'s bundle.
 
@@ -150,6 +161,9 @@ def record_across_weathers(profile: str | Profile, counterpart: str | Profile, r
     counterpart : str or Profile
         The profile in the other weather, e.g. ``"paper-mlp"``; it must share targets, loop, chapter
         10's optimiser and ``profile``'s levers.
+    cells : sequence of (trained, run), optional
+        Record only these cells (profile names), with their run weathers' baselines, beside the cells
+        recorded before (default: all four).
     root : path, optional
         The repository root whose ``data/recorded/`` receives the bundle (default: this checkout).
     progress : bool
@@ -169,12 +183,60 @@ def record_across_weathers(profile: str | Profile, counterpart: str | Profile, r
     if p.name == q.name:
         raise ValueError(f"counterpart must be another profile than {p.name!r} (the other weather)")
     names = [lv.name for lv in p.beyond.levers if not lv.finetune]
-    run_id = log_run(p, work_first=True)["run"]["id"]
-    with environment({STAGE_LOG_ENV: str(artifact_dir(p) / STAGE_LOG), RUN_ID_ENV: run_id,
-                      CHAPTER_ENV: CH10.name}):
-        table = across_weather_table(p, q, names=names, progress=progress)
+    for x in (p, q):  # the models either bundle keeps are not trained again
+        restore_recorded_models(x, root)
+    with _logged_run(p, CH10.name):
+        table = across_weather_table(p, q, names=names, cells=cells, progress=progress)
     folder = write_bundle(p, {ACROSS_TABLE: table.assign(counterpart=q.name)}, stage_seconds(p), run_pieces(p),
                           root=root)
     if progress:
         print(f"[vexcite] recorded the table across weathers of {p.name} and {q.name} in {folder}", flush=True)
+    return folder
+
+
+def record_models(profile: str | Profile, names=None, root: Path | None = None, progress: bool = True) -> Path:
+    """Train chapter 10's models of some levers and keep their files in the profile's bundle.
+
+    The models are those :func:`vexcite.experiment.stages.beyond.lever_models` trains for the levers
+    (the paper-faithful lever's are chapter 3's MLP-ramp); those the bundle keeps already are put into
+    the store first and not trained again. The bundle's tables are left as they are.
+
+    Parameters
+    ----------
+    profile : str or Profile
+        A registered profile (e.g. ``"paper-mlp-typical"``).
+    names : sequence of str, optional
+        Lever names of the profile's chapter 10 (default: every zero-shot lever). Levers that share a
+        training configuration share their models.
+    root : path, optional
+        The repository root whose ``data/recorded/`` receives the files (default: this checkout).
+    progress : bool
+        Show progress.
+
+    Returns
+    -------
+    Path
+        The bundle's folder.
+
+    Raises
+    ------
+    ValueError
+        If a name is not one of the profile's levers, or names a fine-tuned lever (its models are
+        per target, not zero-shot).
+    """
+    p = get_profile(profile)
+    levers = levers_named(p, names) if names is not None else [lv for lv in p.beyond.levers if not lv.finetune]
+    tuned = [lv.name for lv in levers if lv.finetune]
+    if tuned:
+        raise ValueError(f"names: fine-tuned levers keep no zero-shot models to record, got {tuned}")
+    restore_recorded_models(p, root)
+    with _logged_run(p, CH10.name):
+        models = lever_models(p, progress=progress, names=[lv.name for lv in levers])
+    owners = {tc: [lv.name for lv in levers if lv.training == tc] for tc in models}
+    files = {tm.path: {"levers": owners[tc], "seed": int(seed), "training_seconds": float(tm.seconds)}
+             for tc, by_seed in models.items() for seed, tm in by_seed.items()}
+    folder = write_bundle(p, {}, stage_seconds(p), run_pieces(p), root=root, models=files)
+    if progress:
+        print(f"[vexcite] recorded {len(files)} model files of profile {p.name}'s levers "
+              f"{', '.join(map(repr, (lv.name for lv in levers)))} in {folder}", flush=True)
     return folder

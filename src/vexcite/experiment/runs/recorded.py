@@ -14,12 +14,15 @@ A bundle can grow in pieces, each recorded on whatever machine ran it: a few cha
 (the tables of an earlier recording of the same settings are kept), and a table of
 :func:`table_part` a part at a time (chapter 10's data-scale study one stride at a time, its levers
 one configuration at a time: the rows of the parts recorded earlier are kept). The manifest keeps the stage times and pieces of every
-recording, and names the commit and date of every table and part.
+recording, and names the commit and date of every table and part. A bundle can also keep the model
+files a later piece needs (:mod:`vexcite.experiment.runs.recorded_models`;
+:func:`restore_recorded_models` puts them into the store).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -29,13 +32,14 @@ import pandas as pd
 from vexcite.experiment.declarations import RecordedTable, TablePart
 from vexcite.experiment.profiles import PROFILES, Profile, WeatherFilesMissing, get_profile
 from vexcite.experiment.stages import declared_chapters
-from vexcite.experiment.store import artifact_key, repo_root
+from vexcite.experiment.store import artifact_dir, artifact_key, repo_root
+from vexcite.experiment.runs.recorded_models import MODELS_FOLDER, copy_models, restore_models
 from vexcite.experiment.runs.timing import git_commit, machine_facts, now
 from vexcite.experiment.weather_files import weather_file_hashes
 from vexcite.io import atomic_write
 
 __all__ = ["RECORDED_DIR", "recorded_chapters", "recorded_table", "table_part", "RecordedBundle",
-           "write_bundle", "load_bundle", "read_bundle_folder", "recorded_tables"]
+           "write_bundle", "load_bundle", "read_bundle_folder", "recorded_tables", "restore_recorded_models"]
 
 #: where bundles live, below the repository root
 RECORDED_DIR = Path("data") / "recorded"
@@ -139,7 +143,8 @@ def _by_commit(records) -> dict[str, list[str]]:
 
 
 def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages: list[dict],
-                 pieces: list[dict] | None = None, root: Path | None = None) -> Path:
+                 pieces: list[dict] | None = None, root: Path | None = None,
+                 models: Mapping[Path, dict] | None = None) -> Path:
     """Write the bundle of ``profile``: every table as ``<name>.csv`` and ``manifest.json``.
 
     A bundle can be recorded in pieces. Where the folder holds an earlier recording of the same
@@ -160,6 +165,11 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
         The runs (pieces) that computed them (:func:`vexcite.experiment.runs.timing.run_pieces`).
     root : path, optional
         The repository root (default: this checkout).
+    models : mapping, optional
+        Model files of the store to keep in the bundle (``{path: facts}``, see
+        :func:`vexcite.experiment.runs.recorded_models.copy_models`), beside those kept before for
+        the same settings; ``model_records`` names each with its hash and the commit, date and CPU
+        that trained it.
 
     Returns
     -------
@@ -210,6 +220,12 @@ def write_bundle(profile: str | Profile, tables: dict[str, pd.DataFrame], stages
         manifest["weather_files"] = weather_file_hashes(p.weather_dir)
     if part_records:
         manifest["part_records"] = {n: r for n, r in sorted(part_records.items()) if n in manifest["tables"]}
+    model_records = dict(earlier.get("model_records", {}))
+    if models:
+        model_records.update(copy_models(folder, models, {"commit": commit, "date": date,
+                                                          "cpu": machine_facts().get("cpu", "?")}))
+    if model_records:
+        manifest["model_records"] = dict(sorted(model_records.items()))
     atomic_write(folder / "manifest.json", lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
     return folder
 
@@ -231,13 +247,15 @@ def _earlier_recording(folder: Path, key: str) -> dict:
     if old.get("profile_key") != key:
         for n in tables:
             (folder / f"{n}.csv").unlink()
+        for n in old.get("model_records", {}):
+            (folder / MODELS_FOLDER / n).unlink(missing_ok=True)
         return {}
     records = old.get("table_records", {})
     return {"tables": tables,
             "table_records": {n: records.get(n, {"commit": old.get("commit", "?"), "date": old.get("date", "?")})
                               for n in tables},
             "part_records": old.get("part_records", {}), "stages": old.get("stages", []),
-            "pieces": old.get("pieces", [])}
+            "pieces": old.get("pieces", []), "model_records": old.get("model_records", {})}
 
 
 def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
@@ -310,3 +328,19 @@ def recorded_tables(live: str | Profile, name: str, root: Path | None = None,
         if b is not None and name in b.tables:
             out.append((b, b.tables[name]))
     return out
+
+
+def restore_recorded_models(profile: str | Profile, root: Path | None = None) -> list[Path]:
+    """Put the model files ``profile``'s bundle keeps into its artifact store, where the store lacks
+    them (:func:`vexcite.experiment.runs.recorded_models.restore_models`), so that a recording in
+    pieces does not train them again. A stale bundle's models are not restored.
+
+    Returns
+    -------
+    list of Path
+        The files copied into the store (empty: no bundle, a stale one, or nothing missing).
+    """
+    b = load_bundle(profile, root)
+    if b is None or b.stale:
+        return []
+    return restore_models(b.folder, b.manifest.get("model_records", {}), artifact_dir(profile) / "models")

@@ -5,10 +5,13 @@ generated weather. Whether a model carries over is a question of its own: chapte
 (the paper-faithful MLP-ramp per seed, the best configuration's ensemble) trained on profile ``A``'s
 sources, run on profile ``B``'s targets in ``B``'s weather, beside ``B``'s own baselines. With two
 profiles that differ only in their weather this gives a 2 x 2 table (trained on each, run in each):
-:func:`across_weather_table`.
+:func:`across_weather_table`, computable a cell at a time (:func:`across_cell`: each cell is about an hour
+of closed loops at the paper's scale).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import pandas as pd
 
@@ -21,10 +24,50 @@ from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.loops import CopyJob, closed_loop, loop_path
 from vexcite.experiment.stages.models import DATA_SETTINGS, populations, target_weather
 
-__all__ = ["across_weather_loops", "across_weather_table", "across_weather_sentences", "BASELINES_ACROSS"]
+__all__ = ["across_weather_loops", "across_weather_table", "across_weather_sentences", "BASELINES_ACROSS",
+           "across_cell", "across_counterparts", "across_cells"]
 
 #: the baselines each run weather is compared with (names of :func:`vexcite.experiment.closed_loop`)
 BASELINES_ACROSS = ("oracle", "linear", "pi")
+
+
+def across_cell(trained: str | Profile | None, run: str | Profile) -> str:
+    """The name of a cell of the table across weathers: ``"<trained> -> <run>"`` (profile names), or
+    ``"- -> <run>"`` for the run weather's baselines (``trained`` None)."""
+    return f"{'-' if trained is None else get_profile(trained).name} -> {get_profile(run).name}"
+
+
+def across_counterparts(profile: str | Profile) -> tuple[Profile, ...]:
+    """The registered profiles in the other weather that ``profile`` can be compared with across
+    weathers: typical-year files against generated weather, every other setting the same but chapter
+    10's list of levers (which must hold ``profile``'s zero-shot levers) and its data-scale plan."""
+    from vexcite.experiment.profiles import PROFILES
+
+    p = get_profile(profile)
+    names = [lv.name for lv in p.beyond.levers if not lv.finetune]
+    free = {"name", "typical_year", "weather_dir", "beyond", "data_scale", "reductions"}
+    same = [f.name for f in dataclasses.fields(p) if f.name not in free]
+    out = []
+    for q in PROFILES.values():
+        if q.name == p.name or q.typical_year == p.typical_year or any(getattr(q, k) != getattr(p, k) for k in same):
+            continue
+        try:
+            _check_pair(q, p, names)
+        except ValueError:
+            continue
+        out.append(q)
+    return tuple(out)
+
+
+def across_cells(profile: str | Profile) -> tuple[str, ...]:
+    """The cells (:func:`across_cell`) of ``profile``'s table across weathers with each of its
+    :func:`across_counterparts`: per run weather its baselines, then each weather's models on it."""
+    p = get_profile(profile)
+    out: list[str] = []
+    for q in across_counterparts(p):
+        for run in (p, q):
+            out += [across_cell(None, run), across_cell(p, run), across_cell(q, run)]
+    return tuple(dict.fromkeys(out))
 
 
 def _weather_of(p: Profile) -> str:
@@ -81,7 +124,7 @@ def across_weather_loops(trained_on: str | Profile, run_on: str | Profile, names
     return out
 
 
-def across_weather_table(first: str | Profile, second: str | Profile, names=None,
+def across_weather_table(first: str | Profile, second: str | Profile, names=None, cells=None,
                          progress: bool = True) -> pd.DataFrame:
     """The 2 x 2 table: each configuration trained in each profile's weather and run in each, beside the
     run weather's oracle, linear MPC and PI. A configuration run in its own weather is chapter 10's loop
@@ -95,13 +138,17 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
     names : sequence of str, optional
         The levers compared (default: every zero-shot lever of ``first``; a fine-tuned one uses the
         target's data and is no zero-shot cell).
+    cells : sequence of (trained, run), optional
+        Compute only these cells (pairs of the two profiles or their names; default: all four), with the
+        baselines of their run weathers.
     progress : bool
         Show progress.
 
     Returns
     -------
     pandas.DataFrame
-        One row per (trained in, run in, configuration): ``trained_in``, ``run_in`` (the weathers, as text),
+        One row per (trained in, run in, configuration): ``cell`` (:func:`across_cell`),
+        ``trained_in``, ``run_in`` (the weathers, as text),
         ``configuration`` (lever name; baselines by their label with ``trained_in`` "-"), ``runs`` (seeds,
         or 1 for an ensemble or a baseline), ``cost`` (per target, mean over runs), and against the run
         weather's oracle: ``above_oracle_pct`` with ``low``/``high`` (95 % interval over targets and seeds),
@@ -115,26 +162,54 @@ def across_weather_table(first: str | Profile, second: str | Profile, names=None
     a, b = get_profile(first), get_profile(second)
     if names is None:  # every zero-shot lever (fine-tuning uses the target's data: not a zero-shot cell)
         names = [lv.name for lv in a.beyond.levers if not lv.finetune]
+    chosen = _chosen_cells(a, b, cells)
     rows = []
-    models = {q.name: lever_models(q, progress=progress, names=names) for q in (a, b)}
+    models = {q.name: lever_models(q, progress=progress, names=names)
+              for q in (a, b) if any(t == q.name for t, _ in chosen)}
     for run in (a, b):
+        if not any(r == run.name for _, r in chosen):
+            continue
         windows = diagnostic_windows(run)
         base = {k: closed_loop(run, k, progress=progress) for k in BASELINES_ACROSS}
         per = {k: loop_totals(r, run.loop.weights) for k, r in base.items()}
         ids = list(base["oracle"].ids)
         for k in BASELINES_ACROSS:
-            rows.append(_row("-", _weather_of(run), controller_spec(k).label, per[k][:, None], per, ids))
+            rows.append({"cell": across_cell(None, run),
+                         **_row("-", _weather_of(run), controller_spec(k).label, per[k][:, None], per, ids)})
         for trained in (a, b):  # a model in its own weather: chapter 10's loops (the same models, targets, weather)
+            if (trained.name, run.name) not in chosen:
+                continue
             loops = (lever_loops(run, progress=progress, names=names) if trained is run
                      else across_weather_loops(trained, run, names, progress=progress))
             specs = {lv.name: lv for lv in levers_named(trained, list(loops))}
             for lever, by_seed in loops.items():
                 tot = pd.DataFrame({s: loop_totals(r, run.loop.weights) for s, r in by_seed.items()}).to_numpy()
-                row = _row(_weather_of(trained), _weather_of(run), lever, tot, per, ids)
+                row = {"cell": across_cell(trained, run), **_row(_weather_of(trained), _weather_of(run), lever, tot, per, ids)}
                 members = models[trained.name][specs[lever].training]
                 row.update(_diagnostics(trained, specs[lever], members, windows, by_seed))
                 rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _chosen_cells(a: Profile, b: Profile, cells) -> list[tuple[str, str]]:
+    """The cells asked for, as (trained, run) profile names (all four where ``cells`` is None)."""
+    every = [(t.name, r.name) for r in (a, b) for t in (a, b)]
+    if cells is None:
+        return every
+    if isinstance(cells, (str, bytes)) or not hasattr(cells, "__iter__"):
+        raise TypeError(f"cells must be a sequence of (trained, run) pairs, got {cells!r}")
+    out = []
+    for c in cells:
+        if not isinstance(c, (tuple, list)) or len(c) != 2:
+            raise ValueError(f"cells: each cell is a pair (trained, run), got {c!r}")
+        pair = tuple(x.name if isinstance(x, Profile) else x for x in c)
+        if pair not in every:
+            raise ValueError(f"cells: {pair!r} is not a cell of the table across {a.name!r} and {b.name!r}; "
+                             f"allowed: {every}")
+        out.append(pair)
+    if not out:
+        raise ValueError("cells: name at least one cell (trained, run), or leave it out for all four")
+    return list(dict.fromkeys(out))
 
 
 def _diagnostics(trained: Profile, lever, members: dict, windows, by_seed: dict) -> dict:

@@ -285,17 +285,24 @@ def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd
     return cached(artifact_dir(p) / f"beyond_architectures-{key}.csv", compute, write_table, read_table)
 
 
+def _across_cells(p: Profile) -> tuple[str, ...]:
+    # the stage across weathers builds on this module's diagnostics: imported when a bundle asks
+    from vexcite.experiment.stages.across_weather import across_cells
+
+    return across_cells(p)
+
+
 #: chapter 10: beyond the paper. A recorded bundle keeps its levers' tables (recorded a configuration
 #: at a time, the baselines' rows in every part), the data-scale study (a stride at a time, the
 #: oracle's rows in every part; only profiles with a data-scale plan compute it) and the 2 x 2 table
-#: across weathers (written by ``vexcite record --across-weathers`` only)
+#: across weathers (written by ``vexcite record --across-weathers`` only, a cell at a time)
 CH10 = Chapter("10_beyond_the_paper", group="10 beyond the paper", tables=(
     RecordedTable("ch10_levers", parts=TablePart("configuration", beyond_configurations, shared=BASELINE_CONFIGS)),
     RecordedTable("ch10_per_target", parts=TablePart("config", beyond_configurations, shared=BASELINE_CONFIGS)),
     RecordedTable("ch10_data_scale", computed_by=lambda p: p.data_scale is not None,
                   parts=TablePart("stride", lambda p: tuple(p.data_scale.strides) if p.data_scale else (),
                                   shared=(0,))),
-    RecordedTable("ch10_across_weathers", computed_by=lambda p: False),
+    RecordedTable("ch10_across_weathers", computed_by=lambda p: False, parts=TablePart("cell", _across_cells)),
 ))
 #: the work item of chapter 10's levers (their models, loops, costs and diagnostics)
 LEVERS_ITEM = "levers"
