@@ -63,6 +63,22 @@ def test_an_inner_loop_with_nothing_to_correct_is_the_plain_mpc(bldg_A, bldg_C, 
     assert idle.controller == "oracle MPC + inner loop (band_floor)"
 
 
+def test_a_deadband_leaves_the_plan_alone_where_it_is_right(bldg_A, bldg_C, weather_AC):
+    """Tracking the plan's straight line two-sided corrects the room's own curve over every step; with a
+    deadband wider than that curve's gap the cascade is the plain oracle again in an empty house, and
+    still answers an open window."""
+    plain = run_closed_loop([bldg_A, bldg_C], weather_AC, OracleMPC(), SETTINGS)
+    tracking = run_closed_loop([bldg_A, bldg_C], weather_AC, CascadeMPC(OracleMPC(), InnerLoop()), SETTINGS)
+    banded = run_closed_loop([bldg_A, bldg_C], weather_AC, CascadeMPC(OracleMPC(), InnerLoop(deadband=0.5)), SETTINGS)
+    assert np.abs(tracking.u - plain.u).max() > 1e-4
+    np.testing.assert_allclose(banded.u, plain.u, atol=1e-8)
+    aired_plain = run_closed_loop([bldg_A], weather_AC, OracleMPC(), SETTINGS, occupants=aired())
+    aired_banded = run_closed_loop([bldg_A], weather_AC, CascadeMPC(OracleMPC(), InnerLoop(deadband=0.5)), SETTINGS,
+                                   occupants=aired())
+    t_open = aired_plain.index.get_loc(aired_plain.index[aired_plain.index.hour == 8][0])
+    assert aired_banded.u[0, t_open] > aired_plain.u[0, t_open] + 0.05
+
+
 def test_bad_inner_loops_are_named():
     with pytest.raises(TypeError, match="reference must be an InnerReference"):
         InnerLoop("plan")
@@ -70,6 +86,8 @@ def test_bad_inner_loops_are_named():
         InnerLoop(kp=0.0)
     with pytest.raises(ValueError, match="margin is a setting of the BAND_FLOOR"):
         InnerLoop(InnerReference.PLAN, margin=0.5)
+    with pytest.raises(ValueError, match="deadband"):
+        InnerLoop(deadband=-0.1)
     with pytest.raises(TypeError, match="mpc must be an MPC controller"):
         CascadeMPC(PIBaseline())
     with pytest.raises(TypeError, match="inner must be an InnerLoop"):

@@ -9,13 +9,14 @@ lever and the best configuration are named once here (:data:`PAPER_FAITHFUL`,
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from vexcite.excitation import SCHEMES
 from vexcite.io import optional_field, settings_dict
 from vexcite.mpc.cascade import InnerLoop
 
-__all__ = ["LEVER_DATA", "TrainingConfig", "PAPER_TRAINING", "Lever", "PAPER_FAITHFUL", "BEST_CONFIGURATION", "CAUSAL_MLP", "MIXED_SCHEMES", "CAUSAL_MIXED",
+__all__ = ["with_inner_loop", "inner_loop_words", "LEVER_DATA", "TrainingConfig", "PAPER_TRAINING", "Lever", "PAPER_FAITHFUL", "BEST_CONFIGURATION", "CAUSAL_MLP", "MIXED_SCHEMES", "CAUSAL_MIXED",
            "TRUST_REGION", "ENSEMBLE", "ENSEMBLE_SPREAD", "CAUSAL_ENSEMBLE", "CAUSAL_ENSEMBLE_SPREAD", "MPC_SIDE_PAIRS",
            "default_levers", "paper_scale_levers"]
 
@@ -180,6 +181,23 @@ def default_levers(screen_seeds: int | None = None, ensemble_seeds: int | None =
         Lever(BEST_CONFIGURATION, data="mix", causal=True, ensemble=True, scenarios=True, seeds=e),
         Lever("fine-tuned on the target's December", finetune=True, seeds=n),
     )
+
+
+def with_inner_loop(lever: Lever, inner: InnerLoop) -> Lever:
+    """``lever`` with a fast inner loop under its plan (:class:`vexcite.mpc.cascade.CascadeMPC`), named
+    after both: ``"<lever>, inner loop (<reference>, kp <kp>)"``; its models are the lever's own."""
+    if not isinstance(inner, InnerLoop):
+        raise TypeError(f"inner must be an InnerLoop, got {type(inner).__name__}")
+    if lever.inner is not None:
+        raise ValueError(f"lever {lever.name!r} has an inner loop already")
+    return dataclasses.replace(lever, name=f"{lever.name}, {inner_loop_words(inner)}", inner=inner)
+
+
+def inner_loop_words(inner: InnerLoop) -> str:
+    """An inner loop in a label's words: ``"inner loop (plan, kp 0.5)"`` (``margin`` where it has one)."""
+    margin = f", margin {inner.margin:+g} K" if inner.margin else ""
+    deadband = f", deadband {inner.deadband:g} K" if inner.deadband else ""
+    return f"inner loop ({inner.reference.value}, kp {inner.kp:g}{margin}{deadband})"
 
 
 def paper_scale_levers() -> tuple[Lever, ...]:

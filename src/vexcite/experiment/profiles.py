@@ -23,6 +23,7 @@ from vexcite.experiment.levers import BEST_CONFIGURATION, PAPER_FAITHFUL, Lever,
 from vexcite.experiment.weather_files import weather_fingerprint
 from vexcite.io import optional_field, settings_dict
 from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings
+from vexcite.mpc.cascade import InnerLoop
 from vexcite.mpc.gradient import GradientSettings
 from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
@@ -218,6 +219,10 @@ class InhabitedPlan:
     end: str | None = None
     #: seed of the households and of the forecast errors and noise
     seed: int = 0
+    #: inner loops under the plan (:class:`vexcite.mpc.cascade.InnerLoop`): each of ``levers`` also runs
+    #: with each of them (:func:`vexcite.experiment.levers.with_inner_loop`), and the
+    #: certainty-equivalent oracle too, so that "above the oracle" compares like with like
+    inner: tuple[InnerLoop, ...] = optional_field(())
 
     def __post_init__(self):
         from vexcite.forecasts import FORECAST_LEVELS
@@ -225,6 +230,10 @@ class InhabitedPlan:
 
         if not self.levels and not self.households:
             raise ValueError("inhabited: levels and households are both empty; give at least one scenario")
+        if not isinstance(self.inner, tuple) or not all(isinstance(x, InnerLoop) for x in self.inner):
+            raise TypeError(f"inhabited.inner must be a tuple of InnerLoop, got {self.inner!r}")
+        if len(set(self.inner)) != len(self.inner):
+            raise ValueError(f"inhabited.inner names an inner loop twice: {self.inner!r}")
         bad = [h for h in self.households if h not in HOUSEHOLD_TYPES]
         if bad:
             raise ValueError(f"inhabited.households must be household types {list(HOUSEHOLD_TYPES)}, got {bad}")

@@ -7,7 +7,7 @@ the day. :class:`CascadeMPC` gives any MPC controller such an inner loop (:class
 sub-step (90 s) the heating signal is the plan's first value corrected by a proportional term on
 the thermometer's reading,
 
-``u(t) = clip(u_plan + kp e(t), 0, 1)``,
+``u(t) = clip(u_plan + kp d(e(t)), 0, 1)``,  ``d(e) = sign(e) max(|e| - deadband, 0)``,
 
 with the error ``e(t)`` one of (:class:`InnerReference`):
 
@@ -19,7 +19,9 @@ with the error ``e(t)`` one of (:class:`InnerReference`):
 - ``BAND_FLOOR``: ``T_low(t) + margin - T(t)`` where positive, else 0: heat added only where the room
   falls below the comfort band's lower bound, as the PI baseline does.
 
-The plan is left as it is: the model is the paper's zero-shot one, planning every 15 min on what the
+The deadband leaves the plan alone where it is right: the reading's noise and the difference between
+the straight line and the room's own curve over a step are a few tenths of a kelvin, an open window
+takes kelvins off within minutes. The plan is left as it is: the model is the paper's zero-shot one, planning every 15 min on what the
 loop logged (the inner loop's mean heating of each step, as it was applied).
 """
 
@@ -67,6 +69,8 @@ class InnerLoop:
     kp: float = 0.5
     #: margin above the band's lower bound [K] (``BAND_FLOOR`` only)
     margin: float = 0.0
+    #: errors within this of zero are left alone, larger ones reduced by it [K]
+    deadband: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.reference, InnerReference):
@@ -74,13 +78,14 @@ class InnerLoop:
                             f"got {self.reference!r}")
         object.__setattr__(self, "kp", real_number("kp", self.kp, lo=0.0, lo_open=True, hi=100.0))
         object.__setattr__(self, "margin", real_number("margin", self.margin, lo=-2.0, hi=2.0))
+        object.__setattr__(self, "deadband", real_number("deadband", self.deadband, lo=0.0, hi=5.0))
         if self.margin != 0.0 and self.reference is not InnerReference.BAND_FLOOR:
             raise ValueError(f"margin is a setting of the BAND_FLOOR reference only, got margin={self.margin} with "
                              f"reference {self.reference.name}")
 
     def to_dict(self) -> dict:
         """The settings as plain values (an artifact key's part)."""
-        return {"reference": self.reference.value, "kp": self.kp, "margin": self.margin}
+        return {"reference": self.reference.value, "kp": self.kp, "margin": self.margin, "deadband": self.deadband}
 
 
 class InnerLaw:
@@ -113,6 +118,9 @@ class InnerLaw:
             e = self.T_start + frac * (self.T_end - self.T_start) - T
             if ref is InnerReference.PLAN_BELOW:
                 e = np.maximum(e, 0.0)
+        db = self.inner.deadband
+        if db:
+            e = np.sign(e) * np.maximum(np.abs(e) - db, 0.0)
         return np.clip(self.u_plan + self.inner.kp * e, 0.0, 1.0)
 
     def reset(self) -> None:

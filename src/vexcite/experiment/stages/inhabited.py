@@ -30,6 +30,7 @@ from vexcite.evaluation import bootstrap_ci_seeds, compare, cost_rows
 from vexcite.evaluation import costs as paper_costs
 from vexcite.experiment.controllers import BASELINES, BaselineSpec
 from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
+from vexcite.experiment.levers import Lever, inner_loop_words, with_inner_loop
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.beyond import batched_lever_loops, beyond_plan, config_label, lever_configurations
 from vexcite.experiment.stages.beyond_tables import LEVERS_ITEM
@@ -47,7 +48,7 @@ from vexcite.sim.occupancy import occupancy_inputs
 __all__ = ["QP_ROWS", "Scenario", "ControllerRun", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
            "scenario_information", "inhabited_loops",
            "airing_intervals", "inhabited_costs",
-           "gaps_to_oracle", "winners", "WINNER_METRICS", "oracle_label", "oracle_references", "CH12"]
+           "gaps_to_oracle", "winners", "WINNER_METRICS", "oracle_label", "oracle_references", "inhabited_levers", "CH12"]
 
 #: chapter 12: households and imperfect information
 CH12 = Chapter("12_inhabited_house", group="12 inhabited house")
@@ -68,16 +69,27 @@ WINNER_METRICS = {"total": "the paper's cost", "tdis_Kh": "discomfort [K h]", "e
 def oracle_label(inner: InnerLoop | None) -> str:
     """The label of the certainty-equivalent oracle MPC, with the inner loop ``inner`` where one is given
     (the reference of the levers with that inner loop)."""
-    return ORACLE_SAME if inner is None else f"{ORACLE_SAME}, inner loop ({inner.reference.value}, kp {inner.kp:g})"
+    return ORACLE_SAME if inner is None else f"{ORACLE_SAME}, {inner_loop_words(inner)}"
 
 
 def oracle_references(profile: str | Profile) -> dict[str, str]:
     """``{controller: the oracle it is measured against}`` for chapter 12's zero-shot levers with an inner
     loop (the oracle with the same inner loop); every other controller is measured against
     :data:`ORACLE_SAME`."""
+    return {lv.name: oracle_label(lv.inner) for lv in inhabited_levers(profile) if lv.inner is not None}
+
+
+def inhabited_levers(profile: str | Profile) -> list[Lever]:
+    """Chapter 12's zero-shot levers: those the plan names (chapter 10's), then each of them with each
+    of the plan's inner loops (:func:`vexcite.experiment.levers.with_inner_loop`)."""
     p = get_profile(profile)
+    plan = p.inhabited
     by_name = {lv.name: lv for lv in p.beyond.levers}
-    return {n: oracle_label(by_name[n].inner) for n in p.inhabited.levers if by_name[n].inner is not None}
+    unknown = [n for n in plan.levers if n not in by_name]
+    if unknown:
+        raise ValueError(f"inhabited.levers names {unknown}, which are not chapter 10 levers of profile {p.name!r}")
+    own = [by_name[n] for n in plan.levers]
+    return own + [with_inner_loop(lv, inner) for inner in plan.inner for lv in own if lv.inner is None]
 
 
 class Scenario(NamedTuple):
@@ -139,13 +151,10 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     """
     p = get_profile(profile)
     plan = p.inhabited
-    by_name = {lv.name: lv for lv in p.beyond.levers}
-    unknown = [n for n in plan.levers if n not in by_name]
-    if unknown:
-        raise ValueError(f"inhabited.levers names {unknown}, which are not chapter 10 levers of profile {p.name!r}")
-    if any(by_name[n].trust for n in plan.levers):
+    levers = inhabited_levers(p)
+    if any(lv.trust for lv in levers):
         raise ValueError("chapter 12 runs its scenarios as copies of the targets in one batch; levers with a trust "
-                         f"region ({[n for n in plan.levers if by_name[n].trust]}) are not supported there")
+                         f"region ({[lv.name for lv in levers if lv.trust]}) are not supported there")
     _, tgt = populations(p)
     n = len(tgt)
     loop = p.loop if plan.end is None else dataclasses.replace(p.loop, end=plan.end)
@@ -174,7 +183,7 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
         for sc, r in split(res, scs).items():
             out[(run_key, sc)] = r
     # the certainty-equivalent oracle with each inner loop of the levers: "above the oracle" compares like with like
-    for inner in dict.fromkeys(by_name[n].inner for n in plan.levers if by_name[n].inner is not None):
+    for inner in dict.fromkeys(lv.inner for lv in levers if lv.inner is not None):
         def run_inner(inner=inner):
             with stage(f"chapter 12: {oracle_label(inner)}, {len(scs)} scenarios"):
                 return run_closed_loop(tgt, target_weather(p), CascadeMPC(OracleMPC(p.loop.weights, rows_per_solve=QP_ROWS),
@@ -184,7 +193,9 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
         res = cached_loop(loop_path(p, "inhabited-oracle-inner", *key, inner), run_inner)
         for sc, r in split(res, scs).items():
             out[(ControllerRun(oracle_label(inner), oracle=True), sc)] = r
-    configs = lever_configurations(p, plan.levers, progress=progress)
+    own = lever_configurations(p, plan.levers, progress=progress)
+    configs = own + [c._replace(lever=with_inner_loop(c.lever, inner)) for inner in plan.inner for c in own
+                     if c.lever.inner is None]
     mpc_plan = beyond_plan(p)
     runs = [ControllerRun(c.lever.name, -1 if c.seed is None else int(c.seed)) for c in configs]
     # the job's name is the text the stage log and progress show, never read back
