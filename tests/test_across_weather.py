@@ -109,7 +109,7 @@ def test_the_table_is_recorded_a_cell_at_a_time(two_weathers, tmp_path):
     import pandas as pd
 
     from vexcite.experiment.runs.record_parts import ACROSS_TABLE, record_across_weathers
-    from vexcite.experiment.stages.across_weather import across_cell, across_cells
+    from vexcite.experiment.stages.weather_pairs import across_cell, across_cells
 
     smoke, typical = two_weathers
     record_across_weathers(typical, smoke, cells=[("smoke", typical.name)], root=tmp_path, progress=False)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from vexcite import experiment as ex
-from vexcite.experiment.levers import BEST_CONFIGURATION, PAPER_FAITHFUL, inner_loop_words, with_inner_loop
+from vexcite.experiment.levers import (BEST_CONFIGURATION, PAPER_FAITHFUL, inner_loop_words, with_inner_loop,
+                                       with_observer)
 from vexcite.experiment.profiles import InhabitedPlan
 from vexcite.experiment.stages import inhabited as ih
 from vexcite.mpc.cascade import InnerLoop, InnerReference
@@ -22,7 +23,7 @@ def costs(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("VEXCITE_ARTIFACTS", str(tmp_path_factory.mktemp("inhabited")))
     p = dataclasses.replace(ex.get_profile("smoke"), inhabited=InhabitedPlan(
-        households=("family_two_children",), levels=("medium",), end="2025-01-03", inner=(INNER,)))
+        households=("family_two_children",), levels=("medium",), end="2025-01-03", inner=(INNER,), observers=(0.2,)))
     yield p, ih.inhabited_costs(p, progress=False)
     mp.undo()
 
@@ -31,13 +32,17 @@ def test_every_lever_runs_with_and_without_the_inner_loop(costs):
     p, c = costs
     names = [lv.name for lv in ih.inhabited_levers(p)]
     assert names == [PAPER_FAITHFUL, BEST_CONFIGURATION, *(f"{n}, {inner_loop_words(INNER)}"
-                                                          for n in (PAPER_FAITHFUL, BEST_CONFIGURATION))]
+                                                          for n in (PAPER_FAITHFUL, BEST_CONFIGURATION)),
+                     *(f"{n}, disturbance observer (gain 0.2)" for n in (PAPER_FAITHFUL, BEST_CONFIGURATION))]
+    assert [(a, b.name) for a, b in ih.added_levers(p)] == list(zip(names[:2] * 2, names[2:]))
     assert set(names) | {ih.ORACLE_SAME, ih.oracle_label(INNER), ih.ORACLE_PERFECT} <= set(c.controller)
     assert set(c[c.oracle].controller) == {ih.ORACLE_SAME, ih.oracle_label(INNER), ih.ORACLE_PERFECT}
     assert len(c) == len(c.groupby(["controller", "seed", "occupancy", "forecast", "target"]))
     plain = c[c.controller == BEST_CONFIGURATION].set_index(["occupancy", "target"]).total
     cascade = c[c.controller == names[3]].set_index(["occupancy", "target"]).total.loc[plain.index]
     assert not np.allclose(plain, cascade)  # the inner loop acts between the plan's steps
+    observed = c[c.controller == names[5]].set_index(["occupancy", "target"]).total.loc[plain.index]
+    assert not np.allclose(plain, observed)  # the observer moves the plan
 
 
 def test_each_controller_is_measured_against_the_oracle_with_its_inner_loop(costs):
@@ -76,3 +81,9 @@ def test_inner_loops_are_checked_by_name():
         InhabitedPlan(inner=[INNER])
     with pytest.raises(ValueError, match="names an inner loop twice"):
         InhabitedPlan(inner=(INNER, INNER))
+    with pytest.raises(ValueError, match=r"observers must be a tuple of gains in \(0, 1\]"):
+        InhabitedPlan(observers=(0.0,))
+    with pytest.raises(ValueError, match="gain must be a number"):
+        with_observer(lever, 1.5)
+    with pytest.raises(ValueError, match="observer must be a gain"):
+        dataclasses.replace(lever, observer=-0.1)

@@ -322,3 +322,22 @@ def test_controllers_declare_their_kind_and_warmup_through_the_protocol(targets,
     assert LinearMPC().warmup_steps(s) == 12 * 96 + 8
     with pytest.raises(ValueError, match="has 288 15-min steps, 'linear MPC' reads 1160"):
         run_closed_loop(targets, tweather, LinearMPC(), s)
+
+
+def test_a_disturbance_observer_removes_a_persistent_prediction_error(targets, tweather):
+    """A model that predicts every room 3 K colder than it is: the observer's filtered 15-min error takes
+    the offset out of the predictions the plan optimises (and the loop logs), and the plan heats less."""
+    s = LoopSettings(warmup_start="2024-12-29", start="2025-01-01", end="2025-01-01 12:00")
+    G = np.tile(np.tril(np.full((48, 48), 0.1)), (4, 1, 1))
+    model = AffinePredictor(G, np.full((4, 48), 17.0))
+    g = GradientSettings(iterations=20)
+    plain = run_closed_loop(targets, tweather, NeuralMPC(model, settings=g), s)
+    observed = run_closed_loop(targets, tweather, NeuralMPC(model, settings=g, observer_gain=0.5), s)
+
+    def error(r):  # the logged 15-min prediction against the reading it predicted, after the first hour
+        return np.abs(r.predictions[:, 4:, 0] - r.T[:, 4:]).mean()
+
+    assert error(observed) < 0.25 * error(plain)
+    assert observed.u.mean() < plain.u.mean()
+    with pytest.raises(ValueError, match="observer_gain"):
+        NeuralMPC(model, observer_gain=1.5)

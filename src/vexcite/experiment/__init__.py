@@ -25,9 +25,10 @@ test suite):
 - :mod:`~vexcite.experiment.stages.loops`: chapters 4-9 (closed loops, the zero-shot evaluation, the
   appendix runs);
 - :mod:`~vexcite.experiment.stages.beyond`, :mod:`~vexcite.experiment.stages.beyond_tables`,
-  :mod:`~vexcite.experiment.stages.data_scale` and :mod:`~vexcite.experiment.stages.across_weather`:
-  chapter 10 (its levers, their tables, the cost against the amount of training data, the 2 x 2
-  table of generated and typical-year weather);
+  :mod:`~vexcite.experiment.stages.data_scale`, :mod:`~vexcite.experiment.stages.across_weather` and
+  :mod:`~vexcite.experiment.stages.weather_pairs`: chapter 10 (its levers, their tables, the cost
+  against the amount of training data, the 2 x 2 table of generated and typical-year weather and
+  the pairs of profiles it compares);
 - :mod:`~vexcite.experiment.stages.reference`: chapter 11 (every controller on the built-in and the
   reference-FMU plant);
 - :mod:`~vexcite.experiment.stages.inhabited`: chapter 12 (households and imperfect information).
@@ -60,16 +61,17 @@ from vexcite.experiment.runs.evidence import *  # noqa: F401,F403
 from vexcite.experiment.runs.machines import *  # noqa: F401,F403
 from vexcite.experiment.runs.recorded import *  # noqa: F401,F403
 from vexcite.experiment.runs.timing import *  # noqa: F401,F403
-from vexcite.experiment.stages import across_weather, beyond, beyond_tables, data_scale, loops, models
+from vexcite.experiment.stages import across_weather, beyond, beyond_tables, data_scale, loops, models, weather_pairs
 from vexcite.experiment.stages.across_weather import *  # noqa: F401,F403
 from vexcite.experiment.stages.beyond import *  # noqa: F401,F403
 from vexcite.experiment.stages.beyond_tables import *  # noqa: F401,F403
 from vexcite.experiment.stages.data_scale import *  # noqa: F401,F403
 from vexcite.experiment.stages.loops import *  # noqa: F401,F403
 from vexcite.experiment.stages.models import *  # noqa: F401,F403
+from vexcite.experiment.stages.weather_pairs import *  # noqa: F401,F403
 from vexcite.experiment.store import *  # noqa: F401,F403
 from vexcite.experiment.weather_files import *  # noqa: F401,F403
 
 __all__ = [*profiles.__all__, *levers.__all__, *chapter_banner.__all__, *weather_files.__all__, *store.__all__, *controllers.__all__,
            *models.__all__, *loops.__all__, *beyond.__all__, *across_weather.__all__, *beyond_tables.__all__,
-           *data_scale.__all__, *recorded.__all__, *evidence.__all__, *machines.__all__, *timing.__all__]
+           *data_scale.__all__, *weather_pairs.__all__, *recorded.__all__, *evidence.__all__, *machines.__all__, *timing.__all__]

@@ -16,7 +16,7 @@ from vexcite.excitation import SCHEMES
 from vexcite.io import optional_field, settings_dict
 from vexcite.mpc.cascade import InnerLoop
 
-__all__ = ["with_inner_loop", "inner_loop_words", "LEVER_DATA", "TrainingConfig", "PAPER_TRAINING", "Lever", "PAPER_FAITHFUL", "BEST_CONFIGURATION", "CAUSAL_MLP", "MIXED_SCHEMES", "CAUSAL_MIXED",
+__all__ = ["with_inner_loop", "with_observer", "inner_loop_words", "LEVER_DATA", "TrainingConfig", "PAPER_TRAINING", "Lever", "PAPER_FAITHFUL", "BEST_CONFIGURATION", "CAUSAL_MLP", "MIXED_SCHEMES", "CAUSAL_MIXED",
            "TRUST_REGION", "ENSEMBLE", "ENSEMBLE_SPREAD", "CAUSAL_ENSEMBLE", "CAUSAL_ENSEMBLE_SPREAD", "MPC_SIDE_PAIRS",
            "default_levers", "paper_scale_levers"]
 
@@ -98,6 +98,9 @@ class Lever:
     #: a fast inner loop under the plan (:class:`vexcite.mpc.cascade.CascadeMPC`; None: the plan's first
     #: value held over the step, the paper's)
     inner: InnerLoop | None = optional_field(None)
+    #: the gain of a disturbance observer on the model's 15-min prediction error (0: none; see
+    #: :class:`vexcite.mpc.controllers.NeuralMPC`'s ``observer_gain``)
+    observer: float = optional_field(0.0)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -117,6 +120,8 @@ class Lever:
                              "it combines with no other lever")
         if self.inner is not None and not isinstance(self.inner, InnerLoop):
             raise TypeError(f"lever {self.name!r}: inner must be an InnerLoop or None, got {type(self.inner).__name__}")
+        if isinstance(self.observer, bool) or not isinstance(self.observer, (int, float)) or not 0 <= self.observer <= 1:
+            raise ValueError(f"lever {self.name!r}: observer must be a gain in [0, 1], got {self.observer!r}")
         if self.seeds is not None and (not isinstance(self.seeds, int) or self.seeds < (2 if self.ensemble else 1)):
             raise ValueError(f"lever {self.name!r}: seeds must be None or an integer >= "
                              f"{2 if self.ensemble else 1}, got {self.seeds!r}")
@@ -191,6 +196,16 @@ def with_inner_loop(lever: Lever, inner: InnerLoop) -> Lever:
     if lever.inner is not None:
         raise ValueError(f"lever {lever.name!r} has an inner loop already")
     return dataclasses.replace(lever, name=f"{lever.name}, {inner_loop_words(inner)}", inner=inner)
+
+
+def with_observer(lever: Lever, gain: float) -> Lever:
+    """``lever`` with a disturbance observer of filter gain ``gain`` in (0, 1], named after both:
+    ``"<lever>, disturbance observer (gain <gain>)"``; its models are the lever's own."""
+    if lever.observer:
+        raise ValueError(f"lever {lever.name!r} has a disturbance observer already")
+    if isinstance(gain, bool) or not isinstance(gain, (int, float)) or not 0 < gain <= 1:
+        raise ValueError(f"gain must be a number in (0, 1], got {gain!r}")
+    return dataclasses.replace(lever, name=f"{lever.name}, disturbance observer (gain {gain:g})", observer=float(gain))
 
 
 def inner_loop_words(inner: InnerLoop) -> str:

@@ -223,6 +223,9 @@ class InhabitedPlan:
     #: with each of them (:func:`vexcite.experiment.levers.with_inner_loop`), and the
     #: certainty-equivalent oracle too, so that "above the oracle" compares like with like
     inner: tuple[InnerLoop, ...] = optional_field(())
+    #: gains of disturbance observers (:class:`vexcite.mpc.controllers.NeuralMPC`'s ``observer_gain``):
+    #: each of ``levers`` also runs with each of them (:func:`vexcite.experiment.levers.with_observer`)
+    observers: tuple[float, ...] = optional_field(())
 
     def __post_init__(self):
         from vexcite.forecasts import FORECAST_LEVELS
@@ -234,6 +237,11 @@ class InhabitedPlan:
             raise TypeError(f"inhabited.inner must be a tuple of InnerLoop, got {self.inner!r}")
         if len(set(self.inner)) != len(self.inner):
             raise ValueError(f"inhabited.inner names an inner loop twice: {self.inner!r}")
+        if not isinstance(self.observers, tuple) or any(isinstance(g, bool) or not isinstance(g, (int, float))
+                                                        or not 0 < g <= 1 for g in self.observers):
+            raise ValueError(f"inhabited.observers must be a tuple of gains in (0, 1], got {self.observers!r}")
+        if len(set(self.observers)) != len(self.observers):
+            raise ValueError(f"inhabited.observers names a gain twice: {self.observers!r}")
         bad = [h for h in self.households if h not in HOUSEHOLD_TYPES]
         if bad:
             raise ValueError(f"inhabited.households must be household types {list(HOUSEHOLD_TYPES)}, got {bad}")

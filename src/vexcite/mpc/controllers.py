@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
-from vexcite.checks import integer
+from vexcite.checks import integer, real_number
 from vexcite.control import SUBSTEP_S, ControlLaw, PILaw, PLaw, StandardSchedule, draw_standard_schedules
 from vexcite.devices import resolve_device
 from vexcite.models.linear import ARXModel, fit_arx
@@ -385,13 +385,23 @@ class NeuralMPC:
         copied there (the caller's model stays where it is); plans and predictions come back as
         NumPy arrays either way. On CUDA the plans equal the CPU's to float rounding, which a closed
         loop can amplify over many steps.
+    observer_gain : float
+        A disturbance observer (0, default: none): each step the model's 15-min prediction error on
+        the reading, ``e = T_measured - T_hat``, is filtered, ``d <- (1 - gain) d + gain e``, and the
+        plan optimises the predictions shifted by ``d`` [K] (offset-free MPC: an unknown heat source,
+        e.g. occupants' gains, seen as a persistent error). In [0, 1].
     """
 
     kind = ControllerKind.MPC
 
     def __init__(self, predictor, weights: Weights | None = None, settings: GradientSettings = GradientSettings(),
-                 name: str = "neural MPC", row_weights=None, trust_rows=None, device: str = "auto"):
+                 name: str = "neural MPC", row_weights=None, trust_rows=None, device: str = "auto",
+                 observer_gain: float = 0.0):
         self.name = name
+        #: the disturbance observer's filter gain (0: none) and its state [K] (None before the first step)
+        self.observer_gain = real_number("observer_gain", observer_gain, lo=0.0, hi=1.0)
+        self.disturbance: np.ndarray | None = None
+        self._last_first: np.ndarray | None = None
         #: objective weights; None: the loop's ``settings.weights`` (taken at the first step)
         self.weights = _weights(weights)
         #: the torch device the optimisation runs on
@@ -417,5 +427,22 @@ class NeuralMPC:
         lb = c.hist.lookback(c.k, c.settings.lookback)
         fw = c.future_weather(H)
         lo, hi = horizon_band(c.t, H)
-        plan, info = self.mpc.plan(lb, fw, lo, hi, c.u_prev)
-        return MPCStep(plan, info["T_hat"], info)
+        if not self.observer_gain:
+            plan, info = self.mpc.plan(lb, fw, lo, hi, c.u_prev)
+            return MPCStep(plan, info["T_hat"], info)
+        d = self._observe(c)
+        plan, info = self.mpc.plan(lb, fw, lo[None, :] - d[:, None], hi[None, :] - d[:, None], c.u_prev)
+        T_hat = np.asarray(info["T_hat"]) + d[:, None]
+        self._last_first = T_hat[:, 0].copy()
+        return MPCStep(plan, T_hat, {**info, "T_hat": T_hat, "disturbance": d.copy()})
+
+    def _observe(self, c: StepContext) -> np.ndarray:
+        """The filtered 15-min prediction error (N,) [K] after the reading that starts step ``c.k``."""
+        n = c.hist.T_measured.shape[0]
+        if self.disturbance is None:
+            self.disturbance = np.zeros(n)
+        if self._last_first is not None:
+            e = c.hist.T_measured[:, c.k - 1] - self._last_first
+            e = np.where(np.isfinite(e), e, 0.0)  # a failed plan predicts nothing: no update
+            self.disturbance = (1.0 - self.observer_gain) * self.disturbance + self.observer_gain * e
+        return self.disturbance

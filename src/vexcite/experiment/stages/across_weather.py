@@ -11,8 +11,6 @@ of closed loops at the paper's scale).
 
 from __future__ import annotations
 
-import dataclasses
-
 import pandas as pd
 
 from vexcite.evaluation import compare, loop_totals
@@ -23,69 +21,16 @@ from vexcite.experiment.controllers import controller_spec
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.loops import CopyJob, closed_loop, loop_path
 from vexcite.experiment.stages.models import DATA_SETTINGS, populations, target_weather
+from vexcite.experiment.stages.weather_pairs import across_cell, check_pair
 
-__all__ = ["across_weather_loops", "across_weather_table", "across_weather_sentences", "BASELINES_ACROSS",
-           "across_cell", "across_counterparts", "across_cells"]
+__all__ = ["across_weather_loops", "across_weather_table", "across_weather_sentences", "BASELINES_ACROSS"]
 
 #: the baselines each run weather is compared with (names of :func:`vexcite.experiment.closed_loop`)
 BASELINES_ACROSS = ("oracle", "linear", "pi")
 
 
-def across_cell(trained: str | Profile | None, run: str | Profile) -> str:
-    """The name of a cell of the table across weathers: ``"<trained> -> <run>"`` (profile names), or
-    ``"- -> <run>"`` for the run weather's baselines (``trained`` None)."""
-    return f"{'-' if trained is None else get_profile(trained).name} -> {get_profile(run).name}"
-
-
-def across_counterparts(profile: str | Profile) -> tuple[Profile, ...]:
-    """The registered profiles in the other weather that ``profile`` can be compared with across
-    weathers: typical-year files against generated weather, every other setting the same but chapter
-    10's list of levers (which must hold ``profile``'s zero-shot levers) and its data-scale plan."""
-    from vexcite.experiment.profiles import PROFILES
-
-    p = get_profile(profile)
-    names = [lv.name for lv in p.beyond.levers if not lv.finetune]
-    free = {"name", "typical_year", "weather_dir", "beyond", "data_scale", "reductions"}
-    same = [f.name for f in dataclasses.fields(p) if f.name not in free]
-    out = []
-    for q in PROFILES.values():
-        if q.name == p.name or q.typical_year == p.typical_year or any(getattr(q, k) != getattr(p, k) for k in same):
-            continue
-        try:
-            _check_pair(q, p, names)
-        except ValueError:
-            continue
-        out.append(q)
-    return tuple(out)
-
-
-def across_cells(profile: str | Profile) -> tuple[str, ...]:
-    """The cells (:func:`across_cell`) of ``profile``'s table across weathers with each of its
-    :func:`across_counterparts`: per run weather its baselines, then each weather's models on it."""
-    p = get_profile(profile)
-    out: list[str] = []
-    for q in across_counterparts(p):
-        for run in (p, q):
-            out += [across_cell(None, run), across_cell(p, run), across_cell(q, run)]
-    return tuple(dict.fromkeys(out))
-
-
 def _weather_of(p: Profile) -> str:
     return "typical-year files" if p.weather_dir is not None else f"generated (revision {p.weather_revision})"
-
-
-def _check_pair(trained: Profile, run: Profile, names) -> None:
-    """The two profiles must share the targets, the loop, chapter 10's optimiser and the levers named."""
-    differ = [k for k in ("n_targets", "target_seed", "loop") if getattr(trained, k) != getattr(run, k)]
-    if beyond_plan(trained) != beyond_plan(run):
-        differ.append("chapter 10's MPC plan")
-    if names is not None:
-        ours = {lv.name: lv for lv in run.beyond.levers}
-        theirs = {lv.name: lv for lv in trained.beyond.levers}
-        differ += [f"lever {n!r}" for n in names if n not in ours or n not in theirs or ours[n] != theirs[n]]
-    if differ:
-        raise ValueError(f"profiles {trained.name!r} and {run.name!r} must share their targets, loop, chapter 10 "
-                         f"optimiser and the levers compared to be compared across weathers; they differ in {differ}")
 
 
 def across_weather_loops(trained_on: str | Profile, run_on: str | Profile, names=None,
@@ -109,7 +54,7 @@ def across_weather_loops(trained_on: str | Profile, run_on: str | Profile, names
         and run in one batch.
     """
     pt, pr = get_profile(trained_on), get_profile(run_on)
-    _check_pair(pt, pr, names)
+    check_pair(pt, pr, names)
     configs = lever_configurations(pt, names, progress=progress)
     plan = beyond_plan(pr)
     _, tgt = populations(pr)

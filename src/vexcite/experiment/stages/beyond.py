@@ -378,7 +378,7 @@ def lever_controller(profile: str | Profile, configs: list[LeverConfiguration], 
     A configuration's objective is the mean of its members' objectives where its lever has
     ``scenarios``, and its rows get the lever's trust region where it has one; where the levers have
     an inner loop (all the same one: :func:`batched_lever_loops`) it is a
-    :class:`~vexcite.mpc.cascade.CascadeMPC`. Run it with ``copies=len(configs)``.
+    :class:`~vexcite.mpc.cascade.CascadeMPC`, and a disturbance observer its gain (the same). Run it with ``copies=len(configs)``.
     """
     from vexcite.models import EnsembleMLP
     from vexcite.mpc.cascade import CascadeMPC
@@ -389,23 +389,28 @@ def lever_controller(profile: str | Profile, configs: list[LeverConfiguration], 
     ens = EnsembleMLP([[m.model for m in c.members] for c in configs], scenarios=[c.lever.scenarios for c in configs])
     trust_rows = (np.repeat(np.array([tuple(c.trust) for c in configs]), p.n_targets, axis=0)
                   if any(c.lever.trust for c in configs) else None)
-    inner = {c.lever.inner for c in configs}
-    if len(inner) > 1:
-        raise ValueError(f"lever_controller: the configurations of one batch share their inner loop, got {inner} "
-                         "(batched_lever_loops runs one batch per inner loop)")
-    mpc = NeuralMPC(ens, p.loop.weights, plan.gradient, name=name, trust_rows=trust_rows)
-    (inner,) = inner
+    laws = {_loop_law(c.lever) for c in configs}
+    if len(laws) > 1:
+        raise ValueError(f"lever_controller: the configurations of one batch share their inner loop and observer, got "
+                         f"{laws} (batched_lever_loops runs one batch per inner loop and observer)")
+    ((inner, observer),) = laws
+    mpc = NeuralMPC(ens, p.loop.weights, plan.gradient, name=name, trust_rows=trust_rows, observer_gain=observer)
     return mpc if inner is None else CascadeMPC(mpc, inner, name=name)
+
+
+def _loop_law(lever: Lever) -> tuple:
+    """What a batch of configurations must share: the lever's inner loop and disturbance observer."""
+    return lever.inner, lever.observer
 
 
 def batched_lever_loops(profile: str | Profile, jobs: list[CopyJob], name: str, targets, weather, loop, **kwargs) -> list:
     """:func:`~vexcite.experiment.stages.loops.batched_loops` of lever configurations (each job's
-    ``spec`` a :class:`LeverConfiguration`): one batch of :func:`lever_controller` per inner loop of
-    the levers (a batch shares its loop law), the results in the jobs' order. ``name``: the
+    ``spec`` a :class:`LeverConfiguration`): one batch of :func:`lever_controller` per inner loop and
+    disturbance observer of the levers (a batch shares its loop law), the results in the jobs' order. ``name``: the
     controller's label; ``kwargs`` go to ``batched_loops``."""
     out: list = [None] * len(jobs)
-    for inner in dict.fromkeys(j.spec.lever.inner for j in jobs):
-        idx = [i for i, j in enumerate(jobs) if j.spec.lever.inner == inner]
+    for law in dict.fromkeys(_loop_law(j.spec.lever) for j in jobs):
+        idx = [i for i, j in enumerate(jobs) if _loop_law(j.spec.lever) == law]
         runs = batched_loops([jobs[i] for i in idx], lambda cs: lever_controller(profile, cs, name=name(cs)), targets,
                              weather, loop, **kwargs)
         for i, r in zip(idx, runs):

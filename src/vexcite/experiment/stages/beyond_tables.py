@@ -18,6 +18,7 @@ from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.loops import (closed_loop, closed_loop_item, loop_signature, neural_loops,
                                              neural_mpc_item)
 from vexcite.experiment.stages.models import populations, training_items
+from vexcite.experiment.stages.weather_pairs import across_cells
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, cached_together, read_table, write_table
 from vexcite.progress import stage
 
@@ -285,13 +286,6 @@ def architecture_evaluation(profile: str | Profile, progress: bool = True) -> pd
     return cached(artifact_dir(p) / f"beyond_architectures-{key}.csv", compute, write_table, read_table)
 
 
-def _across_cells(p: Profile) -> tuple[str, ...]:
-    # the stage across weathers builds on this module's diagnostics: imported when a bundle asks
-    from vexcite.experiment.stages.across_weather import across_cells
-
-    return across_cells(p)
-
-
 #: chapter 10: beyond the paper. A recorded bundle keeps its levers' tables (recorded a configuration
 #: at a time, the baselines' rows in every part), the data-scale study (a stride at a time, the
 #: oracle's rows in every part; only profiles with a data-scale plan compute it) and the 2 x 2 table
@@ -302,7 +296,7 @@ CH10 = Chapter("10_beyond_the_paper", group="10 beyond the paper", tables=(
     RecordedTable("ch10_data_scale", computed_by=lambda p: p.data_scale is not None,
                   parts=TablePart("stride", lambda p: tuple(p.data_scale.strides) if p.data_scale else (),
                                   shared=(0,))),
-    RecordedTable("ch10_across_weathers", computed_by=lambda p: False, parts=TablePart("cell", _across_cells)),
+    RecordedTable("ch10_across_weathers", computed_by=lambda p: False, parts=TablePart("cell", across_cells)),
 ))
 #: the work item of chapter 10's levers (their models, loops, costs and diagnostics)
 LEVERS_ITEM = "levers"

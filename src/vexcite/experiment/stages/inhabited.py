@@ -30,7 +30,7 @@ from vexcite.evaluation import bootstrap_ci_seeds, compare, cost_rows
 from vexcite.evaluation import costs as paper_costs
 from vexcite.experiment.controllers import BASELINES, BaselineSpec
 from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
-from vexcite.experiment.levers import Lever, inner_loop_words, with_inner_loop
+from vexcite.experiment.levers import Lever, inner_loop_words, with_inner_loop, with_observer
 from vexcite.experiment.profiles import Profile, get_profile
 from vexcite.experiment.stages.beyond import batched_lever_loops, beyond_plan, config_label, lever_configurations
 from vexcite.experiment.stages.beyond_tables import LEVERS_ITEM
@@ -48,7 +48,7 @@ from vexcite.sim.occupancy import occupancy_inputs
 __all__ = ["QP_ROWS", "Scenario", "ControllerRun", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
            "scenario_information", "inhabited_loops",
            "airing_intervals", "inhabited_costs",
-           "gaps_to_oracle", "winners", "WINNER_METRICS", "oracle_label", "oracle_references", "inhabited_levers", "CH12"]
+           "gaps_to_oracle", "winners", "WINNER_METRICS", "oracle_label", "oracle_references", "inhabited_levers", "added_levers", "CH12"]
 
 #: chapter 12: households and imperfect information
 CH12 = Chapter("12_inhabited_house", group="12 inhabited house")
@@ -79,9 +79,10 @@ def oracle_references(profile: str | Profile) -> dict[str, str]:
     return {lv.name: oracle_label(lv.inner) for lv in inhabited_levers(profile) if lv.inner is not None}
 
 
-def inhabited_levers(profile: str | Profile) -> list[Lever]:
-    """Chapter 12's zero-shot levers: those the plan names (chapter 10's), then each of them with each
-    of the plan's inner loops (:func:`vexcite.experiment.levers.with_inner_loop`)."""
+def added_levers(profile: str | Profile) -> list[tuple[str, Lever]]:
+    """``(plain lever's name, the lever with an addition)`` for each lever of :func:`inhabited_levers`
+    that the plan adds: each of its levers with each inner loop (``InhabitedPlan.inner``), then with
+    each disturbance observer (``InhabitedPlan.observers``)."""
     p = get_profile(profile)
     plan = p.inhabited
     by_name = {lv.name: lv for lv in p.beyond.levers}
@@ -89,7 +90,17 @@ def inhabited_levers(profile: str | Profile) -> list[Lever]:
     if unknown:
         raise ValueError(f"inhabited.levers names {unknown}, which are not chapter 10 levers of profile {p.name!r}")
     own = [by_name[n] for n in plan.levers]
-    return own + [with_inner_loop(lv, inner) for inner in plan.inner for lv in own if lv.inner is None]
+    out = [(lv.name, with_inner_loop(lv, inner)) for inner in plan.inner for lv in own if lv.inner is None]
+    return out + [(lv.name, with_observer(lv, g)) for g in plan.observers for lv in own if not lv.observer]
+
+
+def inhabited_levers(profile: str | Profile) -> list[Lever]:
+    """Chapter 12's zero-shot levers: those the plan names (chapter 10's), then those it adds
+    (:func:`added_levers`: with an inner loop, with a disturbance observer)."""
+    p = get_profile(profile)
+    by_name = {lv.name: lv for lv in p.beyond.levers}
+    added = added_levers(p)
+    return [by_name[n] for n in p.inhabited.levers] + [lv for _, lv in added]
 
 
 class Scenario(NamedTuple):
@@ -194,8 +205,7 @@ def inhabited_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
         for sc, r in split(res, scs).items():
             out[(ControllerRun(oracle_label(inner), oracle=True), sc)] = r
     own = lever_configurations(p, plan.levers, progress=progress)
-    configs = own + [c._replace(lever=with_inner_loop(c.lever, inner)) for inner in plan.inner for c in own
-                     if c.lever.inner is None]
+    configs = own + [c._replace(lever=lever) for name, lever in added_levers(p) for c in own if c.lever.name == name]
     mpc_plan = beyond_plan(p)
     runs = [ControllerRun(c.lever.name, -1 if c.seed is None else int(c.seed)) for c in configs]
     # the job's name is the text the stage log and progress show, never read back
