@@ -23,7 +23,8 @@ def costs(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("VEXCITE_ARTIFACTS", str(tmp_path_factory.mktemp("inhabited")))
     p = dataclasses.replace(ex.get_profile("smoke"), inhabited=InhabitedPlan(
-        households=("family_two_children",), levels=("medium",), end="2025-01-03", inner=(INNER,), observers=(0.2,)))
+        households=("family_two_children",), levels=("medium",), end="2025-01-03", inner=(INNER,), observers=(0.2,),
+        added_to=(PAPER_FAITHFUL, BEST_CONFIGURATION)))
     yield p, ih.inhabited_costs(p, progress=False)
     mp.undo()
 
@@ -83,6 +84,10 @@ def test_inner_loops_are_checked_by_name():
         InhabitedPlan(inner=(INNER, INNER))
     with pytest.raises(ValueError, match=r"observers must be a tuple of gains in \(0, 1\]"):
         InhabitedPlan(observers=(0.0,))
+    with pytest.raises(ValueError, match="added_to must be a tuple of names of inhabited.levers"):
+        InhabitedPlan(added_to=("causal MLP",))
+    assert [lv.name for _, lv in ih.added_levers("quick")] == [
+        f"{BEST_CONFIGURATION}, inner loop (plan, kp 1, deadband 0.3 K)"]  # the default: the best configuration's cascade
     with pytest.raises(ValueError, match="gain must be a number"):
         with_observer(lever, 1.5)
     with pytest.raises(ValueError, match="observer must be a gain"):

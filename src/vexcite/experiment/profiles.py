@@ -23,7 +23,7 @@ from vexcite.experiment.levers import BEST_CONFIGURATION, PAPER_FAITHFUL, Lever,
 from vexcite.experiment.weather_files import weather_fingerprint
 from vexcite.io import optional_field, settings_dict
 from vexcite.models import ARCHS, PAPER_SETTINGS, ModelSettings
-from vexcite.mpc.cascade import InnerLoop
+from vexcite.mpc.cascade import InnerLoop, InnerReference
 from vexcite.mpc.gradient import GradientSettings
 from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
@@ -219,13 +219,18 @@ class InhabitedPlan:
     end: str | None = None
     #: seed of the households and of the forecast errors and noise
     seed: int = 0
-    #: inner loops under the plan (:class:`vexcite.mpc.cascade.InnerLoop`): each of ``levers`` also runs
-    #: with each of them (:func:`vexcite.experiment.levers.with_inner_loop`), and the
-    #: certainty-equivalent oracle too, so that "above the oracle" compares like with like
-    inner: tuple[InnerLoop, ...] = optional_field(())
+    #: inner loops under the plan (:class:`vexcite.mpc.cascade.InnerLoop`): each lever of ``added_to``
+    #: also runs with each of them (:func:`vexcite.experiment.levers.with_inner_loop`), and the
+    #: certainty-equivalent oracle too, so that "above the oracle" compares like with like. The default,
+    #: two-sided on the plan's expected temperature at kp 1/K with a 0.3 K deadband, was the best of
+    #: four candidates in quick's households and within 1 % of the plan alone in the empty house (the
+    #: README's *Status*)
+    inner: tuple[InnerLoop, ...] = optional_field((InnerLoop(InnerReference.PLAN, kp=1.0, deadband=0.3),))
     #: gains of disturbance observers (:class:`vexcite.mpc.controllers.NeuralMPC`'s ``observer_gain``):
-    #: each of ``levers`` also runs with each of them (:func:`vexcite.experiment.levers.with_observer`)
+    #: each lever of ``added_to`` also runs with each of them (:func:`vexcite.experiment.levers.with_observer`)
     observers: tuple[float, ...] = optional_field(())
+    #: the levers of ``levers`` that the inner loops and observers are added to
+    added_to: tuple[str, ...] = optional_field((BEST_CONFIGURATION,))
 
     def __post_init__(self):
         from vexcite.forecasts import FORECAST_LEVELS
@@ -242,6 +247,9 @@ class InhabitedPlan:
             raise ValueError(f"inhabited.observers must be a tuple of gains in (0, 1], got {self.observers!r}")
         if len(set(self.observers)) != len(self.observers):
             raise ValueError(f"inhabited.observers names a gain twice: {self.observers!r}")
+        if not isinstance(self.added_to, tuple) or any(n not in self.levers for n in self.added_to):
+            raise ValueError(f"inhabited.added_to must be a tuple of names of inhabited.levers {list(self.levers)}, "
+                             f"got {self.added_to!r}")
         bad = [h for h in self.households if h not in HOUSEHOLD_TYPES]
         if bad:
             raise ValueError(f"inhabited.households must be household types {list(HOUSEHOLD_TYPES)}, got {bad}")

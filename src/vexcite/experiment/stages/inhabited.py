@@ -81,15 +81,15 @@ def oracle_references(profile: str | Profile) -> dict[str, str]:
 
 def added_levers(profile: str | Profile) -> list[tuple[str, Lever]]:
     """``(plain lever's name, the lever with an addition)`` for each lever of :func:`inhabited_levers`
-    that the plan adds: each of its levers with each inner loop (``InhabitedPlan.inner``), then with
-    each disturbance observer (``InhabitedPlan.observers``)."""
+    that the plan adds: each lever of ``InhabitedPlan.added_to`` with each inner loop
+    (``InhabitedPlan.inner``), then with each disturbance observer (``InhabitedPlan.observers``)."""
     p = get_profile(profile)
     plan = p.inhabited
     by_name = {lv.name: lv for lv in p.beyond.levers}
     unknown = [n for n in plan.levers if n not in by_name]
     if unknown:
         raise ValueError(f"inhabited.levers names {unknown}, which are not chapter 10 levers of profile {p.name!r}")
-    own = [by_name[n] for n in plan.levers]
+    own = [by_name[n] for n in plan.levers if n in plan.added_to]
     out = [(lv.name, with_inner_loop(lv, inner)) for inner in plan.inner for lv in own if lv.inner is None]
     return out + [(lv.name, with_observer(lv, g)) for g in plan.observers for lv in own if not lv.observer]
 
