@@ -138,7 +138,8 @@ def test_cells_on_the_command_line_are_checked(capsys):
                        (["record", "--profile", "smoke", "--across-weathers", "quick", "--cells", "smoke"],
                         "each cell is TRAINED:RUN"),
                        (["record", "--profile", "smoke", "--models", "--across-weathers", "quick"],
-                        "a recording of its own")):
+                        "a recording of its own"),
+                       (["record", "--profile", "smoke", "--seeds", "0"], "use it with --models")):
         with pytest.raises(SystemExit) as e:
             cli.main(argv)
         assert e.value.code == 2 and says in capsys.readouterr().err

@@ -77,6 +77,24 @@ def test_a_recording_of_other_settings_drops_the_models(recorded, tmp_path):
     assert "model_records" not in json.loads((copy / "manifest.json").read_text())
 
 
+def test_a_piece_can_train_some_seeds_only(monkeypatch, tmp_path):
+    """``--seeds``: a shorter piece trains and keeps the models of some seeds; the next piece adds the others
+    beside them, and the bundle ends with every seed's file."""
+    smoke = ex.get_profile("smoke")
+    plan = smoke.training
+    two = dataclasses.replace(smoke, name="smoke-two-seeds", training=dataclasses.replace(
+        plan, mlp=dataclasses.replace(plan.mlp, seeds=(0, 1))))
+    monkeypatch.setenv("VEXCITE_ARTIFACTS", str(tmp_path / "store"))
+    first = record_models(two, [LEVER], seeds=[1], root=tmp_path / "repo", progress=False)
+    kept = json.loads((first / "manifest.json").read_text())["model_records"]
+    assert [r["seed"] for r in kept.values()] == [1]
+    record_models(two, [LEVER], seeds=[0], root=tmp_path / "repo", progress=False)
+    kept = json.loads((first / "manifest.json").read_text())["model_records"]
+    assert sorted(r["seed"] for r in kept.values()) == [0, 1]
+    with pytest.raises(ValueError, match=r"seeds must be some of the levers' seeds \[0, 1\], got \[99\]"):
+        record_models(two, [LEVER], seeds=[99], root=tmp_path / "repo", progress=False)
+
+
 def test_fine_tuned_levers_have_no_models_to_record():
     smoke = ex.get_profile("smoke")
     tuned = [lv.name for lv in smoke.beyond.levers if lv.finetune]

@@ -97,6 +97,8 @@ def parser() -> argparse.ArgumentParser:
             s.add_argument("--models", nargs="*", default=None, metavar="NAME",
                            help="train these of chapter 10's levers' models (none named: every zero-shot lever) and "
                                 "keep their files in the bundle, for the pieces recorded after; the chapters are not run")
+            s.add_argument("--seeds", nargs="+", type=int, default=None, metavar="SEED",
+                           help="with --models: train only these seeds of the levers (one shorter piece)")
             s.add_argument("--levers", nargs="+", default=None, metavar="NAME",
                            help="record only these of chapter 10's configurations (lever names as in its table, "
                                 "or the control row's), beside those recorded before; the chapters are not run")
@@ -152,13 +154,15 @@ def record_command(a, executor) -> None:
 
     if a.cells is not None and a.across_weathers is None:
         raise UsageError("--cells names cells of the table across weathers: use it with --across-weathers")
+    if a.seeds is not None and a.models is None:
+        raise UsageError("--seeds chooses seeds of the models to record: use it with --models")
     own = {"--across-weathers": a.across_weathers is not None, "--models": a.models is not None}
     if sum(own.values()) > 1 or (any(own.values()) and (a.chapters or a.data_scale is not None or a.levers is not None
                                                         or a.executor == "ray")):
         raise UsageError(f"{' and '.join(k for k, v in own.items() if v) or '--models'} is a recording of its own: "
                          "leave out --chapters, --data-scale, --levers, --executor ray and the other")
     if a.models is not None:
-        record_models(a.profile, a.models or None)
+        record_models(a.profile, a.models or None, seeds=a.seeds)
     elif a.across_weathers is not None:
         get_profile(a.across_weathers).settings()
         record_across_weathers(a.profile, a.across_weathers, cells=_cells(a.cells))

@@ -194,7 +194,8 @@ def record_across_weathers(profile: str | Profile, counterpart: str | Profile, c
     return folder
 
 
-def record_models(profile: str | Profile, names=None, root: Path | None = None, progress: bool = True) -> Path:
+def record_models(profile: str | Profile, names=None, seeds=None, root: Path | None = None,
+                  progress: bool = True) -> Path:
     """Train chapter 10's models of some levers and keep their files in the profile's bundle.
 
     The models are those :func:`vexcite.experiment.stages.beyond.lever_models` trains for the levers
@@ -208,6 +209,9 @@ def record_models(profile: str | Profile, names=None, root: Path | None = None, 
     names : sequence of str, optional
         Lever names of the profile's chapter 10 (default: every zero-shot lever). Levers that share a
         training configuration share their models.
+    seeds : sequence of int, optional
+        Only these of the levers' seeds (default: all): a piece short enough for its machine (a stack of
+        5 MLPs at the paper's scale took about 1.8 h on 2 cores). The seeds of one piece train as one stack.
     root : path, optional
         The repository root whose ``data/recorded/`` receives the files (default: this checkout).
     progress : bool
@@ -222,7 +226,7 @@ def record_models(profile: str | Profile, names=None, root: Path | None = None, 
     ------
     ValueError
         If a name is not one of the profile's levers, or names a fine-tuned lever (its models are
-        per target, not zero-shot).
+        per target, not zero-shot), or a seed is none of the levers'.
     """
     p = get_profile(profile)
     levers = levers_named(p, names) if names is not None else [lv for lv in p.beyond.levers if not lv.finetune]
@@ -231,7 +235,7 @@ def record_models(profile: str | Profile, names=None, root: Path | None = None, 
         raise ValueError(f"names: fine-tuned levers keep no zero-shot models to record, got {tuned}")
     restore_recorded_models(p, root)
     with _logged_run(p, CH10.name):
-        models = lever_models(p, progress=progress, names=[lv.name for lv in levers])
+        models = lever_models(p, progress=progress, names=[lv.name for lv in levers], seeds=seeds)
     owners = {tc: [lv.name for lv in levers if lv.training == tc] for tc in models}
     files = {tm.path: {"levers": owners[tc], "seed": int(seed), "training_seconds": float(tm.seconds)}
              for tc, by_seed in models.items() for seed, tm in by_seed.items()}

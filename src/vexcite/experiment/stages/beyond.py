@@ -229,32 +229,44 @@ def lever_windows(p: Profile, tc: TrainingConfig, cache: dict, n_train: int | No
 # Models
 # ---------------------------------------------------------------------------------------------
 def lever_models(profile: str | Profile, progress: bool = True,
-                 names=None) -> dict[TrainingConfig, dict[int, TrainedModel]]:
+                 names=None, seeds=None) -> dict[TrainingConfig, dict[int, TrainedModel]]:
     """The MLPs of the levers (all, or those called ``names``), one per (training configuration,
-    seed): ``{config: {seed: model}}``.
+    seed): ``{config: {seed: model}}``; ``seeds``: only these seeds of the levers' (default: all).
 
     The paper-faithful configuration is the chapter-3 MLP-ramp (same files). The others train
     with the profile's MLP plan plus their levers, on the paper-faithful configuration's number of
     training and validation windows (so they all fit one batch); all of them together as one
-    stacked network (:func:`vexcite.training.train_stacked`, each member as if alone).
+    stacked network (:func:`vexcite.training.train_stacked`, each member as if alone, though a
+    member's float32 bits can depend on the stack it was trained in).
+
+    Raises
+    ------
+    ValueError
+        If ``seeds`` names a seed none of the levers uses.
     """
     p = get_profile(profile)
+    need = lever_training_seeds(p, names)
+    if seeds is not None:
+        every = sorted({s for ss in need.values() for s in ss})
+        chosen = some_of("seeds", seeds, every, "the levers' seeds")
+        need = {tc: [s for s in ss if s in chosen] for tc, ss in need.items()}
+        need = {tc: ss for tc, ss in need.items() if ss}
     plan = p.training.mlp
     data = p.settings(*DATA_SETTINGS)
     d = artifact_dir(p) / "models"
     out: dict[TrainingConfig, dict] = {}
     jobs, owners = [], []
     cache: dict = {}
-    for tc, seeds in lever_training_seeds(p, names).items():
+    for tc, tc_seeds in need.items():
         if tc == PAPER_TRAINING:
-            gm = generalized_models(p, schemes=["ramp"], archs=["mlp"], progress=progress)
-            out[tc] = {s: gm[("ramp", "mlp", s)] for s in seeds}
+            gm = generalized_models(p, schemes=["ramp"], archs=["mlp"], seeds=tc_seeds, progress=progress)
+            out[tc] = {s: gm[("ramp", "mlp", s)] for s in tc_seeds}
             continue
         out[tc] = {}
         ms = dataclasses.replace(plan.model, causal=tc.causal)
         g = lever_geometry(p, tc)
         extra_years = list(p.beyond.extra_weather_years) if tc.winters == "AB" else []
-        for seed in seeds:
+        for seed in tc_seeds:
             ts = dataclasses.replace(plan.train, seed=seed, stride=g.train_stride, val_stride=g.val_stride,
                                      input_noise=tc.input_noise, horizon_tau=tc.horizon_tau,
                                      acausal_penalty=tc.acausal_penalty)
