@@ -8,7 +8,8 @@ import pytest
 from vexcite import experiment as ex
 from vexcite.experiment.runs.record_parts import record_models
 from vexcite.experiment.runs.recorded import restore_recorded_models, write_bundle
-from vexcite.experiment.runs.recorded_models import MODELS_FOLDER, RecordedModelMismatch, file_sha256
+from vexcite.experiment.runs.recorded_models import MODELS_FOLDER, RecordedModelMismatch
+from vexcite.io import file_sha256
 
 LEVER = "MLP - Ramp (paper-faithful)"
 

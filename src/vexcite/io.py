@@ -15,6 +15,7 @@ not change the keys of what was computed without it.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import dataclasses
 import os
 import re
@@ -25,7 +26,7 @@ from pathlib import Path
 from collections.abc import Iterator
 from typing import Any, Callable
 
-__all__ = ["atomic_write", "atomic_write_text", "remove_dead_temporaries", "settings_dict", "optional_field",
+__all__ = ["file_sha256", "atomic_write", "atomic_write_text", "remove_dead_temporaries", "settings_dict", "optional_field",
            "environment"]
 
 
@@ -162,3 +163,12 @@ def environment(variables: dict[str, str]) -> Iterator[None]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def file_sha256(path) -> str:
+    """The SHA-256 of a file's bytes, as 64 hex digits (read in blocks of 1 MiB)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -8,11 +8,11 @@ mix with those on generated weather, nor with other files.
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import pandas as pd
 
+from vexcite.io import file_sha256
 from vexcite.weather.folders import read_typical_year, typical_year_file
 
 __all__ = ["weather_file", "weather_fingerprint", "weather_file_hashes", "typical_year_weather", "EPW_READER_REVISION"]
@@ -45,7 +45,7 @@ def weather_fingerprint(folder: str) -> dict[str, str]:
     out = {}
     for c in cities:
         f = weather_file(folder, c)
-        digest = hashlib.sha256(f.read_bytes()).hexdigest()[:16]
+        digest = file_sha256(f)[:16]
         out[c] = digest if f.suffix == ".mos" else f"{digest}-epw{EPW_READER_REVISION}"
     return out
 
@@ -59,7 +59,7 @@ def weather_file_hashes(folder: str) -> dict[str, dict[str, str]]:
     out = {}
     for c in cities:
         f = weather_file(folder, c)
-        out[c] = {"file": f.name, "sha256": hashlib.sha256(f.read_bytes()).hexdigest()}
+        out[c] = {"file": f.name, "sha256": file_sha256(f)}
     return out
 
 

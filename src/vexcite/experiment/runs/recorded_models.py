@@ -13,14 +13,13 @@ refused, naming it.
 
 from __future__ import annotations
 
-import hashlib
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
 
-from vexcite.io import atomic_write
+from vexcite.io import atomic_write, file_sha256
 
-__all__ = ["MODELS_FOLDER", "file_sha256", "copy_models", "restore_models", "RecordedModelMismatch"]
+__all__ = ["MODELS_FOLDER", "copy_models", "restore_models", "RecordedModelMismatch"]
 
 #: the folder of a bundle that holds its model files
 MODELS_FOLDER = "models"
@@ -28,15 +27,6 @@ MODELS_FOLDER = "models"
 
 class RecordedModelMismatch(ValueError):
     """A recorded model file whose content does not match the hash its manifest names."""
-
-
-def file_sha256(path: Path) -> str:
-    """The SHA-256 of a file's bytes, as 64 hex digits."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def copy_models(folder: Path, models: Mapping[Path, dict], stamp: dict) -> dict[str, dict]:

@@ -16,7 +16,6 @@ closed loop, keyed also by the FMU file and the weather files.
 
 from __future__ import annotations
 
-import hashlib
 import functools
 from pathlib import Path
 
@@ -34,6 +33,7 @@ from vexcite.experiment.stages.loops import (BASELINE_LOOPS, CopyJob, batched_lo
                                              loop_path)
 from vexcite.experiment.stages.models import populations
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
+from vexcite.io import file_sha256
 from vexcite.sim.plant import BUILT_IN_PLANT_NAME, BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
@@ -50,7 +50,7 @@ BASELINES = {k: BaselineSpec(k).label for k in BASELINE_KINDS}
 
 
 def _sha(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    return file_sha256(path)[:16]
 
 
 def reference_weather(cities) -> dict[str, pd.DataFrame]:
