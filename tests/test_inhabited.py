@@ -9,7 +9,7 @@ import pytest
 from vexcite import experiment as ex
 from vexcite.experiment.levers import (BEST_CONFIGURATION, PAPER_FAITHFUL, inner_loop_words, with_inner_loop,
                                        with_observer)
-from vexcite.experiment.profiles import InhabitedPlan
+from vexcite.experiment.profiles import InhabitedPlan, ReferencePlan
 from vexcite.experiment.stages import inhabited as ih
 from vexcite.mpc.cascade import InnerLoop, InnerReference
 
@@ -60,6 +60,23 @@ def test_each_controller_is_measured_against_the_oracle_with_its_inner_loop(cost
     assert (gaps["95 % CI low"] <= gaps["above CE oracle [%]"] + 1e-9).all()
 
 
+def test_what_the_controllers_do_when_a_window_opens(costs):
+    """The airing table: one row per (household, controller) at the households' forecast level, heating
+    signals in [0, 1], discomfort no more than the controller's whole cost."""
+    p, c = costs
+    a = ih.airing_response(p, progress=False)
+    occupied = c[(c.occupancy != ih.EMPTY) & (c.forecast == p.inhabited.occupied_level)]
+    assert set(zip(a.occupancy, a.controller)) == set(zip(occupied.occupancy, occupied.controller))
+    assert (a.openings > 0).all()
+    for col in ("heating, opening step", "heating, next step"):
+        assert a[col].between(0, 1).all()
+    assert a["share of the total [%]"].between(0, 100).all()
+    # the inner loop heats more than the plan alone in the steps a window opens (it answers the cold)
+    g = a.set_index("controller")
+    assert g.loc[f"{BEST_CONFIGURATION}, {inner_loop_words(INNER)}", "heating, opening step"] > \
+        g.loc[BEST_CONFIGURATION, "heating, opening step"]
+
+
 def test_the_winner_of_each_scenario_is_a_controller_one_could_deploy(costs):
     _, c = costs
     for metric in ih.WINNER_METRICS:
@@ -86,6 +103,13 @@ def test_inner_loops_are_checked_by_name():
         InhabitedPlan(observers=(0.0,))
     with pytest.raises(ValueError, match="added_to must be a tuple of names of inhabited.levers"):
         InhabitedPlan(added_to=("causal MLP",))
+    with pytest.raises(ValueError, match="added_to must be a tuple of names of reference.levers"):
+        ReferencePlan(added_to=("causal MLP",))
+    with pytest.raises(TypeError, match="reference.inner must be a tuple of InnerLoop"):
+        ReferencePlan(inner=INNER)
+    from vexcite.experiment.stages.reference import added_lever_names, oracle_with
+    assert added_lever_names("quick") == [(BEST_CONFIGURATION, f"{BEST_CONFIGURATION}, inner loop (plan, kp 1, deadband 0.3 K)",
+                                           oracle_with(InnerLoop(InnerReference.PLAN, kp=1.0, deadband=0.3)))]
     assert [lv.name for _, lv in ih.added_levers("quick")] == [
         f"{BEST_CONFIGURATION}, inner loop (plan, kp 1, deadband 0.3 K)"]  # the default: the best configuration's cascade
     with pytest.raises(ValueError, match="gain must be a number"):

@@ -199,6 +199,20 @@ def test_a_short_profile_table_is_left_to_repeat(tmp_path):
     np.testing.assert_array_equal(rows, [[0, 100], [720, 300], [1435, 100]])
 
 
+def test_opening_intervals_are_those_a_window_opens_in():
+    """Chapter 12's table of what the controllers do when a window opens counts the 15-min interval in
+    which a window goes from closed to open, not the intervals it stays open in."""
+    from vexcite.experiment.stages.inhabited import opening_intervals
+
+    index = pd.date_range("2025-01-01", "2025-01-03", freq="15min", inclusive="left")
+    occ = household(window_hours=(8,))  # open 08:00-09:00 on each day
+    occ.loc["2025-01-01 12:20":"2025-01-01 12:24", "window"] = 0.5  # a 5-min opening within 12:15-12:30
+    opens = opening_intervals([occ, empty_household()], index)
+    assert opens.shape == (2, len(index)) and not opens[1].any()
+    starts = {str(t) for t in index[opens[0]]}
+    assert starts == {"2025-01-01 08:00:00", "2025-01-01 12:15:00", "2025-01-02 08:00:00"}
+
+
 def test_airing_intervals_are_those_with_a_window_open():
     """Chapter 12 leaves the airing's discomfort out on the intervals with a window open at some time."""
     from vexcite.experiment.stages.inhabited import airing_intervals, gaps_to_oracle

@@ -28,8 +28,25 @@ from vexcite.mpc.gradient import GradientSettings
 from vexcite.mpc.loop import LoopSettings
 from vexcite.training import TrainSettings
 
-__all__ = ["ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan", "AppendixPlan", "BeyondPlan", "ReferencePlan",
-           "DataScalePlan", "InhabitedPlan", "Profile", "PROFILES", "WeatherFilesMissing", "get_profile"]
+__all__ = ["DEFAULT_INNER_LOOP", "check_inner_loops", "ArchPlan", "TrainingPlan", "NeuralMPCPlan", "MPCPlan",
+           "AppendixPlan", "BeyondPlan", "ReferencePlan", "DataScalePlan", "InhabitedPlan", "Profile", "PROFILES", "WeatherFilesMissing", "get_profile"]
+
+
+#: the inner loop chapters 11 and 12 add to the best configuration: two-sided on the plan's expected
+#: temperature at kp 1/K with a 0.3 K deadband, the best of four candidates in quick's households and
+#: within 1 % of the plan alone in the empty house (the README's *Status*)
+DEFAULT_INNER_LOOP = InnerLoop(InnerReference.PLAN, kp=1.0, deadband=0.3)
+
+
+def check_inner_loops(plan: str, inner, added_to, levers) -> None:
+    """Check a plan's ``inner`` (a tuple of distinct InnerLoops) and ``added_to`` (names of its
+    ``levers``); ``TypeError``/``ValueError`` naming ``<plan>.inner`` or ``<plan>.added_to``."""
+    if not isinstance(inner, tuple) or not all(isinstance(x, InnerLoop) for x in inner):
+        raise TypeError(f"{plan}.inner must be a tuple of InnerLoop, got {inner!r}")
+    if len(set(inner)) != len(inner):
+        raise ValueError(f"{plan}.inner names an inner loop twice: {inner!r}")
+    if not isinstance(added_to, tuple) or any(n not in levers for n in added_to):
+        raise ValueError(f"{plan}.added_to must be a tuple of names of {plan}.levers {list(levers)}, got {added_to!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -169,12 +186,19 @@ class ReferencePlan:
     #: the targets come sorted by the grid's U_wall, so a stride keeps every U_wall level (left out
     #: of the profile's settings at 1, so the keys of the profiles that run every target stay)
     target_stride: int = optional_field(1)
+    #: inner loops under the plan (:class:`vexcite.mpc.cascade.InnerLoop`): each lever of ``added_to``
+    #: also runs with each of them on both plants, and the oracle MPC too (chapter 12's cascade in
+    #: the paper's own setting: the empty house, the typical-year files, the reference FMU)
+    inner: tuple[InnerLoop, ...] = optional_field((DEFAULT_INNER_LOOP,))
+    #: the levers of ``levers`` that the inner loops are added to
+    added_to: tuple[str, ...] = optional_field((BEST_CONFIGURATION,))
 
     def __post_init__(self):
         for name in ("trajectory_targets", "check_buildings", "target_stride"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"ReferencePlan.{name} must be an integer >= 1, got {v!r}")
+        check_inner_loops("reference", self.inner, self.added_to, self.levers)
 
 
 @dataclass(frozen=True)
@@ -221,11 +245,9 @@ class InhabitedPlan:
     seed: int = 0
     #: inner loops under the plan (:class:`vexcite.mpc.cascade.InnerLoop`): each lever of ``added_to``
     #: also runs with each of them (:func:`vexcite.experiment.levers.with_inner_loop`), and the
-    #: certainty-equivalent oracle too, so that "above the oracle" compares like with like. The default,
-    #: two-sided on the plan's expected temperature at kp 1/K with a 0.3 K deadband, was the best of
-    #: four candidates in quick's households and within 1 % of the plan alone in the empty house (the
-    #: README's *Status*)
-    inner: tuple[InnerLoop, ...] = optional_field((InnerLoop(InnerReference.PLAN, kp=1.0, deadband=0.3),))
+    #: certainty-equivalent oracle too, so that "above the oracle" compares like with like (default:
+    #: :data:`DEFAULT_INNER_LOOP`)
+    inner: tuple[InnerLoop, ...] = optional_field((DEFAULT_INNER_LOOP,))
     #: gains of disturbance observers (:class:`vexcite.mpc.controllers.NeuralMPC`'s ``observer_gain``):
     #: each lever of ``added_to`` also runs with each of them (:func:`vexcite.experiment.levers.with_observer`)
     observers: tuple[float, ...] = optional_field(())
@@ -238,18 +260,12 @@ class InhabitedPlan:
 
         if not self.levels and not self.households:
             raise ValueError("inhabited: levels and households are both empty; give at least one scenario")
-        if not isinstance(self.inner, tuple) or not all(isinstance(x, InnerLoop) for x in self.inner):
-            raise TypeError(f"inhabited.inner must be a tuple of InnerLoop, got {self.inner!r}")
-        if len(set(self.inner)) != len(self.inner):
-            raise ValueError(f"inhabited.inner names an inner loop twice: {self.inner!r}")
+        check_inner_loops("inhabited", self.inner, self.added_to, self.levers)
         if not isinstance(self.observers, tuple) or any(isinstance(g, bool) or not isinstance(g, (int, float))
                                                         or not 0 < g <= 1 for g in self.observers):
             raise ValueError(f"inhabited.observers must be a tuple of gains in (0, 1], got {self.observers!r}")
         if len(set(self.observers)) != len(self.observers):
             raise ValueError(f"inhabited.observers names a gain twice: {self.observers!r}")
-        if not isinstance(self.added_to, tuple) or any(n not in self.levers for n in self.added_to):
-            raise ValueError(f"inhabited.added_to must be a tuple of names of inhabited.levers {list(self.levers)}, "
-                             f"got {self.added_to!r}")
         bad = [h for h in self.households if h not in HOUSEHOLD_TYPES]
         if bad:
             raise ValueError(f"inhabited.households must be household types {list(HOUSEHOLD_TYPES)}, got {bad}")

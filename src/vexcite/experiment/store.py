@@ -11,6 +11,7 @@ overwritten: its loader raises and names it.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -27,10 +28,13 @@ from vexcite.io import atomic_write, remove_dead_temporaries, settings_dict
 from vexcite.sim import PHYSICS_REVISION
 
 __all__ = ["ARTIFACTS_ENV", "repo_root", "artifact_dir", "artifact_key", "check_artifact_name", "cached", "cached_together",
-           "save_table", "save_figure", "read_table", "write_table", "paper_table"]
+           "served_artifacts", "save_table", "save_figure", "read_table", "write_table", "paper_table"]
 
 #: environment variable naming the root of the artifact store (default ``data/artifacts``)
 ARTIFACTS_ENV = "VEXCITE_ARTIFACTS"
+
+#: the sets :func:`served_artifacts` is filling (one per open block)
+_SERVED: list[set[Path]] = []
 
 K = TypeVar("K")
 V = TypeVar("V")
@@ -111,11 +115,29 @@ def cached(path: Path, compute: Callable[[], V], save: Callable[[V, Path], Any],
     (:func:`vexcite.io.remove_dead_temporaries`).
     """
     path = Path(path)
+    for served in _SERVED:
+        served.add(path.resolve())
     if not path.is_file():
         remove_dead_temporaries(path.parent, path.name)  # what a killed earlier try of it left
         value = compute()
         atomic_write(path, lambda tmp: save(value, tmp))
     return load(path)
+
+
+@contextlib.contextmanager
+def served_artifacts():
+    """Collect the artifacts :func:`cached` serves while the block runs, loaded or computed.
+
+    Yields a set that receives the resolved path of every artifact asked for inside the block (also
+    through :func:`cached_together`): run a plan's work items over a complete store in it, and it says
+    which of the store's artifacts the plan covers, without computing anything again.
+    """
+    served: set[Path] = set()
+    _SERVED.append(served)
+    try:
+        yield served
+    finally:
+        _SERVED.remove(served)
 
 
 def cached_together(paths: Mapping[K, Path], compute: Callable[[list[K]], Mapping[K, V]],

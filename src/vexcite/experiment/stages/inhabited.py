@@ -47,7 +47,7 @@ from vexcite.sim.occupancy import occupancy_inputs
 
 __all__ = ["QP_ROWS", "Scenario", "ControllerRun", "EMPTY", "ORACLE_PERFECT", "ORACLE_SAME", "scenarios", "households",
            "scenario_information", "inhabited_loops",
-           "airing_intervals", "inhabited_costs",
+           "airing_intervals", "opening_intervals", "airing_response", "inhabited_costs",
            "gaps_to_oracle", "winners", "WINNER_METRICS", "oracle_label", "oracle_references", "inhabited_levers", "added_levers", "CH12"]
 
 #: chapter 12: households and imperfect information
@@ -241,6 +241,51 @@ def airing_intervals(frames: list[pd.DataFrame], index: pd.DatetimeIndex) -> np.
     """Which 15-min intervals of ``index`` have a window open at some time (N, K) bool, one row per
     occupancy frame (a closed loop's ``T`` at the end of such an interval is the airing's)."""
     return occupancy_inputs(len(frames), frames, index).window.max(axis=2) > 0.0
+
+
+def opening_intervals(frames: list[pd.DataFrame], index: pd.DatetimeIndex) -> np.ndarray:
+    """Which 15-min intervals of ``index`` a window opens in (N, K) bool, one row per occupancy frame:
+    closed at one sub-step, open at the next (an opening at the period's first sub-step is not seen)."""
+    w = occupancy_inputs(len(frames), frames, index).window > 0.0  # (N, K, sub-steps)
+    flat = w.reshape(len(frames), -1)
+    opens = np.zeros_like(flat)
+    opens[:, 1:] = flat[:, 1:] & ~flat[:, :-1]
+    return opens.reshape(w.shape).any(axis=2)
+
+
+def airing_response(profile: str | Profile, progress: bool = True) -> pd.DataFrame:
+    """What each controller does when a window opens, per household at ``InhabitedPlan.occupied_level``.
+
+    One row per (household, controller), means over the targets (and seeds): ``openings`` per target;
+    ``heating, opening step`` and ``heating, next step``: the mean heating signal [-] over the 15-min
+    intervals in which a window opens (:func:`opening_intervals`) and over the intervals after them;
+    ``discomfort, opening steps``: the paper's discomfort [K^2] at the ends of those intervals and of
+    the next ones (what an answer within the opening's own interval, a re-plan at the next sub-step
+    included, could reach at most), and its share of the controller's total cost [%].
+    """
+    p = get_profile(profile)
+    w0 = p.loop.weights.w0
+    opens: dict[str, np.ndarray] = {}
+    rows = []
+    for (run_key, sc), r in inhabited_loops(p, progress).items():
+        if sc.occupancy == EMPTY or sc.level != p.inhabited.occupied_level:
+            continue
+        if sc.occupancy not in opens:
+            opens[sc.occupancy] = opening_intervals(households(p, sc.occupancy), r.index)
+        ev = opens[sc.occupancy]
+        after = np.zeros_like(ev)
+        after[:, 1:] = ev[:, :-1]
+        lo, hi = np.broadcast_to(r.T_low, r.T.shape), np.broadcast_to(r.T_up, r.T.shape)
+        dis = w0 * np.maximum(np.maximum(lo - r.T, r.T - hi), 0.0) ** 2
+        total = paper_costs(r.T, r.u2, r.T_low, r.T_up, p.loop.weights)["total"].to_numpy()
+        reach = (dis * (ev | after)).sum(axis=1)
+        rows.append({"occupancy": sc.occupancy, "controller": run_key.controller, "openings": ev.sum(axis=1).mean(),
+                     "heating, opening step": float(r.u[ev].mean()), "heating, next step": float(r.u[after].mean()),
+                     "discomfort, opening steps": reach.mean(),
+                     "share of the total [%]": 100 * reach.sum() / total.sum()})
+    columns = ["occupancy", "controller", "openings", "heating, opening step", "heating, next step",
+               "discomfort, opening steps", "share of the total [%]"]
+    return pd.DataFrame(rows, columns=columns).groupby(["occupancy", "controller"], sort=False).mean().reset_index()
 
 
 def inhabited_costs(profile: str | Profile, progress: bool = True) -> pd.DataFrame:

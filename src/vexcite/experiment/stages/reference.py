@@ -10,8 +10,10 @@ not set these stages raise :class:`vexcite.builda.BuildaMissing` and the chapter
 Controllers: PI, the oracle MPC (on the FMU plant it predicts with the built-in model of the same
 building, from the FMU's own capacity temperatures), the linear MPC and chapter 10's zero-shot
 configurations named in ``Profile.reference.levers`` (by default the paper-faithful MLP-ramp and
-chapter 10's best configuration), with chapter 10's MPC plan. Results are cached like every other
-closed loop, keyed also by the FMU file and the weather files.
+chapter 10's best configuration), with chapter 10's MPC plan, and chapter 12's cascade: the levers of
+``Profile.reference.added_to`` with each inner loop of ``Profile.reference.inner``
+(:class:`vexcite.mpc.cascade.CascadeMPC`), beside the oracle MPC with the same inner loop. Results are
+cached like every other closed loop, keyed also by the FMU file and the weather files.
 """
 
 from __future__ import annotations
@@ -27,17 +29,17 @@ from vexcite.evaluation import cost_rows
 from vexcite.experiment.controllers import BASELINES as BASELINE_KINDS, BaselineSpec
 from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.stages.beyond import beyond_plan, config_label, lever_configurations, lever_controller
+from vexcite.experiment.levers import inner_loop_words, with_inner_loop
+from vexcite.experiment.stages.beyond import batched_lever_loops, beyond_plan, config_label, lever_configurations
 from vexcite.experiment.stages.beyond_tables import LEVERS_ITEM
-from vexcite.experiment.stages.loops import (BASELINE_LOOPS, CopyJob, batched_loops, cached_loop, closed_loop_item,
-                                             loop_path)
+from vexcite.experiment.stages.loops import BASELINE_LOOPS, CopyJob, cached_loop, closed_loop_item, loop_path
 from vexcite.experiment.stages.models import populations
 from vexcite.experiment.store import artifact_dir, artifact_key, cached, read_table, write_table
 from vexcite.io import file_sha256
 from vexcite.sim.plant import BUILT_IN_PLANT_NAME, BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
-__all__ = ["PLANT_LABELS", "BASELINES", "reference_weather", "reference_targets", "reference_loops", "reference_costs",
+__all__ = ["PLANT_LABELS", "BASELINES", "oracle_with", "added_lever_names", "reference_weather", "reference_targets", "reference_loops", "reference_costs",
            "reference_comparison", "mapping_check", "CH11"]
 
 #: chapter 11: every controller on the built-in and the reference-FMU plant
@@ -47,6 +49,21 @@ CH11 = Chapter("11_reference_simulator", group="11 reference simulator")
 PLANT_LABELS = (BUILT_IN_PLANT_NAME, "reference FMU")
 #: baseline controllers and their labels
 BASELINES = {k: BaselineSpec(k).label for k in BASELINE_KINDS}
+
+
+def oracle_with(inner) -> str:
+    """The label of the oracle MPC with the inner loop ``inner`` (:class:`vexcite.mpc.cascade.InnerLoop`)."""
+    return f"{BASELINES['oracle']}, {inner_loop_words(inner)}"
+
+
+def added_lever_names(profile: str | Profile) -> list[tuple[str, str, str]]:
+    """``(plain lever's name, the lever with an inner loop's name, its oracle's label)`` for each lever
+    of ``ReferencePlan.added_to`` and each inner loop of ``ReferencePlan.inner``: the rows chapter 11
+    compares (the cascade against its plan alone, and against the oracle MPC with the same inner loop)."""
+    p = get_profile(profile)
+    by_name = {lv.name: lv for lv in p.beyond.levers}
+    return [(n, with_inner_loop(by_name[n], inner).name, oracle_with(inner))
+            for inner in p.reference.inner for n in p.reference.added_to]
 
 
 def _sha(path: Path) -> str:
@@ -75,7 +92,8 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
 
     The neural configurations of one plant run as one MPC batch (one copy of the targets each).
     """
-    from vexcite.mpc.loop import run_closed_loop
+    from vexcite.mpc.cascade import CascadeMPC
+    from vexcite.mpc.loop import OracleMPC, run_closed_loop
     from vexcite.progress import stage
 
     p = get_profile(profile)
@@ -85,6 +103,8 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     fmu_sha = _sha(builda_fmu())
     plan = beyond_plan(p)
     configs = lever_configurations(p, p.reference.levers, progress=progress)
+    configs += [c._replace(lever=with_inner_loop(c.lever, inner)) for inner in p.reference.inner for c in configs
+                if c.lever.name in p.reference.added_to]
     out = {}
     for label, plant in _plants().items():
         key = ["reference", label, files, fmu_sha if label == PLANT_LABELS[1] else None]
@@ -98,14 +118,22 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
                     return run_closed_loop(tgt, W, spec.build(p.loop.weights), p.loop, progress=progress, plant=plant)
 
             out[(label, spec.label)] = cached_loop(loop_path(p, f"reference-{kind}", key), run)
+        # the oracle with each inner loop of the added levers: "above the oracle" compares like with like
+        for inner in p.reference.inner:
+            def run_inner(inner=inner, plant=plant, label=label):
+                with stage(f"chapter 11: {oracle_with(inner)} on the {label}"):
+                    return run_closed_loop(tgt, W, CascadeMPC(OracleMPC(p.loop.weights), inner), p.loop,
+                                           progress=progress, plant=plant)
+
+            out[(label, oracle_with(inner))] = cached_loop(loop_path(p, "reference-oracle-inner", key, inner), run_inner)
         names = [c.lever.name if c.seed is None else f"{c.lever.name} (seed {c.seed})" for c in configs]
         jobs = [CopyJob(loop_path(p, f"reference-{config_label(c.seed)}", *key, c.lever.settings(),
                                   [m.path.name for m in c.members], plan,
                                   [c.trust.lo, c.trust.hi] if c.lever.trust else None), name, c)
                 for name, c in zip(names, configs)]
-        runs = batched_loops(jobs, lambda cs: lever_controller(p, cs, name=f"zero-shot MPC ({len(cs)} configurations)"),
-                             tgt, lambda: W, p.loop, progress=progress, plant=plant,
-                             what=f"chapter 11: zero-shot MPCs on the {label}")
+        runs = batched_lever_loops(p, jobs, lambda cs: f"zero-shot MPC ({len(cs)} configurations)", tgt, lambda: W,
+                                   p.loop, progress=progress, plant=plant,
+                                   what=f"chapter 11: zero-shot MPCs on the {label}")
         out.update({(label, name): r for name, r in zip(names, runs)})
     return out
 
