@@ -26,8 +26,8 @@ def test_mlp_iterations_evidence_is_recorded_loaded_and_goes_stale(store):
     assert smoke.mpc.mlp.gradient.iterations == 10 and evidence.PAPER_ITERATIONS == 200
     folder = ex.record_evidence(smoke, root=store, progress=False, only=("mlp_iterations",))
     manifest = json.loads((folder / "manifest.json").read_text())
-    assert manifest["tables"] == ["mlp_iterations"]  # smoke runs chapter 11 on every target: nothing to measure
-    assert ex.evidence_tables(smoke) == ("mlp_iterations", "weather_revision")
+    assert manifest["tables"] == ["mlp_iterations"]  # only what was asked for
+    assert ex.evidence_tables(smoke) == ("mlp_iterations", "reference_targets", "weather_revision")
     assert manifest["profile_key"] == ex.artifact_key(smoke.settings()) and manifest["machine"]["cores"] >= 1
     assert manifest["reduced"]["mlp_iterations"] == 10 and manifest["unreduced"]["mlp_iterations"] == 200
 
@@ -78,7 +78,8 @@ def test_an_older_weather_revision_is_kept_only_with_its_evidence(store):
     said = ex.evidence_summary("weather_revision", t)
     assert said.startswith("Under revision 1 and revision 2 of the weather generator") and "of the 5 headline" in said
     with pytest.raises(ValueError, match="only must name some of profile 'smoke'"):
-        ex.record_evidence(smoke, root=store, progress=False, only=("reference_targets",))
+        ex.record_evidence(dataclasses.replace(smoke, reference=dataclasses.replace(smoke.reference, target_stride=1)),
+                           root=store, progress=False, only=("reference_targets",))  # every target: nothing to measure
     with pytest.raises(ValueError, match="already uses the generator's latest revision"):
         ex.weather_revision_evidence(dataclasses.replace(smoke, weather_revision=2))
 

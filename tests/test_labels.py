@@ -75,3 +75,13 @@ def test_a_baseline_is_found_by_its_kind_and_shown_by_its_label(kind):
     spec = ex.BaselineSpec(kind)
     assert spec.label == ex.BASELINE_LABELS[kind] and ex.controller_spec(kind) == spec
     assert ex.PAPER_ROWS.versus(ex.PAPER_ROWS.mlp_ramp, ex.PAPER_ROWS.pi) == "MLP - Ramp vs PI controller"
+
+
+def test_counts_read_as_english_ordinals():
+    from vexcite.experiment import ordinal
+
+    assert [ordinal(n) for n in (1, 2, 3, 4, 11, 12, 13, 21, 22, 23, 101, 111, 112)] == [
+        "1st", "2nd", "3rd", "4th", "11th", "12th", "13th", "21st", "22nd", "23rd", "101st", "111th", "112th"]
+    for bad in (0, -1, 2.0, True):
+        with pytest.raises(ValueError, match="ordinal takes an integer >= 1"):
+            ordinal(bad)

@@ -2,7 +2,9 @@
 
 ``tests/data/profile_keys.json`` holds, per profile, the key of its whole settings, of each of its
 settings, of the source datasets' and the targets' settings and the file name of its PI loop, as
-computed at the commit it names (before the chapters' stages moved into ``experiment/stages/``).
+computed at the commit it names (every profile's keys but smoke's are those of 5103239, before the
+chapters' stages moved into ``experiment/stages/``; smoke's moved at 93b1b7b on purpose, when it ran
+chapter 11 on every 2nd target).
 The committed bundles and every stored artifact are named by these keys. Regenerate it only for a
 change that is meant to move results: ``python tests/test_profile_keys.py --write``.
 """

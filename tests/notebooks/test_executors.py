@@ -4,7 +4,7 @@ items on a local 2-worker Ray cluster give the same artifacts bit for bit.
 
 Coverage is checked without computing anything again: the whole plan runs in this process over a copy
 of the book's store (every artifact served from it, :func:`vexcite.experiment.store.served_artifacts`
-recording which). The Ray run computes the items the zero-shot chapter needs (the source datasets,
+recording which): it asks for every closed loop the chapters computed and computes nothing. The Ray run computes the items the zero-shot chapter needs (the source datasets,
 every training group, the MLP, LSTM and Transformer MPC batches) and PI's closed loop (a sub-step law)
 in an empty store: the executor's mechanism for every kind of artifact, in a few minutes instead of
 the whole plan's quarter of an hour on 2 cores.
@@ -67,9 +67,14 @@ def test_the_plan_covers_what_the_chapters_compute(built, tmp_path):
     with artifacts_root(tmp_path), served_artifacts() as served:
         report = SequentialExecutor(attempts=1).run(work_items("smoke", with_reference=False), "smoke", progress=False)
     assert not report.failed and all(r.status == "done" for r in report.items)
-    # the plan asked for every model, closed loop and dataset the chapters computed ...
+    # the plan asked for every closed loop the chapters computed (a model or a dataset is asked for only
+    # where what is made from it is not in the store yet: the loops of a complete store are, so the
+    # models they need are computed by the plan too on an empty store, as the Ray run below shows for
+    # chapters 2, 3 and 5) ...
     by_plan = {str(p.relative_to(store.resolve())) for p in served if p.is_relative_to(store.resolve())}
-    assert not in_book - by_plan, f"the chapters compute what no work item does: {sorted(in_book - by_plan)}"
+    loops = {a for a in in_book if a.startswith("loops/")}
+    assert loops, "the smoke book computed no closed loop"
+    assert not loops - by_plan, f"the chapters compute closed loops no work item does: {sorted(loops - by_plan)}"
     # ... and computed nothing: everything it asked for was in the book's store
     assert expensive(artifacts(store)) == in_book, \
         f"work items compute what no chapter reads: {sorted(expensive(artifacts(store)) - in_book)}"

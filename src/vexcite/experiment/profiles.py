@@ -400,11 +400,14 @@ PROFILES: dict[str, Profile] = {
                      beyond=BeyondPlan(finetune_epochs=2),
                      data_scale=DataScalePlan(strides=(96, 48), seeds=1),
                      inhabited=InhabitedPlan(households=("family_two_children",), levels=("none", "medium")),
+                     reference=ReferencePlan(target_stride=2),
                      reductions=("8 source buildings instead of 64",
                                  "weather check over 2 generated years instead of 20",
                                  "tiny models (hidden 16, 1-2 layers), 2 epochs on every 48th window, one seed",
                                  "4 targets, closed loop 1-2 January after a 17-day warm-up, "
-                                 "10 optimiser iterations", "'ten weeks' are one week")),
+                                 "10 optimiser iterations", "'ten weeks' are one week",
+                                 "chapter 11 on every 2nd target (its reference FMU runs at a 90-s step through the "
+                                 "warm-up)")),
     "quick": Profile("quick", weather_check_years=10, training=_quick_plan(),
                      mpc=MPCPlan(mlp=NeuralMPCPlan(GradientSettings(iterations=50)),
                                  lstm=NeuralMPCPlan(GradientSettings(iterations=10), n_targets=2, end="2025-01-02"),

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from vexcite.evaluation import compare, cost_rows, loop_totals
+from vexcite.experiment.chapter_banner import ordinal
 from vexcite.experiment.controllers import BASELINES
 from vexcite.experiment.levers import BEST_CONFIGURATION
 from vexcite.experiment.profiles import Profile, get_profile
@@ -117,7 +118,7 @@ def reference_targets_evidence(profile: str | Profile, progress: bool = False) -
     every = dataclasses.replace(p, reference=dataclasses.replace(p.reference, target_stride=1))
     b, f = PLANT_LABELS
     parts = []
-    for label, prof in (("all targets", every), (f"every {p.reference.target_stride}th target", p)):
+    for label, prof in (("all targets", every), (f"every {ordinal(p.reference.target_stride)} target", p)):
         cost = reference_costs(prof, progress=progress)
         cmp = reference_comparison(cost).set_index("controller")
         n = cost["target"].nunique()
