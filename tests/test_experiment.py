@@ -198,10 +198,12 @@ def test_banner_is_one_line_with_the_reductions_behind_a_toggle():
 def test_every_profile_keeps_its_artifact_keys():
     """Options added later (the weather generator's revision, the typical-year flag) leave the keys of the
     profiles that do not use them as they were, so stored artifacts and recorded bundles stay valid: the
-    keys below are those of commit 3876b24, before the weather revision existed."""
+    keys below are those of commit 3876b24, before the weather revision existed (but smoke's whole-profile
+    key, moved on purpose at 1a4a617 when smoke ran chapter 11 on every 2nd target; its data and targets
+    keep theirs)."""
     from vexcite.experiment.stages.models import DATA_SETTINGS, TARGET_SETTINGS
 
-    before = {"smoke": ("e2ea477ec96e", "715e3a8bf40c", "0840272cfcee", "50f54d79df56"),
+    before = {"smoke": ("6720e9f67430", "715e3a8bf40c", "0840272cfcee", "50f54d79df56"),
               "quick": ("e55714e0ecd1", "d523588c3420", "dca6017ceb91", "e8c9fc46acca"),
               "paper-mlp": ("06c0ffcbf5c3", "d523588c3420", "dca6017ceb91", "e8c9fc46acca"),
               "paper": ("ea87cc388634", "d523588c3420", "dca6017ceb91", "e8c9fc46acca")}

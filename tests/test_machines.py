@@ -19,7 +19,7 @@ def recorded(tmp_path_factory):
     root = tmp_path_factory.mktemp("machines")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("VEXCITE_ARTIFACTS", str(root / "artifacts"))
-        ex.record_evidence("smoke", root=root, progress=False)
+        ex.record_evidence("smoke", root=root, progress=False, only=("mlp_iterations",))  # the table a record meets
         path = ex.record_machine("smoke", root=root, progress=False)
         records = ex.machine_records("smoke", root=root)
     return root, path, records
