@@ -69,8 +69,7 @@ def costs(T, u2, T_low, T_up, weights: Weights = Weights(), ids=None) -> pd.Data
     lo, hi = _band(T_low, T_up, T.shape)
     if ids is not None and len(ids) != len(T):
         raise ValueError(f"ids must name the {len(T)} buildings, got {len(ids)}")
-    eps = np.maximum(0.0, np.maximum(lo - T, T - hi))
-    d = (eps**2).sum(axis=1)
+    d = _discomfort(T, lo, hi).sum(axis=1)
     h = u2.sum(axis=1)
     total = weights.w0 * d + weights.w1 * h
     return pd.DataFrame({"discomfort": d, "heating": h, "total": total,
@@ -82,6 +81,19 @@ def loop_totals(result, weights: Weights = Weights()) -> np.ndarray:
     """The total cost (paper §2.4, :func:`costs`) of each target of a closed loop ``result`` (a
     :class:`vexcite.mpc.results.LoopResult`) under ``weights``, in the order of its ``ids`` (shape (N,))."""
     return costs(result.T, result.u2, result.T_low, result.T_up, weights, ids=result.ids)["total"].to_numpy()
+
+
+def discomfort_per_instant(T, T_low, T_up) -> np.ndarray:
+    """The discomfort of each building at each instant, ``max(0, T_low - T, T - T_up)^2`` [K^2], shape
+    (N, K) (its sum over the instants is :func:`costs`' ``discomfort``); shapes as in :func:`costs`."""
+    T = finite_array("T", T, ndim=2)
+    lo, hi = _band(T_low, T_up, T.shape)
+    return _discomfort(T, lo, hi)
+
+
+def _discomfort(T: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    eps = np.maximum(0.0, np.maximum(lo - T, T - hi))
+    return eps**2
 
 
 def comfort_violations(T, T_low, T_up) -> tuple[np.ndarray, np.ndarray]:

@@ -26,7 +26,7 @@ import numpy as np
 
 import pandas as pd
 
-from vexcite.evaluation import bootstrap_ci_seeds, compare, cost_rows
+from vexcite.evaluation import bootstrap_ci_seeds, compare, cost_rows, discomfort_per_instant, loop_totals
 from vexcite.evaluation import costs as paper_costs
 from vexcite.experiment.controllers import BASELINES, BaselineSpec
 from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
@@ -264,7 +264,6 @@ def airing_response(profile: str | Profile, progress: bool = True) -> pd.DataFra
     included, could reach at most), and its share of the controller's total cost [%].
     """
     p = get_profile(profile)
-    w0 = p.loop.weights.w0
     opens: dict[str, np.ndarray] = {}
     rows = []
     for (run_key, sc), r in inhabited_loops(p, progress).items():
@@ -275,9 +274,8 @@ def airing_response(profile: str | Profile, progress: bool = True) -> pd.DataFra
         ev = opens[sc.occupancy]
         after = np.zeros_like(ev)
         after[:, 1:] = ev[:, :-1]
-        lo, hi = np.broadcast_to(r.T_low, r.T.shape), np.broadcast_to(r.T_up, r.T.shape)
-        dis = w0 * np.maximum(np.maximum(lo - r.T, r.T - hi), 0.0) ** 2
-        total = paper_costs(r.T, r.u2, r.T_low, r.T_up, p.loop.weights)["total"].to_numpy()
+        dis = p.loop.weights.w0 * discomfort_per_instant(r.T, r.T_low, r.T_up)
+        total = loop_totals(r, p.loop.weights)
         reach = (dis * (ev | after)).sum(axis=1)
         rows.append({"occupancy": sc.occupancy, "controller": run_key.controller, "openings": ev.sum(axis=1).mean(),
                      "heating, opening step": float(r.u[ev].mean()), "heating, next step": float(r.u[after].mean()),

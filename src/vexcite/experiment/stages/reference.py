@@ -29,7 +29,7 @@ from vexcite.evaluation import cost_rows
 from vexcite.experiment.controllers import BASELINES as BASELINE_KINDS, BaselineSpec
 from vexcite.experiment.declarations import Chapter, PlanContext, WorkItem
 from vexcite.experiment.profiles import Profile, get_profile
-from vexcite.experiment.levers import inner_loop_words, with_inner_loop
+from vexcite.experiment.levers import Lever, inner_loop_words, with_inner_loop
 from vexcite.experiment.stages.beyond import batched_lever_loops, beyond_plan, config_label, lever_configurations
 from vexcite.experiment.stages.beyond_tables import LEVERS_ITEM
 from vexcite.experiment.stages.loops import BASELINE_LOOPS, CopyJob, cached_loop, closed_loop_item, loop_path
@@ -39,7 +39,7 @@ from vexcite.io import file_sha256
 from vexcite.sim.plant import BUILT_IN_PLANT_NAME, BuiltInPlant, FMUPlant
 from vexcite.weather import read_mos
 
-__all__ = ["PLANT_LABELS", "BASELINES", "oracle_with", "added_lever_names", "reference_weather", "reference_targets", "reference_loops", "reference_costs",
+__all__ = ["PLANT_LABELS", "BASELINES", "oracle_with", "added_levers", "added_lever_names", "reference_weather", "reference_targets", "reference_loops", "reference_costs",
            "reference_comparison", "mapping_check", "CH11"]
 
 #: chapter 11: every controller on the built-in and the reference-FMU plant
@@ -56,14 +56,19 @@ def oracle_with(inner) -> str:
     return f"{BASELINES['oracle']}, {inner_loop_words(inner)}"
 
 
-def added_lever_names(profile: str | Profile) -> list[tuple[str, str, str]]:
-    """``(plain lever's name, the lever with an inner loop's name, its oracle's label)`` for each lever
-    of ``ReferencePlan.added_to`` and each inner loop of ``ReferencePlan.inner``: the rows chapter 11
-    compares (the cascade against its plan alone, and against the oracle MPC with the same inner loop)."""
+def added_levers(profile: str | Profile) -> list[tuple[str, Lever]]:
+    """``(plain lever's name, the lever with an inner loop)`` for each inner loop of
+    ``ReferencePlan.inner`` and each lever of ``ReferencePlan.added_to``: the levers chapter 11 adds."""
     p = get_profile(profile)
     by_name = {lv.name: lv for lv in p.beyond.levers}
-    return [(n, with_inner_loop(by_name[n], inner).name, oracle_with(inner))
-            for inner in p.reference.inner for n in p.reference.added_to]
+    return [(n, with_inner_loop(by_name[n], inner)) for inner in p.reference.inner for n in p.reference.added_to]
+
+
+def added_lever_names(profile: str | Profile) -> list[tuple[str, str, str]]:
+    """``(plain lever's name, the lever with an inner loop's name, its oracle's label)`` for each of
+    :func:`added_levers`: the rows chapter 11 compares (the cascade against its plan alone, and against
+    the oracle MPC with the same inner loop)."""
+    return [(n, lv.name, oracle_with(lv.inner)) for n, lv in added_levers(profile)]
 
 
 def _sha(path: Path) -> str:
@@ -103,8 +108,7 @@ def reference_loops(profile: str | Profile, progress: bool = True) -> dict[tuple
     fmu_sha = _sha(builda_fmu())
     plan = beyond_plan(p)
     configs = lever_configurations(p, p.reference.levers, progress=progress)
-    configs += [c._replace(lever=with_inner_loop(c.lever, inner)) for inner in p.reference.inner for c in configs
-                if c.lever.name in p.reference.added_to]
+    configs += [c._replace(lever=lv) for plain, lv in added_levers(p) for c in configs if c.lever.name == plain]
     out = {}
     for label, plant in _plants().items():
         key = ["reference", label, files, fmu_sha if label == PLANT_LABELS[1] else None]
